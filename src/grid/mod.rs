@@ -1,0 +1,406 @@
+//! Belief grids: the maps mapmerge merges (the paper's Definition 1, discretised).
+//!
+//! A cell holds an `i16` belief in [-255, 255]: positive = believed free, negative = believed
+//! occupied, 0 = no information; the absolute value is the degree of belief (the paper's
+//! protocol, section 4.2). Cell (i, j) is column i from the left and row j from the bottom
+//! (the ROS convention); its centre is at `origin + ((i + 0.5)·res, (j + 0.5)·res)` metres in
+//! the map's own frame. Grid indices stay inside this module and `metric`; everything public
+//! speaks metres.
+
+pub mod png;
+pub mod ros;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// The strongest belief a cell can hold.
+pub const MAX_BELIEF: i16 = 255;
+
+/// What the paper's preprocessing (section 3) makes of a belief: its sign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum CellClass {
+    /// Positive belief: the cell is believed free (class value 255).
+    Free,
+    /// Negative belief: the cell is believed occupied (class value -255).
+    Occupied,
+    /// Zero: nothing is known of the cell.
+    Unknown,
+}
+
+impl CellClass {
+    /// The class of a belief value.
+    pub fn of(belief: i16) -> CellClass {
+        match belief {
+            b if b > 0 => CellClass::Free,
+            b if b < 0 => CellClass::Occupied,
+            _ => CellClass::Unknown,
+        }
+    }
+
+    /// The belief value the paper assigns the class: 255, -255 or 0.
+    pub fn value(self) -> i16 {
+        match self {
+            CellClass::Free => MAX_BELIEF,
+            CellClass::Occupied => -MAX_BELIEF,
+            CellClass::Unknown => 0,
+        }
+    }
+}
+
+/// Errors building a grid from values that do not describe one.
+#[derive(Debug, Error, PartialEq)]
+#[non_exhaustive]
+pub enum GridError {
+    /// Width or height is zero.
+    #[error("a grid needs at least one cell, got {width} × {height}")]
+    Empty {
+        /// Columns asked for.
+        width: usize,
+        /// Rows asked for.
+        height: usize,
+    },
+    /// The resolution is not a positive finite number.
+    #[error("resolution must be a positive finite number of metres per cell, got {0}")]
+    Resolution(f64),
+    /// The origin has a non-finite coordinate.
+    #[error("origin must be finite, got ({0}, {1})")]
+    Origin(f64, f64),
+    /// The cell vector does not have width × height entries.
+    #[error("a {width} × {height} grid needs {} cells, got {cells}", width * height)]
+    CellCount {
+        /// Columns.
+        width: usize,
+        /// Rows.
+        height: usize,
+        /// Cells supplied.
+        cells: usize,
+    },
+    /// A cell value lies outside [-255, 255].
+    #[error("belief {value} at cell ({i}, {j}) is outside [-255, 255]")]
+    Belief {
+        /// Column.
+        i: usize,
+        /// Row.
+        j: usize,
+        /// The value found.
+        value: i16,
+    },
+}
+
+/// How many cells of each class a grid holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct ClassCounts {
+    /// Cells with positive belief.
+    pub free: usize,
+    /// Cells with negative belief.
+    pub occupied: usize,
+    /// Cells with zero belief.
+    pub unknown: usize,
+}
+
+impl ClassCounts {
+    /// Free plus occupied cells.
+    pub fn known(&self) -> usize {
+        self.free + self.occupied
+    }
+}
+
+/// A grid of beliefs with its resolution and origin; see the module docs for the frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BeliefGrid {
+    width: usize,
+    height: usize,
+    resolution: f64,
+    origin: [f64; 2],
+    /// Row-major from the bottom row: cell (i, j) is `cells[j * width + i]`.
+    cells: Vec<i16>,
+}
+
+impl BeliefGrid {
+    /// An all-unknown grid of `width × height` cells of `resolution` metres, whose lower-left
+    /// corner is at `origin` (metres, in the map's frame).
+    pub fn new(
+        width: usize,
+        height: usize,
+        resolution: f64,
+        origin: [f64; 2],
+    ) -> Result<Self, GridError> {
+        Self::from_cells(width, height, resolution, origin, vec![0; width * height])
+    }
+
+    /// A grid from its cells, row-major from the bottom row (`cells[j * width + i]`).
+    pub fn from_cells(
+        width: usize,
+        height: usize,
+        resolution: f64,
+        origin: [f64; 2],
+        cells: Vec<i16>,
+    ) -> Result<Self, GridError> {
+        if width == 0 || height == 0 {
+            return Err(GridError::Empty { width, height });
+        }
+        if !(resolution.is_finite() && resolution > 0.0) {
+            return Err(GridError::Resolution(resolution));
+        }
+        if !(origin[0].is_finite() && origin[1].is_finite()) {
+            return Err(GridError::Origin(origin[0], origin[1]));
+        }
+        if cells.len() != width * height {
+            return Err(GridError::CellCount {
+                width,
+                height,
+                cells: cells.len(),
+            });
+        }
+        if let Some(k) = cells.iter().position(|v| v.abs() > MAX_BELIEF) {
+            return Err(GridError::Belief {
+                i: k % width,
+                j: k / width,
+                value: cells[k],
+            });
+        }
+        Ok(BeliefGrid {
+            width,
+            height,
+            resolution,
+            origin,
+            cells,
+        })
+    }
+
+    /// Number of columns.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Metres per cell.
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    /// Lower-left corner of cell (0, 0), metres in the map's frame.
+    pub fn origin(&self) -> [f64; 2] {
+        self.origin
+    }
+
+    /// Width and height of the grid, metres.
+    pub fn extent(&self) -> [f64; 2] {
+        [
+            self.width as f64 * self.resolution,
+            self.height as f64 * self.resolution,
+        ]
+    }
+
+    /// All cells, row-major from the bottom row.
+    pub fn cells(&self) -> &[i16] {
+        &self.cells
+    }
+
+    /// The belief of cell (i, j); panics if it is outside the grid.
+    pub fn get(&self, i: usize, j: usize) -> i16 {
+        self.cells[j * self.width + i]
+    }
+
+    /// Sets the belief of cell (i, j), clamped to [-255, 255].
+    pub fn set(&mut self, i: usize, j: usize, belief: i32) {
+        self.cells[j * self.width + i] = clamp_belief(belief);
+    }
+
+    /// Adds `delta` to the belief of cell (i, j), clamped to [-255, 255].
+    pub fn add(&mut self, i: usize, j: usize, delta: i32) {
+        let k = j * self.width + i;
+        self.cells[k] = clamp_belief(self.cells[k] as i32 + delta);
+    }
+
+    /// The class of cell (i, j).
+    pub fn class(&self, i: usize, j: usize) -> CellClass {
+        CellClass::of(self.get(i, j))
+    }
+
+    /// The centre of cell (i, j), metres in the map's frame.
+    pub fn cell_center(&self, i: usize, j: usize) -> [f64; 2] {
+        [
+            self.origin[0] + (i as f64 + 0.5) * self.resolution,
+            self.origin[1] + (j as f64 + 0.5) * self.resolution,
+        ]
+    }
+
+    /// The cell containing point `p` (metres), or `None` outside the grid.
+    pub fn cell_at(&self, p: [f64; 2]) -> Option<(usize, usize)> {
+        let fi = ((p[0] - self.origin[0]) / self.resolution).floor();
+        let fj = ((p[1] - self.origin[1]) / self.resolution).floor();
+        if fi >= 0.0 && fj >= 0.0 && fi < self.width as f64 && fj < self.height as f64 {
+            Some((fi as usize, fj as usize))
+        } else {
+            None
+        }
+    }
+
+    /// Counts of free, occupied and unknown cells.
+    pub fn counts(&self) -> ClassCounts {
+        let mut c = ClassCounts::default();
+        for &v in &self.cells {
+            match CellClass::of(v) {
+                CellClass::Free => c.free += 1,
+                CellClass::Occupied => c.occupied += 1,
+                CellClass::Unknown => c.unknown += 1,
+            }
+        }
+        c
+    }
+
+    /// The cell index range `(i0, j0, i1, j1)` (inclusive) of the known cells, or `None` if
+    /// every cell is unknown.
+    pub fn known_bounds(&self) -> Option<(usize, usize, usize, usize)> {
+        let mut b: Option<(usize, usize, usize, usize)> = None;
+        for j in 0..self.height {
+            let row = &self.cells[j * self.width..(j + 1) * self.width];
+            let (Some(first), Some(last)) = (
+                row.iter().position(|&v| v != 0),
+                row.iter().rposition(|&v| v != 0),
+            ) else {
+                continue;
+            };
+            b = Some(match b {
+                None => (first, j, last, j),
+                Some((i0, j0, i1, _)) => (i0.min(first), j0, i1.max(last), j),
+            });
+        }
+        b
+    }
+
+    /// The sub-grid of columns `i0..i0+w` and rows `j0..j0+h`, in the same metric frame (its
+    /// origin moves with it). `None` if the window does not fit or is empty.
+    pub fn window(&self, i0: usize, j0: usize, w: usize, h: usize) -> Option<BeliefGrid> {
+        if w == 0 || h == 0 || i0 + w > self.width || j0 + h > self.height {
+            return None;
+        }
+        let mut cells = Vec::with_capacity(w * h);
+        for j in j0..j0 + h {
+            cells.extend_from_slice(&self.cells[j * self.width + i0..j * self.width + i0 + w]);
+        }
+        Some(BeliefGrid {
+            width: w,
+            height: h,
+            resolution: self.resolution,
+            origin: [
+                self.origin[0] + i0 as f64 * self.resolution,
+                self.origin[1] + j0 as f64 * self.resolution,
+            ],
+            cells,
+        })
+    }
+
+    /// The grid cropped to the bounding box of its known cells, plus `margin` cells each side
+    /// (as far as the grid reaches), in the same metric frame. `None` if nothing is known.
+    /// Real ROS maps are often 4000 × 4000 cells, nearly all unknown.
+    pub fn crop_to_known(&self, margin: usize) -> Option<BeliefGrid> {
+        let (i0, j0, i1, j1) = self.known_bounds()?;
+        let i0 = i0.saturating_sub(margin);
+        let j0 = j0.saturating_sub(margin);
+        let i1 = (i1 + margin).min(self.width - 1);
+        let j1 = (j1 + margin).min(self.height - 1);
+        self.window(i0, j0, i1 - i0 + 1, j1 - j0 + 1)
+    }
+
+    /// The paper's preprocessing (section 3): every positive belief set to 255 and every
+    /// negative one to -255.
+    pub fn classified(&self) -> BeliefGrid {
+        BeliefGrid {
+            cells: self
+                .cells
+                .iter()
+                .map(|&v| CellClass::of(v).value())
+                .collect(),
+            ..self.clone()
+        }
+    }
+}
+
+/// Clamps a belief to [-255, 255].
+pub fn clamp_belief(v: i32) -> i16 {
+    v.clamp(-(MAX_BELIEF as i32), MAX_BELIEF as i32) as i16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constructor_validates() {
+        assert!(matches!(
+            BeliefGrid::new(0, 3, 0.05, [0.0, 0.0]),
+            Err(GridError::Empty { .. })
+        ));
+        assert!(matches!(
+            BeliefGrid::new(2, 2, f64::NAN, [0.0, 0.0]),
+            Err(GridError::Resolution(_))
+        ));
+        assert!(matches!(
+            BeliefGrid::new(2, 2, -1.0, [0.0, 0.0]),
+            Err(GridError::Resolution(_))
+        ));
+        assert!(matches!(
+            BeliefGrid::from_cells(2, 2, 1.0, [0.0, 0.0], vec![0; 3]),
+            Err(GridError::CellCount { .. })
+        ));
+        assert!(matches!(
+            BeliefGrid::from_cells(2, 1, 1.0, [0.0, 0.0], vec![0, 300]),
+            Err(GridError::Belief { i: 1, j: 0, .. })
+        ));
+    }
+
+    #[test]
+    fn frame_convention_is_ros() {
+        let g = BeliefGrid::new(4, 3, 0.5, [-1.0, 2.0]).unwrap();
+        assert_eq!(g.cell_center(0, 0), [-0.75, 2.25]);
+        assert_eq!(g.cell_center(3, 2), [0.75, 3.25]);
+        assert_eq!(g.cell_at([0.74, 3.2]), Some((3, 2)));
+        assert_eq!(g.cell_at([1.01, 3.2]), None);
+        assert_eq!(g.cell_at([-1.01, 2.2]), None);
+    }
+
+    #[test]
+    fn add_clamps_and_classes_follow_sign() {
+        let mut g = BeliefGrid::new(2, 1, 1.0, [0.0, 0.0]).unwrap();
+        g.add(0, 0, 200);
+        g.add(0, 0, 200);
+        g.add(1, 0, -1000);
+        assert_eq!(g.cells(), &[255, -255]);
+        assert_eq!(g.class(0, 0), CellClass::Free);
+        assert_eq!(g.class(1, 0), CellClass::Occupied);
+        let c = g.counts();
+        assert_eq!((c.free, c.occupied, c.unknown), (1, 1, 0));
+    }
+
+    #[test]
+    fn crop_keeps_metric_frame() {
+        let mut g = BeliefGrid::new(10, 8, 0.1, [1.0, 1.0]).unwrap();
+        g.set(3, 2, 100);
+        g.set(6, 5, -100);
+        let c = g.crop_to_known(0).unwrap();
+        assert_eq!((c.width(), c.height()), (4, 4));
+        assert_eq!(c.get(0, 0), 100);
+        assert_eq!(c.get(3, 3), -100);
+        let p = g.cell_center(6, 5);
+        let q = c.cell_center(3, 3);
+        assert!((p[0] - q[0]).abs() < 1e-12 && (p[1] - q[1]).abs() < 1e-12);
+        let m = g.crop_to_known(100).unwrap();
+        assert_eq!((m.width(), m.height()), (10, 8));
+        assert!(BeliefGrid::new(3, 3, 0.1, [0.0, 0.0])
+            .unwrap()
+            .crop_to_known(1)
+            .is_none());
+    }
+
+    #[test]
+    fn classified_is_plus_minus_255() {
+        let g = BeliefGrid::from_cells(3, 1, 1.0, [0.0, 0.0], vec![3, 0, -7]).unwrap();
+        assert_eq!(g.classified().cells(), &[255, 0, -255]);
+    }
+}

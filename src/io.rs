@@ -1,0 +1,107 @@
+//! Atomic output files: every file mapmerge writes goes through here, so an error never
+//! leaves a half-written output and an input is never overwritten.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors writing an output file.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum OutputError {
+    /// The output would replace one of the inputs.
+    #[error("refusing to write {path}: it is one of the inputs")]
+    WouldOverwriteInput {
+        /// The output path.
+        path: PathBuf,
+    },
+    /// Creating, writing or renaming failed.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The output path.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+}
+
+/// Writes `path` atomically: `fill` writes into a temporary file in the same directory,
+/// which is renamed over `path` only when `fill` succeeded. On error nothing is left behind.
+pub fn write_atomically<E>(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> Result<(), E>,
+) -> Result<(), E>
+where
+    E: From<OutputError>,
+{
+    let io_err = |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".mapmerge-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(io_err)?;
+    {
+        let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
+        fill(&mut buf)?;
+        buf.flush().map_err(io_err)?;
+    }
+    tmp.persist(path).map_err(|e| io_err(e.error))?;
+    Ok(())
+}
+
+/// Fails with [`OutputError::WouldOverwriteInput`] if `output` names the same file as any of
+/// `inputs` (compared after resolving links where the files exist).
+pub fn ensure_not_input(output: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let out = canon(output);
+    if inputs.iter().any(|i| canon(i) == out) {
+        return Err(OutputError::WouldOverwriteInput {
+            path: output.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_fill_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.txt");
+        std::fs::write(&p, "old").unwrap();
+        let r: Result<(), OutputError> = write_atomically(&p, |w| {
+            w.write_all(b"partial").unwrap();
+            Err(OutputError::WouldOverwriteInput { path: p.clone() })
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        write_atomically::<OutputError>(&p, |w| {
+            w.write_all(b"new").map_err(|source| OutputError::Io {
+                path: p.clone(),
+                source,
+            })
+        })
+        .unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+    }
+
+    #[test]
+    fn refuses_to_overwrite_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.yaml");
+        std::fs::write(&a, "x").unwrap();
+        let alias = dir.path().join(".").join("a.yaml");
+        assert!(ensure_not_input(&alias, &[&a]).is_err());
+        assert!(ensure_not_input(&dir.path().join("b.yaml"), &[&a]).is_ok());
+    }
+}

@@ -1,0 +1,7 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod geometry;
+pub mod grid;
+pub mod io;
+pub mod metric;

@@ -1,0 +1,1 @@
+//! Distance maps and the dissimilarity ψ (placeholder).
