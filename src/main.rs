@@ -1,1 +1,149 @@
-fn main() {}
+//! The `mapmerge` command line: parses arguments and calls the library.
+
+use clap::{Args, Parser, Subcommand};
+use mapmerge::geometry::Pose2;
+use mapmerge::grid::ros;
+use mapmerge::metric::{self, DistanceKind};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Merge partial occupancy-grid maps whose relative pose is unknown (Birk & Carpin,
+/// "On Map Merging"), and test the merge in a simulated rescue arena.
+#[derive(Parser)]
+#[command(name = "mapmerge", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Describe a ROS map (map.yaml + image): size, resolution, origin, cell counts.
+    Info(InfoArgs),
+    /// Compute ψ (reference and fast), ω and the overlap of map B at a given pose in map A.
+    Psi(PsiArgs),
+}
+
+#[derive(Args)]
+struct InfoArgs {
+    /// The map's YAML file (ROS map_server format).
+    map: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct PsiArgs {
+    /// Map A (ROS map_server YAML): the reference frame.
+    a: PathBuf,
+    /// Map B (ROS map_server YAML): the map that is moved.
+    b: PathBuf,
+    /// x of the pose of B's frame in A's frame, metres.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    x: f64,
+    /// y of the pose of B's frame in A's frame, metres.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    y: f64,
+    /// Rotation of the pose of B's frame in A's frame, radians (counter-clockwise).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    theta: f64,
+    /// Distance used by ψ: euclidean (default) or manhattan (the paper's md).
+    #[arg(long, value_enum, default_value_t = DistanceArg::Euclidean)]
+    distance: DistanceArg,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum DistanceArg {
+    Euclidean,
+    Manhattan,
+}
+
+impl From<DistanceArg> for DistanceKind {
+    fn from(d: DistanceArg) -> Self {
+        match d {
+            DistanceArg::Euclidean => DistanceKind::Euclidean,
+            DistanceArg::Manhattan => DistanceKind::Manhattan,
+        }
+    }
+}
+
+type CliResult = Result<(), Box<dyn std::error::Error>>;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(a) => info(a),
+        Command::Psi(a) => psi(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("mapmerge: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn info(args: InfoArgs) -> CliResult {
+    let grid = ros::load_map(&args.map)?;
+    let c = grid.counts();
+    let known = grid.known_bounds();
+    if args.json {
+        let v = serde_json::json!({
+            "map": args.map,
+            "width": grid.width(),
+            "height": grid.height(),
+            "resolution": grid.resolution(),
+            "origin": grid.origin(),
+            "free": c.free,
+            "occupied": c.occupied,
+            "unknown": c.unknown,
+            "known_bounds": known.map(|(i0, j0, i1, j1)| [i0, j0, i1, j1]),
+        });
+        println!("{v}");
+    } else {
+        println!("map:        {}", args.map.display());
+        println!(
+            "size:       {} × {} cells ({:.2} m × {:.2} m)",
+            grid.width(),
+            grid.height(),
+            grid.extent()[0],
+            grid.extent()[1]
+        );
+        println!("resolution: {} m/cell", grid.resolution());
+        println!("origin:     ({}, {}) m", grid.origin()[0], grid.origin()[1]);
+        println!("free:       {}", c.free);
+        println!("occupied:   {}", c.occupied);
+        println!("unknown:    {}", c.unknown);
+        if let Some((i0, j0, i1, j1)) = known {
+            println!("known cells span columns {i0}..={i1}, rows {j0}..={j1}");
+        }
+    }
+    Ok(())
+}
+
+fn psi(args: PsiArgs) -> CliResult {
+    let a = ros::load_map(&args.a)?;
+    let b = ros::load_map(&args.b)?;
+    let pose = Pose2::new(args.x, args.y, args.theta);
+    let report = metric::compare(&a, &b, &pose, args.distance.into())?;
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "pose of B in A: x = {} m, y = {} m, θ = {} rad",
+            pose.x, pose.y, pose.theta
+        );
+        println!("ψ reference: {:.6}", report.reference.psi);
+        println!("ψ fast:      {:.6}", report.fast.psi);
+        println!(
+            "ω:           {:.4} over {} cells known in both",
+            report.reference.omega, report.reference.overlap
+        );
+    }
+    Ok(())
+}

@@ -1,1 +1,78 @@
-//! Distance maps and the dissimilarity ψ (placeholder).
+//! The metric stage: distance maps (Algorithm 4 and exact Euclidean) and the dissimilarity ψ
+//! with the acceptance index ω (section 3), as a reference and a fast evaluator.
+
+pub mod distance;
+pub mod psi;
+
+pub use distance::{DistanceKind, DistanceMap};
+pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, ReferencePsi, psi_reference};
+
+use crate::grid::BeliefGrid;
+use thiserror::Error;
+
+/// Why two grids cannot be compared.
+#[derive(Debug, Error, PartialEq)]
+#[non_exhaustive]
+pub enum MetricError {
+    /// The two grids have different cell sizes.
+    #[error(
+        "the maps have different resolutions ({first} m and {second} m per cell); resample one first"
+    )]
+    ResolutionMismatch {
+        /// Map 1's resolution, metres per cell.
+        first: f64,
+        /// Map 2's resolution, metres per cell.
+        second: f64,
+    },
+    /// A grid has no free and no occupied cell.
+    #[error("map {which} has no known cell: there is nothing to match")]
+    NoKnownCells {
+        /// 1 or 2.
+        which: u8,
+    },
+}
+
+/// Checks that two grids can be compared: equal resolution, something known in each.
+pub fn check_pair(m1: &BeliefGrid, m2: &BeliefGrid) -> Result<(), MetricError> {
+    let (a, b) = (m1.resolution(), m2.resolution());
+    if ((a - b) / a).abs() > 1e-9 {
+        return Err(MetricError::ResolutionMismatch {
+            first: a,
+            second: b,
+        });
+    }
+    for (which, m) in [(1, m1), (2, m2)] {
+        if m.counts().known() == 0 {
+            return Err(MetricError::NoKnownCells { which });
+        }
+    }
+    Ok(())
+}
+
+/// ψ by both evaluators, with ω and overlap, at one pose: what `mapmerge psi` prints.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PsiReport {
+    /// The pose of map B's frame in map A's frame.
+    pub pose: crate::geometry::Pose2,
+    /// The distance ψ was computed with.
+    pub distance: DistanceKind,
+    /// The reference evaluation (eq. 2 resampling).
+    pub reference: Evaluation,
+    /// The fast evaluation.
+    pub fast: Evaluation,
+}
+
+/// Evaluates ψ, ω and overlap of `b` at `pose` in `a` with both evaluators.
+pub fn compare(
+    a: &BeliefGrid,
+    b: &BeliefGrid,
+    pose: &crate::geometry::Pose2,
+    distance: DistanceKind,
+) -> Result<PsiReport, MetricError> {
+    Ok(PsiReport {
+        pose: *pose,
+        distance,
+        reference: psi_reference(a, b, pose, distance)?,
+        fast: FastPsi::new(a, b, distance)?.evaluate(pose),
+    })
+}

@@ -1,0 +1,317 @@
+//! Distance maps: for every cell, the distance (in cells) to the nearest cell of one class.
+//!
+//! Two transforms, both linear in the number of cells:
+//! - [`DistanceMap::manhattan`] is the paper's Algorithm 4 (section 3), two raster passes;
+//! - [`DistanceMap::euclidean`] is the exact Euclidean transform of Felzenszwalb and
+//!   Huttenlocher ("Distance Transforms of Sampled Functions", 2012): a lower-envelope-of-
+//!   parabolas pass along the columns, then along the rows.
+
+use crate::grid::{BeliefGrid, CellClass};
+
+/// Which distance between cells a distance map (and so ψ) measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DistanceKind {
+    /// `|Δi| + |Δj|`, the paper's `md` (section 3) and its Algorithm 4.
+    Manhattan,
+    /// `sqrt(Δi² + Δj²)`: isotropic, so ψ does not favour rotations by multiples of 90°.
+    #[default]
+    Euclidean,
+}
+
+impl DistanceKind {
+    /// The distance of an offset of `(di, dj)` cells.
+    pub fn of(self, di: f32, dj: f32) -> f32 {
+        match self {
+            DistanceKind::Manhattan => di.abs() + dj.abs(),
+            DistanceKind::Euclidean => (di * di + dj * dj).sqrt(),
+        }
+    }
+}
+
+/// For every cell of a grid, the distance in cells to the nearest cell of one class;
+/// `f32::INFINITY` everywhere when the grid has no cell of that class.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DistanceMap {
+    width: usize,
+    height: usize,
+    kind: DistanceKind,
+    /// Row-major from the bottom row, like [`BeliefGrid::cells`].
+    values: Vec<f32>,
+}
+
+impl DistanceMap {
+    /// The transform of `kind` for the cells of `class` in `grid`.
+    pub fn of_grid(grid: &BeliefGrid, class: CellClass, kind: DistanceKind) -> DistanceMap {
+        let targets: Vec<bool> = grid
+            .cells()
+            .iter()
+            .map(|&v| CellClass::of(v) == class)
+            .collect();
+        match kind {
+            DistanceKind::Manhattan => Self::manhattan(grid.width(), grid.height(), &targets),
+            DistanceKind::Euclidean => Self::euclidean(grid.width(), grid.height(), &targets),
+        }
+    }
+
+    /// The paper's Algorithm 4: Manhattan distances to the nearest `target` cell by one
+    /// initialisation and two raster passes (forward from the bottom-left, backward from the
+    /// top-right). `targets` is row-major from the bottom row.
+    pub fn manhattan(width: usize, height: usize, targets: &[bool]) -> DistanceMap {
+        assert_eq!(targets.len(), width * height, "targets must cover the grid");
+        const INF: u32 = u32::MAX / 4;
+        // Lines 1-6: 0 on the class, infinity elsewhere.
+        let mut d: Vec<u32> = targets.iter().map(|&t| if t { 0 } else { INF }).collect();
+        // Lines 7-10: forward pass, neighbours (x-1, y) and (x, y-1).
+        for y in 0..height {
+            for x in 0..width {
+                let k = y * width + x;
+                let mut h = INF;
+                if x > 0 {
+                    h = h.min(d[k - 1] + 1);
+                }
+                if y > 0 {
+                    h = h.min(d[k - width] + 1);
+                }
+                d[k] = d[k].min(h);
+            }
+        }
+        // Lines 11-14: backward pass, neighbours (x+1, y) and (x, y+1).
+        for y in (0..height).rev() {
+            for x in (0..width).rev() {
+                let k = y * width + x;
+                let mut h = INF;
+                if x + 1 < width {
+                    h = h.min(d[k + 1] + 1);
+                }
+                if y + 1 < height {
+                    h = h.min(d[k + width] + 1);
+                }
+                d[k] = d[k].min(h);
+            }
+        }
+        let values = d
+            .into_iter()
+            .map(|v| if v >= INF { f32::INFINITY } else { v as f32 })
+            .collect();
+        DistanceMap {
+            width,
+            height,
+            kind: DistanceKind::Manhattan,
+            values,
+        }
+    }
+
+    /// The exact Euclidean distance transform (Felzenszwalb–Huttenlocher), linear time.
+    /// `targets` is row-major from the bottom row.
+    pub fn euclidean(width: usize, height: usize, targets: &[bool]) -> DistanceMap {
+        assert_eq!(targets.len(), width * height, "targets must cover the grid");
+        // Squared distances; a large finite value stands for "no target" so that the
+        // parabola intersections stay finite.
+        const FAR: f64 = 1e20;
+        let mut sq: Vec<f64> = targets.iter().map(|&t| if t { 0.0 } else { FAR }).collect();
+        let n = width.max(height);
+        let mut f = vec![0.0; n];
+        let mut out = vec![0.0; n];
+        let mut v = vec![0usize; n];
+        let mut z = vec![0.0; n + 1];
+        // Columns first.
+        for x in 0..width {
+            for y in 0..height {
+                f[y] = sq[y * width + x];
+            }
+            lower_envelope(&f[..height], &mut out[..height], &mut v, &mut z);
+            for y in 0..height {
+                sq[y * width + x] = out[y];
+            }
+        }
+        // Then rows.
+        for y in 0..height {
+            let row = &mut sq[y * width..(y + 1) * width];
+            f[..width].copy_from_slice(row);
+            lower_envelope(&f[..width], &mut out[..width], &mut v, &mut z);
+            row.copy_from_slice(&out[..width]);
+        }
+        let values = sq
+            .into_iter()
+            .map(|s| {
+                if s >= FAR / 2.0 {
+                    f32::INFINITY
+                } else {
+                    s.sqrt() as f32
+                }
+            })
+            .collect();
+        DistanceMap {
+            width,
+            height,
+            kind: DistanceKind::Euclidean,
+            values,
+        }
+    }
+
+    /// Number of columns.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Number of rows.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Which distance the map holds.
+    pub fn kind(&self) -> DistanceKind {
+        self.kind
+    }
+
+    /// All values, row-major from the bottom row.
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+
+    /// The distance at cell (i, j); panics outside the grid.
+    pub fn get(&self, i: usize, j: usize) -> f32 {
+        self.values[j * self.width + i]
+    }
+
+    /// The distance at any integer cell position, also outside the grid: there it is the
+    /// distance to the nearest edge cell plus that cell's value. For Manhattan distances this
+    /// is exact (the L1 distance to a point of an axis-aligned box splits at the box's edge);
+    /// for Euclidean distances it is an upper bound, tight near the grid.
+    #[inline]
+    pub fn get_extended(&self, i: i64, j: i64) -> f32 {
+        let ci = i.clamp(0, self.width as i64 - 1);
+        let cj = j.clamp(0, self.height as i64 - 1);
+        let base = self.values[cj as usize * self.width + ci as usize];
+        if ci == i && cj == j {
+            base
+        } else {
+            base + self.kind.of((i - ci) as f32, (j - cj) as f32)
+        }
+    }
+}
+
+/// One-dimensional squared-distance transform of `f` into `d` (Felzenszwalb–Huttenlocher,
+/// Algorithm 1): the lower envelope of the parabolas `(q - p)² + f(p)`.
+fn lower_envelope(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        let qf = q as f64;
+        loop {
+            let p = v[k] as f64;
+            let s = ((f[q] + qf * qf) - (f[v[k]] + p * p)) / (2.0 * qf - 2.0 * p);
+            if s <= z[k] && k > 0 {
+                k -= 1;
+                continue;
+            }
+            if s <= z[k] {
+                // k == 0 and the new parabola is lower everywhere.
+                v[0] = q;
+                z[0] = f64::NEG_INFINITY;
+                z[1] = f64::INFINITY;
+            } else {
+                k += 1;
+                v[k] = q;
+                z[k] = s;
+                z[k + 1] = f64::INFINITY;
+            }
+            break;
+        }
+    }
+    k = 0;
+    for (q, dq) in d.iter_mut().enumerate().take(n) {
+        let qf = q as f64;
+        while z[k + 1] < qf {
+            k += 1;
+        }
+        let p = v[k] as f64;
+        *dq = (qf - p) * (qf - p) + f[v[k]];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn brute(width: usize, height: usize, targets: &[bool], kind: DistanceKind) -> Vec<f32> {
+        let mut out = vec![f32::INFINITY; width * height];
+        for j in 0..height {
+            for i in 0..width {
+                for tj in 0..height {
+                    for ti in 0..width {
+                        if targets[tj * width + ti] {
+                            let d = kind.of(i as f32 - ti as f32, j as f32 - tj as f32);
+                            let o = &mut out[j * width + i];
+                            *o = o.min(d);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn grid_strategy() -> impl Strategy<Value = (usize, usize, Vec<bool>)> {
+        (1usize..24, 1usize..24).prop_flat_map(|(w, h)| {
+            (
+                Just(w),
+                Just(h),
+                proptest::collection::vec(proptest::bool::weighted(0.08), w * h),
+            )
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn manhattan_equals_brute_force((w, h, t) in grid_strategy()) {
+            let d = DistanceMap::manhattan(w, h, &t);
+            prop_assert_eq!(d.values(), &brute(w, h, &t, DistanceKind::Manhattan)[..]);
+        }
+
+        #[test]
+        fn euclidean_equals_brute_force((w, h, t) in grid_strategy()) {
+            let d = DistanceMap::euclidean(w, h, &t);
+            let b = brute(w, h, &t, DistanceKind::Euclidean);
+            for (x, y) in d.values().iter().zip(&b) {
+                prop_assert!((x == y) || (x - y).abs() < 1e-4, "{} vs {}", x, y);
+            }
+        }
+
+        #[test]
+        fn extension_is_exact_for_manhattan((w, h, t) in grid_strategy(), i in -6i64..30, j in -6i64..30) {
+            let d = DistanceMap::manhattan(w, h, &t);
+            let mut best = f32::INFINITY;
+            for tj in 0..h {
+                for ti in 0..w {
+                    if t[tj * w + ti] {
+                        best = best.min(((i - ti as i64).abs() + (j - tj as i64).abs()) as f32);
+                    }
+                }
+            }
+            prop_assert_eq!(d.get_extended(i, j), best);
+        }
+    }
+
+    #[test]
+    fn no_target_gives_infinity() {
+        let d = DistanceMap::euclidean(3, 2, &[false; 6]);
+        assert!(d.values().iter().all(|v| v.is_infinite()));
+        let d = DistanceMap::manhattan(3, 2, &[false; 6]);
+        assert!(d.values().iter().all(|v| v.is_infinite()));
+    }
+
+    #[test]
+    fn of_grid_uses_the_class() {
+        let g = BeliefGrid::from_cells(3, 1, 1.0, [0.0, 0.0], vec![-9, 0, 40]).unwrap();
+        let occ = DistanceMap::of_grid(&g, CellClass::Occupied, DistanceKind::Manhattan);
+        let free = DistanceMap::of_grid(&g, CellClass::Free, DistanceKind::Manhattan);
+        assert_eq!(occ.values(), &[0.0, 1.0, 2.0]);
+        assert_eq!(free.values(), &[2.0, 1.0, 0.0]);
+    }
+}

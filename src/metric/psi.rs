@@ -1,0 +1,587 @@
+//! The dissimilarity ψ of the paper's section 3 and the acceptance index ω, in two
+//! evaluators: [`psi_reference`] (the definition taken literally) and [`FastPsi`].
+//!
+//! ψ(m1, m2) = Σ_{c ∈ {free, occupied}} d(m1, m2, c) + d(m2, m1, c), where d(a, b, c) is the
+//! mean, over the cells of class c in a, of the distance (in cells) to the nearest cell of
+//! class c in b. Values are in cells of map 1, comparable with the paper's Table 1.
+//!
+//! **Empty classes.** d(a, b, c) = 0 when a has no cell of class c (there is nothing to
+//! measure), and d(a, b, c) = `w + h` of map 1's grid (the largest Manhattan distance inside
+//! it) when a has cells of class c but b has none. ψ is therefore always finite.
+//!
+//! **The two evaluators.** The reference moves m2 into m1's domain as in eq. 2 (nearest-cell
+//! resampling, what falls outside m1's grid is dropped), computes four distance maps and
+//! sums: O(N·M) per evaluation. The fast evaluator computes the distance maps of both maps
+//! once; an evaluation transforms only known cells, m2's into m1's grid by the pose and m1's
+//! into m2's grid by its inverse, and looks them up:
+//! - an m2 cell that lands off m1's grid is dropped, exactly as in eq. 2;
+//! - an m1 cell that lands off m2's grid is counted with its distance to m2's edge plus the
+//!   distance map at the nearest edge cell ([`DistanceMap::get_extended`]: exact for
+//!   Manhattan distances). Unlike the reference, the fast evaluator lets m1's cells see m2
+//!   cells that lie outside m1's domain, so the two agree (up to resampling) exactly when
+//!   the moved m2 lies inside m1's grid; the tests bound the difference on real and built
+//!   maps.
+
+use super::MetricError;
+use super::distance::{DistanceKind, DistanceMap};
+use crate::geometry::Pose2;
+use crate::grid::{BeliefGrid, CellClass};
+use serde::{Deserialize, Serialize};
+
+/// What one evaluation of a pose yields: ψ, and the acceptance index ω with the number of
+/// cells it was computed from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// The dissimilarity ψ, in cells of map 1.
+    pub psi: f64,
+    /// ω = agr / (agr + dis) over the cells known in both maps (0 when there are none).
+    pub omega: f64,
+    /// The number of cells known in both maps, agr + dis.
+    pub overlap: usize,
+}
+
+/// Anything that scores a pose of map 2 in map 1's frame; the search strategies minimise it.
+pub trait Objective: Sync {
+    /// ψ, ω and overlap at `pose` (the pose of map 2's frame in map 1's frame).
+    fn evaluate(&self, pose: &Pose2) -> Evaluation;
+}
+
+const CLASSES: [CellClass; 2] = [CellClass::Free, CellClass::Occupied];
+
+/// The finite value d(a, b, c) takes when b has no cell of class c.
+fn empty_class_penalty(m1: &BeliefGrid) -> f64 {
+    (m1.width() + m1.height()) as f64
+}
+
+/// The paper's ψ taken literally (section 3 with eq. 2), and ω, at `pose` of m2 in m1.
+/// O(N·M) per call: the oracle for tests, and the ψ reported in Table 1 style.
+pub fn psi_reference(
+    m1: &BeliefGrid,
+    m2: &BeliefGrid,
+    pose: &Pose2,
+    kind: DistanceKind,
+) -> Result<Evaluation, MetricError> {
+    super::check_pair(m1, m2)?;
+    let moved = move_into_domain(m1, m2, pose);
+    let (w, h) = (m1.width(), m1.height());
+    let penalty = empty_class_penalty(m1);
+    let mut psi = 0.0;
+    for class in CLASSES {
+        let in1: Vec<bool> = m1
+            .cells()
+            .iter()
+            .map(|&v| CellClass::of(v) == class)
+            .collect();
+        let in2: Vec<bool> = moved.iter().map(|&v| CellClass::of(v) == class).collect();
+        let d1 = distance_map(w, h, &in1, kind);
+        let d2 = distance_map(w, h, &in2, kind);
+        psi += mean_distance(&in1, &d2, penalty) + mean_distance(&in2, &d1, penalty);
+    }
+    let (mut agree, mut overlap) = (0usize, 0usize);
+    for (&a, &b) in m1.cells().iter().zip(&moved) {
+        if a != 0 && b != 0 {
+            overlap += 1;
+            agree += usize::from((a > 0) == (b > 0));
+        }
+    }
+    Ok(Evaluation {
+        psi,
+        omega: ratio(agree, overlap),
+        overlap,
+    })
+}
+
+/// `T_pose(m2)` on m1's domain (eq. 2): every cell of m1's grid takes the belief of the m2
+/// cell its centre falls in under the inverse pose, or 0 where that is off m2.
+pub fn move_into_domain(m1: &BeliefGrid, m2: &BeliefGrid, pose: &Pose2) -> Vec<i16> {
+    let inv = pose.inverse();
+    let mut out = Vec::with_capacity(m1.width() * m1.height());
+    for j in 0..m1.height() {
+        for i in 0..m1.width() {
+            let q = inv.apply(m1.cell_center(i, j));
+            out.push(m2.cell_at(q).map_or(0, |(a, b)| m2.get(a, b)));
+        }
+    }
+    out
+}
+
+fn distance_map(w: usize, h: usize, targets: &[bool], kind: DistanceKind) -> DistanceMap {
+    match kind {
+        DistanceKind::Manhattan => DistanceMap::manhattan(w, h, targets),
+        DistanceKind::Euclidean => DistanceMap::euclidean(w, h, targets),
+    }
+}
+
+fn mean_distance(from: &[bool], to: &DistanceMap, penalty: f64) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for (&f, &d) in from.iter().zip(to.values()) {
+        if f {
+            sum += d as f64;
+            n += 1;
+        }
+    }
+    match n {
+        0 => 0.0,
+        _ if sum.is_infinite() => penalty,
+        _ => sum / n as f64,
+    }
+}
+
+fn ratio(a: usize, b: usize) -> f64 {
+    if b == 0 { 0.0 } else { a as f64 / b as f64 }
+}
+
+/// A maximal horizontal run of cells of one class: cells (i0..i0+len, j).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// First column.
+    pub i0: u32,
+    /// Row.
+    pub j: u32,
+    /// Number of cells.
+    pub len: u32,
+}
+
+/// The cells of one class of a prepared map, as runs, with the distance map to that class.
+#[derive(Debug, Clone)]
+pub struct ClassCells {
+    /// The class.
+    pub class: CellClass,
+    /// Row runs of the class's cells, bottom row first.
+    pub runs: Vec<Run>,
+    /// Number of cells of the class.
+    pub count: usize,
+    /// Distance (cells) from every cell of the grid to the nearest cell of the class.
+    pub distance: DistanceMap,
+}
+
+/// A map prepared once for fast evaluations: its classes as runs and their distance maps.
+#[derive(Debug, Clone)]
+pub struct PreparedMap {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// Metres per cell.
+    pub resolution: f64,
+    /// Lower-left corner, metres.
+    pub origin: [f64; 2],
+    /// Free cells, then occupied cells.
+    pub classes: [ClassCells; 2],
+    /// The sign of every cell (1 free, -1 occupied, 0 unknown), row-major from the bottom.
+    pub signs: Vec<i8>,
+}
+
+impl PreparedMap {
+    /// Prepares `grid` with distance maps of `kind`.
+    pub fn new(grid: &BeliefGrid, kind: DistanceKind) -> PreparedMap {
+        let prep = |class| {
+            let mut runs = Vec::new();
+            let mut count = 0;
+            for j in 0..grid.height() {
+                let mut i = 0;
+                while i < grid.width() {
+                    if grid.class(i, j) == class {
+                        let i0 = i;
+                        while i < grid.width() && grid.class(i, j) == class {
+                            i += 1;
+                        }
+                        runs.push(Run {
+                            i0: i0 as u32,
+                            j: j as u32,
+                            len: (i - i0) as u32,
+                        });
+                        count += i - i0;
+                    } else {
+                        i += 1;
+                    }
+                }
+            }
+            ClassCells {
+                class,
+                runs,
+                count,
+                distance: DistanceMap::of_grid(grid, class, kind),
+            }
+        };
+        PreparedMap {
+            width: grid.width(),
+            height: grid.height(),
+            resolution: grid.resolution(),
+            origin: grid.origin(),
+            classes: [prep(CellClass::Free), prep(CellClass::Occupied)],
+            signs: grid.cells().iter().map(|&v| v.signum() as i8).collect(),
+        }
+    }
+}
+
+/// Fixed-point scale of the raster walk: 32 fractional bits.
+const FIX: f64 = 4_294_967_296.0;
+
+/// The affine map from `from`'s cell coordinates to `to`'s cell coordinates under `pose`
+/// (the pose of `from`'s frame in `to`'s frame): `u_to = R·u_from + b`, both in cells with
+/// cell (i, j) covering [i, i+1) × [j, j+1).
+#[derive(Debug, Clone, Copy)]
+pub struct CellTransform {
+    /// cos θ.
+    pub cos: f64,
+    /// sin θ.
+    pub sin: f64,
+    /// Offset, cells.
+    pub b: [f64; 2],
+}
+
+impl CellTransform {
+    /// The transform taking `from` cells to `to` cells; resolutions must be equal.
+    pub fn new(from: &PreparedMap, to: &PreparedMap, pose: &Pose2) -> CellTransform {
+        let (sin, cos) = pose.theta.sin_cos();
+        let r = to.resolution;
+        let o = pose.apply(from.origin);
+        CellTransform {
+            cos,
+            sin,
+            b: [(o[0] - to.origin[0]) / r, (o[1] - to.origin[1]) / r],
+        }
+    }
+
+    /// Where the centre of cell (i, j) of `from` lands, in `to`'s cell coordinates.
+    #[inline]
+    pub fn apply(&self, i: f64, j: f64) -> [f64; 2] {
+        let (x, y) = (i + 0.5, j + 0.5);
+        [
+            self.cos * x - self.sin * y + self.b[0],
+            self.sin * x + self.cos * y + self.b[1],
+        ]
+    }
+}
+
+/// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
+/// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
+/// two integer additions per cell.
+#[inline]
+fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
+    let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
+    for run in runs {
+        let u = t.apply(run.i0 as f64, run.j as f64);
+        let mut ux = (u[0] * FIX).floor() as i64;
+        let mut uy = (u[1] * FIX).floor() as i64;
+        for _ in 0..run.len {
+            visit(ux >> 32, uy >> 32);
+            ux += step[0];
+            uy += step[1];
+        }
+    }
+}
+
+/// The fast ψ evaluator: see the module docs for how it differs from the reference.
+#[derive(Debug, Clone)]
+pub struct FastPsi {
+    m1: PreparedMap,
+    m2: PreparedMap,
+    penalty: f64,
+}
+
+impl FastPsi {
+    /// Prepares the pair (distance maps of both, once). Fails if the resolutions differ or a
+    /// map has no known cell.
+    pub fn new(m1: &BeliefGrid, m2: &BeliefGrid, kind: DistanceKind) -> Result<Self, MetricError> {
+        super::check_pair(m1, m2)?;
+        Ok(FastPsi {
+            m1: PreparedMap::new(m1, kind),
+            m2: PreparedMap::new(m2, kind),
+            penalty: empty_class_penalty(m1),
+        })
+    }
+
+    /// Map 1, prepared.
+    pub fn map1(&self) -> &PreparedMap {
+        &self.m1
+    }
+
+    /// Map 2, prepared.
+    pub fn map2(&self) -> &PreparedMap {
+        &self.m2
+    }
+
+    /// The value of an empty class term (see the module docs).
+    pub fn empty_class_penalty(&self) -> f64 {
+        self.penalty
+    }
+
+    fn mean_or_penalty(&self, sum: f64, n: usize, target_count: usize) -> f64 {
+        if n == 0 {
+            0.0
+        } else if target_count == 0 {
+            self.penalty
+        } else {
+            sum / n as f64
+        }
+    }
+}
+
+impl Objective for FastPsi {
+    fn evaluate(&self, pose: &Pose2) -> Evaluation {
+        let (m1, m2) = (&self.m1, &self.m2);
+        let mut psi = 0.0;
+        // m2 → m1: cells off m1's grid are dropped (eq. 2); ω from the same walk.
+        let t21 = CellTransform::new(m2, m1, pose);
+        let (w1, h1) = (m1.width as u64, m1.height as u64);
+        let (mut agree, mut overlap) = (0usize, 0usize);
+        for (c, (from, to)) in m2.classes.iter().zip(&m1.classes).enumerate() {
+            let sign: i8 = if c == 0 { 1 } else { -1 };
+            let dist = to.distance.values();
+            let (mut sum, mut n) = (0.0f64, 0usize);
+            walk_runs(&from.runs, &t21, |i, j| {
+                if (i as u64) < w1 && (j as u64) < h1 {
+                    let k = j as usize * m1.width + i as usize;
+                    sum += dist[k] as f64;
+                    n += 1;
+                    let s = m1.signs[k];
+                    if s != 0 {
+                        overlap += 1;
+                        agree += usize::from(s == sign);
+                    }
+                }
+            });
+            psi += self.mean_or_penalty(sum, n, to.count);
+        }
+        // m1 → m2: every cell counts, off m2's grid by the extended distance.
+        let t12 = CellTransform::new(m1, m2, &pose.inverse());
+        let (w2, h2) = (m2.width as u64, m2.height as u64);
+        for (from, to) in m1.classes.iter().zip(&m2.classes) {
+            let dmap = &to.distance;
+            let dist = dmap.values();
+            let mut sum = 0.0f64;
+            walk_runs(&from.runs, &t12, |i, j| {
+                sum += if (i as u64) < w2 && (j as u64) < h2 {
+                    dist[j as usize * m2.width + i as usize]
+                } else {
+                    dmap.get_extended(i, j)
+                } as f64;
+            });
+            psi += self.mean_or_penalty(sum, from.count, to.count);
+        }
+        Evaluation {
+            psi,
+            omega: ratio(agree, overlap),
+            overlap,
+        }
+    }
+}
+
+/// The reference evaluator as an [`Objective`] (slow: for tests and Table 1 reports).
+#[derive(Debug, Clone)]
+pub struct ReferencePsi {
+    m1: BeliefGrid,
+    m2: BeliefGrid,
+    kind: DistanceKind,
+}
+
+impl ReferencePsi {
+    /// Checks the pair once so that evaluations cannot fail.
+    pub fn new(m1: &BeliefGrid, m2: &BeliefGrid, kind: DistanceKind) -> Result<Self, MetricError> {
+        super::check_pair(m1, m2)?;
+        Ok(ReferencePsi {
+            m1: m1.clone(),
+            m2: m2.clone(),
+            kind,
+        })
+    }
+}
+
+impl Objective for ReferencePsi {
+    fn evaluate(&self, pose: &Pose2) -> Evaluation {
+        psi_reference(&self.m1, &self.m2, pose, self.kind)
+            .expect("the pair was checked when the evaluator was built")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{keep_window, moved_copy, padded, rooms};
+    use std::f64::consts::PI;
+
+    const KINDS: [DistanceKind; 2] = [DistanceKind::Manhattan, DistanceKind::Euclidean];
+
+    #[test]
+    fn psi_of_a_map_with_itself_is_zero() {
+        let m = rooms(60, 50, 0.05, 1);
+        for kind in KINDS {
+            let r = psi_reference(&m, &m, &Pose2::IDENTITY, kind).unwrap();
+            assert_eq!(r.psi, 0.0);
+            assert_eq!((r.omega, r.overlap), (1.0, 60 * 50));
+            let f = FastPsi::new(&m, &m, kind)
+                .unwrap()
+                .evaluate(&Pose2::IDENTITY);
+            assert_eq!(f.psi, 0.0);
+            assert_eq!((f.omega, f.overlap), (1.0, 60 * 50));
+        }
+    }
+
+    #[test]
+    fn psi_is_symmetric() {
+        let a = keep_window(&rooms(60, 60, 0.05, 2), 0, 0, 40, 60);
+        let b = keep_window(&rooms(60, 60, 0.05, 3), 15, 5, 60, 55);
+        for kind in KINDS {
+            let ab = psi_reference(&a, &b, &Pose2::IDENTITY, kind).unwrap().psi;
+            let ba = psi_reference(&b, &a, &Pose2::IDENTITY, kind).unwrap().psi;
+            assert!(ab > 1.0);
+            assert!((ab - ba).abs() < 1e-9, "{ab} vs {ba}");
+            let fab = FastPsi::new(&a, &b, kind)
+                .unwrap()
+                .evaluate(&Pose2::IDENTITY)
+                .psi;
+            let fba = FastPsi::new(&b, &a, kind)
+                .unwrap()
+                .evaluate(&Pose2::IDENTITY)
+                .psi;
+            assert!((fab - fba).abs() < 1e-9, "{fab} vs {fba}");
+        }
+    }
+
+    #[test]
+    fn empty_class_gives_the_documented_finite_value() {
+        let all_free = BeliefGrid::from_cells(4, 3, 0.1, [0.0, 0.0], vec![255; 12]).unwrap();
+        let mut mixed = all_free.clone();
+        mixed.set(1, 1, -255);
+        for kind in KINDS {
+            // d(mixed, all_free, occupied) is the penalty w + h = 7; d(all_free, mixed, free)
+            // is 1/12 (one of 12 free cells is one cell from a free cell); the rest are 0.
+            let expected = 7.0 + 1.0 / 12.0;
+            let r = psi_reference(&mixed, &all_free, &Pose2::IDENTITY, kind).unwrap();
+            assert!((r.psi - expected).abs() < 1e-12, "{}", r.psi);
+            for (a, b) in [(&mixed, &all_free), (&all_free, &mixed)] {
+                let f = FastPsi::new(a, b, kind).unwrap().evaluate(&Pose2::IDENTITY);
+                assert!((f.psi - expected).abs() < 1e-12, "{}", f.psi);
+            }
+        }
+        let unknown = BeliefGrid::new(4, 3, 0.1, [0.0, 0.0]).unwrap();
+        assert_eq!(
+            FastPsi::new(&mixed, &unknown, DistanceKind::Euclidean).unwrap_err(),
+            MetricError::NoKnownCells { which: 2 }
+        );
+        let coarse = BeliefGrid::from_cells(4, 3, 0.2, [0.0, 0.0], vec![255; 12]).unwrap();
+        assert!(matches!(
+            psi_reference(&mixed, &coarse, &Pose2::IDENTITY, DistanceKind::Euclidean),
+            Err(MetricError::ResolutionMismatch { .. })
+        ));
+    }
+
+    /// A lattice of poses around `truth`: ±`n` cells by 1 cell, ±`r` steps of `step` rad.
+    fn lattice(truth: &Pose2, res: f64, n: i32, r: i32, step: f64) -> Vec<Pose2> {
+        let mut out = Vec::new();
+        for a in -r..=r {
+            for dx in -n..=n {
+                for dy in -n..=n {
+                    out.push(Pose2::new(
+                        truth.x + dx as f64 * res,
+                        truth.y + dy as f64 * res,
+                        truth.theta + a as f64 * step,
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    fn argmin(o: &dyn Objective, poses: &[Pose2]) -> (Pose2, f64) {
+        poses
+            .iter()
+            .map(|p| (*p, o.evaluate(p).psi))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap()
+    }
+
+    #[test]
+    fn psi_is_minimal_at_the_true_pose_of_a_moved_copy() {
+        let res = 0.05;
+        // Unknown all around, so that the moved copy keeps every known cell.
+        let world = padded(&rooms(90, 80, res, 7), 30);
+        let truth = Pose2::new(0.35, -0.2, 25f64.to_radians());
+        let copy = moved_copy(&world, &truth).crop_to_known(0).unwrap();
+        let poses = lattice(&truth, res, 3, 3, 2f64.to_radians());
+        for kind in KINDS {
+            let reference = ReferencePsi::new(&world, &copy, kind).unwrap();
+            let fast = FastPsi::new(&world, &copy, kind).unwrap();
+            for o in [&reference as &dyn Objective, &fast] {
+                let (best, _) = argmin(o, &poses);
+                assert!(
+                    best.translation_distance(&truth) < 1e-9,
+                    "{kind:?} {best:?}"
+                );
+                assert!(best.rotation_distance(&truth) < 1e-9, "{kind:?} {best:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_tracks_the_reference_on_partial_views() {
+        let res = 0.05;
+        let world = rooms(90, 80, res, 7);
+        // Two partial views of one world, the second seen from a moved frame.
+        let truth = Pose2::new(0.35, -0.2, 25f64.to_radians());
+        let m1 = keep_window(&world, 0, 0, 60, 80);
+        let m2 = keep_window(&moved_copy(&world, &truth), 20, 0, 90, 80)
+            .crop_to_known(0)
+            .unwrap();
+        let poses = lattice(&truth, res, 3, 3, 2f64.to_radians());
+        for kind in KINDS {
+            let reference = ReferencePsi::new(&m1, &m2, kind).unwrap();
+            let fast = FastPsi::new(&m1, &m2, kind).unwrap();
+            // The same best pose on the lattice, within 2 cells of the truth (ψ of partial
+            // maps favours a little more overlap than the truth has).
+            let (best_ref, _) = argmin(&reference, &poses);
+            let (best_fast, _) = argmin(&fast, &poses);
+            assert_eq!(best_ref, best_fast, "{kind:?}");
+            assert!(best_ref.translation_distance(&truth) <= 2.0 * res + 1e-9);
+            // The documented bound: where the moved m2 lies inside m1's grid the two agree up
+            // to resampling; here (partial views, part of m2 off m1) within 25 %.
+            for p in poses.iter().step_by(7) {
+                let (r, f) = (reference.evaluate(p), fast.evaluate(p));
+                let rel = (r.psi - f.psi).abs() / r.psi.max(1e-9);
+                assert!(
+                    rel < 0.25,
+                    "{kind:?} at {p:?}: reference {} fast {}",
+                    r.psi,
+                    f.psi
+                );
+                assert!((r.omega - f.omega).abs() < 0.05);
+            }
+        }
+    }
+
+    #[test]
+    fn fast_equals_reference_for_translations_by_whole_cells() {
+        // With θ = 0 and whole-cell shifts nearest-cell resampling is exact, so the two
+        // evaluators agree exactly (Manhattan) where m2 stays inside m1's grid.
+        let res = 0.1;
+        let m1 = rooms(50, 40, res, 11);
+        let m2 = keep_window(&m1, 10, 10, 40, 30).crop_to_known(0).unwrap();
+        for kind in KINDS {
+            let reference = ReferencePsi::new(&m1, &m2, kind).unwrap();
+            let fast = FastPsi::new(&m1, &m2, kind).unwrap();
+            for (dx, dy) in [(0, 0), (3, -2), (-5, 4), (9, 9)] {
+                let p = Pose2::new(dx as f64 * res, dy as f64 * res, 0.0);
+                let (r, f) = (reference.evaluate(&p), fast.evaluate(&p));
+                assert_eq!(r.overlap, f.overlap);
+                match kind {
+                    DistanceKind::Manhattan => {
+                        assert!(
+                            (r.psi - f.psi).abs() < 1e-9,
+                            "{dx},{dy}: {} vs {}",
+                            r.psi,
+                            f.psi
+                        )
+                    }
+                    // Off m2's grid the Euclidean extension is an upper bound.
+                    DistanceKind::Euclidean => {
+                        assert!(f.psi >= r.psi - 1e-9 && f.psi < 1.25 * r.psi + 1e-9)
+                    }
+                }
+            }
+            let half_turn = Pose2::new(0.0, 0.0, PI);
+            assert!(fast.evaluate(&half_turn).psi > fast.evaluate(&Pose2::IDENTITY).psi);
+        }
+    }
+}

@@ -1,0 +1,311 @@
+//! The search stage: strategies that find the pose of map 2 in map 1's frame minimising ψ
+//! (the paper's section 2), one strategy per file, behind one interface.
+//!
+//! **The search space.** The paper searches S = [−N, N] × [−M, M] × [0, 2π). We search the
+//! same space in a parametrisation that decouples rotation from translation: a candidate is
+//! `(cx, cy, θ)`, the place (metres, map 1's frame) where the centre of map 2's known cells
+//! lands and the rotation about that centre. [`SearchSpace::for_maps`] bounds `(cx, cy)` by
+//! map 1's known cells grown by the radius of map 2's known cells, so every placement in which
+//! the two maps' known cells can touch is inside; for two 200 × 200 maps at 1 cell × 1 cell ×
+//! 4° this is the paper's 14.4 M-pose lattice.
+
+use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
+use crate::metric::{Evaluation, Objective};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// The box of candidates `(cx, cy, θ)`; see the module docs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SearchSpace {
+    /// The centre of map 2's known cells in map 2's frame, metres: the rotation centre.
+    pub pivot: [f64; 2],
+    /// Range of `cx`, metres in map 1's frame.
+    pub x: [f64; 2],
+    /// Range of `cy`, metres in map 1's frame.
+    pub y: [f64; 2],
+    /// Range of θ, radians (normally `[0, 2π)`).
+    pub theta: [f64; 2],
+    /// The cell size of the maps, metres: the natural translation step.
+    pub resolution: f64,
+}
+
+impl SearchSpace {
+    /// The space of every placement of `m2` whose known cells can touch those of `m1`, over
+    /// all rotations.
+    pub fn for_maps(m1: &BeliefGrid, m2: &BeliefGrid) -> SearchSpace {
+        let (lo1, hi1) = known_box(m1);
+        let (lo2, hi2) = known_box(m2);
+        let pivot = [(lo2[0] + hi2[0]) / 2.0, (lo2[1] + hi2[1]) / 2.0];
+        let radius = ((hi2[0] - lo2[0]).powi(2) + (hi2[1] - lo2[1]).powi(2)).sqrt() / 2.0;
+        SearchSpace {
+            pivot,
+            x: [lo1[0] - radius, hi1[0] + radius],
+            y: [lo1[1] - radius, hi1[1] + radius],
+            theta: [0.0, 2.0 * PI],
+            resolution: m1.resolution(),
+        }
+    }
+
+    /// The pose of map 2 in map 1 for the candidate `(cx, cy, θ)`: map 2's pivot lands on
+    /// `(cx, cy)` after a rotation by θ about it.
+    pub fn pose(&self, cx: f64, cy: f64, theta: f64) -> Pose2 {
+        let r = Pose2::new(0.0, 0.0, theta).rotate(self.pivot);
+        Pose2::new(cx - r[0], cy - r[1], theta)
+    }
+
+    /// The candidate `(cx, cy, θ)` of a pose (inverse of [`SearchSpace::pose`]).
+    pub fn candidate(&self, pose: &Pose2) -> [f64; 3] {
+        let c = pose.apply(self.pivot);
+        [c[0], c[1], pose.theta]
+    }
+
+    /// Whether `(cx, cy)` lies in the translation box (θ wraps, so any θ is inside).
+    pub fn contains(&self, cx: f64, cy: f64) -> bool {
+        (self.x[0]..=self.x[1]).contains(&cx) && (self.y[0]..=self.y[1]).contains(&cy)
+    }
+}
+
+/// Lower-left and upper-right corners (metres) of the known cells; the whole grid if none.
+fn known_box(g: &BeliefGrid) -> ([f64; 2], [f64; 2]) {
+    let (i0, j0, i1, j1) = g
+        .known_bounds()
+        .unwrap_or((0, 0, g.width() - 1, g.height() - 1));
+    let r = g.resolution();
+    let o = g.origin();
+    (
+        [o[0] + i0 as f64 * r, o[1] + j0 as f64 * r],
+        [o[0] + (i1 + 1) as f64 * r, o[1] + (j1 + 1) as f64 * r],
+    )
+}
+
+/// Sees every candidate a strategy evaluates, in order (for plots and rerun recordings).
+pub trait SearchObserver {
+    /// Called after evaluation number `k` (0-based) of `pose`, with the best so far.
+    fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored);
+}
+
+/// A pose with its evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Scored {
+    /// The pose of map 2 in map 1.
+    pub pose: Pose2,
+    /// ψ, ω and overlap there.
+    pub evaluation: Evaluation,
+}
+
+/// What a search asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchRequest {
+    /// Where to search.
+    pub space: SearchSpace,
+    /// At most this many ψ evaluations (the paper compares strategies at 2000).
+    pub budget: usize,
+    /// Seed of the strategy's portable generator (ChaCha8): same seed, same run.
+    pub seed: u64,
+}
+
+/// What a search found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SearchResult {
+    /// The best pose found and its evaluation.
+    pub best: Scored,
+    /// ψ evaluations used.
+    pub evaluations: usize,
+    /// The evaluation number (1-based) at which the final best was found.
+    pub found_at: usize,
+    /// Best ψ so far after each improvement: `(evaluation number, ψ)`.
+    pub trace: Vec<(usize, f64)>,
+    /// ψ of the best pose far from the winner minus the winner's ψ, where the strategy knows
+    /// it (branch-and-bound): a small margin means an ambiguous match.
+    pub runner_up_margin: Option<f64>,
+}
+
+/// Counts evaluations, keeps the best and the trace, and feeds the observer: every strategy
+/// evaluates through one of these so that budgets and traces mean the same everywhere.
+pub struct Evaluator<'a, 'o> {
+    objective: &'a dyn Objective,
+    observer: Option<&'o mut dyn SearchObserver>,
+    budget: usize,
+    used: usize,
+    best: Option<Scored>,
+    found_at: usize,
+    trace: Vec<(usize, f64)>,
+}
+
+impl<'a, 'o> Evaluator<'a, 'o> {
+    /// An evaluator of `objective` allowing `budget` evaluations.
+    pub fn new(
+        objective: &'a dyn Objective,
+        budget: usize,
+        observer: Option<&'o mut dyn SearchObserver>,
+    ) -> Self {
+        Evaluator {
+            objective,
+            observer,
+            budget,
+            used: 0,
+            best: None,
+            found_at: 0,
+            trace: Vec::new(),
+        }
+    }
+
+    /// Evaluations left.
+    pub fn remaining(&self) -> usize {
+        self.budget - self.used
+    }
+
+    /// Evaluations used so far.
+    pub fn used(&self) -> usize {
+        self.used
+    }
+
+    /// The best so far.
+    pub fn best(&self) -> Option<&Scored> {
+        self.best.as_ref()
+    }
+
+    /// Evaluates `pose` (θ wrapped), or `None` when the budget is spent.
+    pub fn evaluate(&mut self, pose: Pose2) -> Option<Evaluation> {
+        if self.used >= self.budget {
+            return None;
+        }
+        let pose = pose.normalized();
+        let e = self.objective.evaluate(&pose);
+        self.record(pose, e);
+        Some(e)
+    }
+
+    /// Records an evaluation made elsewhere (e.g. in parallel) as if made here; it counts
+    /// against the budget like any other.
+    pub fn record(&mut self, pose: Pose2, e: Evaluation) {
+        self.used += 1;
+        if self.best.is_none_or(|b| e.psi < b.evaluation.psi) {
+            self.best = Some(Scored {
+                pose,
+                evaluation: e,
+            });
+            self.found_at = self.used;
+            self.trace.push((self.used, e.psi));
+        }
+        if let (Some(o), Some(b)) = (self.observer.as_deref_mut(), self.best.as_ref()) {
+            o.candidate(self.used - 1, &pose, &e, b);
+        }
+    }
+
+    /// The result; `None` if nothing was evaluated.
+    pub fn finish(self, runner_up_margin: Option<f64>) -> Option<SearchResult> {
+        Some(SearchResult {
+            best: self.best?,
+            evaluations: self.used,
+            found_at: self.found_at,
+            trace: self.trace,
+            runner_up_margin,
+        })
+    }
+}
+
+pub mod adaptive_walk;
+pub mod annealing;
+pub mod branch_and_bound;
+pub mod brute_force;
+pub mod hill_climb;
+pub mod random_walk;
+
+/// One merging problem: the two maps, the objective to minimise and where to search.
+#[derive(Clone, Copy)]
+pub struct Problem<'a> {
+    /// Map 1, the reference frame.
+    pub m1: &'a BeliefGrid,
+    /// Map 2, the map that is moved.
+    pub m2: &'a BeliefGrid,
+    /// ψ reference, ψ fast or another evaluator.
+    pub objective: &'a dyn Objective,
+}
+
+/// The strategies, by their command-line names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// The paper's adaptive Gaussian random walk (Algorithm 1, definitions 5–7).
+    AdaptiveWalk,
+    /// Gaussian random walk with fixed μ, Σ and random-selector probability.
+    RandomWalk,
+    /// Multi-point hill climbing (Algorithm 2).
+    HillClimb,
+    /// Simulated annealing (Algorithm 3).
+    Annealing,
+    /// Every pose of a lattice (1 cell × 1 cell × 4° in the paper), in parallel.
+    BruteForce,
+    /// Exact branch-and-bound over a pose lattice, refined below it.
+    BranchAndBound,
+}
+
+impl Algorithm {
+    /// Every strategy, in the order of the paper's Table 1, then branch-and-bound.
+    pub const ALL: [Algorithm; 6] = [
+        Algorithm::BruteForce,
+        Algorithm::HillClimb,
+        Algorithm::Annealing,
+        Algorithm::RandomWalk,
+        Algorithm::AdaptiveWalk,
+        Algorithm::BranchAndBound,
+    ];
+
+    /// The command-line name (`adaptive-walk`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::AdaptiveWalk => "adaptive-walk",
+            Algorithm::RandomWalk => "random-walk",
+            Algorithm::HillClimb => "hill-climb",
+            Algorithm::Annealing => "annealing",
+            Algorithm::BruteForce => "brute-force",
+            Algorithm::BranchAndBound => "branch-and-bound",
+        }
+    }
+
+    /// Whether runs with different seeds can differ.
+    pub fn is_stochastic(self) -> bool {
+        !matches!(self, Algorithm::BruteForce | Algorithm::BranchAndBound)
+    }
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Algorithm::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Algorithm::ALL.iter().map(|a| a.name()).collect();
+                format!(
+                    "unknown algorithm '{s}', expected one of {}",
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+/// Runs `algorithm` on `problem` with each strategy's default options.
+pub fn search(
+    algorithm: Algorithm,
+    problem: &Problem,
+    request: &SearchRequest,
+    observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    match algorithm {
+        Algorithm::AdaptiveWalk => adaptive_walk::search(problem, request, observer),
+        Algorithm::RandomWalk => random_walk::search(problem, request, observer),
+        Algorithm::HillClimb => hill_climb::search(problem, request, observer),
+        Algorithm::Annealing => annealing::search(problem, request, observer),
+        Algorithm::BruteForce => brute_force::search(problem, request, observer),
+        Algorithm::BranchAndBound => branch_and_bound::search(problem, request, observer),
+    }
+}
