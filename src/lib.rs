@@ -5,5 +5,6 @@ pub mod geometry;
 pub mod grid;
 pub mod io;
 pub mod metric;
+pub mod record;
 pub mod search;
 pub mod synthetic;

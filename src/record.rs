@@ -1,0 +1,414 @@
+//! Rerun recordings (`.rrd`): the arena, the robots, their maps growing, the search and the
+//! result, laid out by a blueprint. The recorder only observes: nothing depends on it, and a
+//! run without one costs nothing.
+//!
+//! Entity layout (all in metres, in the world frame where a world exists, else in map 1's):
+//! - `world/walls` — obstacle outlines; `world/<robot>/true`, `world/<robot>/odometry` —
+//!   trajectories; `world/<robot>/pose`, `world/<robot>/scan` — the pose and laser hits now;
+//! - `maps/<robot>` — each partial map, as a `GridMap` placed by its true frame pose;
+//! - `search/<pair>/candidate` (2D) and `search/<pair>/psi/{current,best}` (time series) on
+//!   the `search_step` timeline (the paper's Fig. 6d);
+//! - `result/merged`, `result/overlay`, `result/true_pose`, `result/found_pose`,
+//!   `result/summary`.
+
+use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
+use crate::metric::Evaluation;
+use crate::search::{Scored, SearchObserver};
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextDocumentView, TimeSeriesView,
+    Vertical,
+};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors writing a recording.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// The rerun SDK refused to create or write the file.
+    #[error("cannot write recording {path}: {message}")]
+    Rerun {
+        /// The `.rrd` path.
+        path: PathBuf,
+        /// What rerun said.
+        message: String,
+    },
+}
+
+/// Colours of robots / maps, in order (the same palette as the overlay PNGs).
+pub const PALETTE: [[u8; 3]; 6] = [
+    [230, 60, 40],
+    [40, 110, 230],
+    [40, 170, 70],
+    [240, 150, 20],
+    [150, 70, 200],
+    [20, 180, 190],
+];
+
+/// A recording being written; finish it with [`Recorder::finish`] so the footer is written.
+pub struct Recorder {
+    rec: rerun::RecordingStream,
+    path: PathBuf,
+    /// The temporary file rerun writes; renamed to `path` by `finish`.
+    tmp: PathBuf,
+}
+
+impl Recorder {
+    /// Starts a recording saved to `path` with mapmerge's blueprint. The file appears only
+    /// when the recording is finished (written to a temporary name, then renamed).
+    pub fn create(path: &Path) -> Result<Recorder, RecordError> {
+        let tmp = path.with_extension("rrd.partial");
+        let rec = rerun::RecordingStreamBuilder::new("mapmerge")
+            .with_blueprint(blueprint())
+            .save(&tmp)
+            .map_err(|e| RecordError::Rerun {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        Ok(Recorder {
+            rec,
+            path: path.to_path_buf(),
+            tmp,
+        })
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> RecordError {
+        RecordError::Rerun {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
+    }
+
+    /// The underlying stream, for callers that log more.
+    pub fn stream(&self) -> &rerun::RecordingStream {
+        &self.rec
+    }
+
+    /// Sets the simulated time for what is logged next, seconds.
+    pub fn set_sim_time(&self, t: f64) {
+        self.rec.set_duration_secs("sim_time", t);
+    }
+
+    /// Logs obstacle outlines (closed or open polylines, metres) once, statically.
+    pub fn log_walls(&self, outlines: &[Vec<[f64; 2]>]) -> Result<(), RecordError> {
+        let strips: Vec<Vec<[f32; 2]>> = outlines.iter().map(|o| to_f32(o)).collect();
+        self.rec
+            .log_static(
+                "world/walls",
+                &rerun::LineStrips2D::new(strips)
+                    .with_radii([0.02])
+                    .with_colors([rerun::Color::from_rgb(90, 90, 90)]),
+            )
+            .map_err(|e| self.err(e))
+    }
+
+    /// Logs a robot at the current sim time: true pose, estimated pose (world frame), the laser
+    /// hits (world frame).
+    pub fn log_robot(
+        &self,
+        robot: usize,
+        name: &str,
+        true_pose: &Pose2,
+        estimated_pose: &Pose2,
+        scan_world: &[[f64; 2]],
+    ) -> Result<(), RecordError> {
+        let c = color(robot);
+        let heading = |p: &Pose2| {
+            let d = p.rotate([0.3, 0.0]);
+            [d[0] as f32, d[1] as f32]
+        };
+        self.rec
+            .log(
+                format!("world/{name}/pose"),
+                &rerun::Arrows2D::from_vectors([heading(true_pose), heading(estimated_pose)])
+                    .with_origins([xy(true_pose), xy(estimated_pose)])
+                    .with_colors([c, rerun::Color::from_rgb(120, 120, 120)])
+                    .with_labels([format!("{name} (true)"), format!("{name} (odometry)")]),
+            )
+            .map_err(|e| self.err(e))?;
+        self.rec
+            .log(
+                format!("world/{name}/scan"),
+                &rerun::Points2D::new(to_f32(scan_world))
+                    .with_radii([0.025])
+                    .with_colors([c]),
+            )
+            .map_err(|e| self.err(e))
+    }
+
+    /// Logs a robot's true and odometry trajectories so far (world frame).
+    pub fn log_trajectories(
+        &self,
+        robot: usize,
+        name: &str,
+        true_path: &[[f64; 2]],
+        odometry_path: &[[f64; 2]],
+    ) -> Result<(), RecordError> {
+        let c = color(robot);
+        for (leaf, path, col, r) in [
+            ("true", true_path, c, 0.02),
+            (
+                "odometry",
+                odometry_path,
+                rerun::Color::from_rgb(130, 130, 130),
+                0.015,
+            ),
+        ] {
+            self.rec
+                .log(
+                    format!("world/{name}/{leaf}"),
+                    &rerun::LineStrips2D::new([to_f32(path)])
+                        .with_radii([r])
+                        .with_colors([col]),
+                )
+                .map_err(|e| self.err(e))?;
+        }
+        Ok(())
+    }
+
+    /// Logs a belief grid as a `GridMap` at `entity`, its frame placed by `frame_pose`.
+    pub fn log_grid(
+        &self,
+        entity: &str,
+        grid: &BeliefGrid,
+        frame_pose: &Pose2,
+    ) -> Result<(), RecordError> {
+        let corner = frame_pose.apply(grid.origin());
+        let cells: Vec<u8> = grid.cells().iter().map(|&b| ros_occupancy(b)).collect();
+        let format = rerun::components::ImageFormat::from_color_model(
+            [grid.width() as u32, grid.height() as u32],
+            rerun::ColorModel::L,
+            rerun::ChannelDatatype::U8,
+        );
+        let map = rerun::GridMap::new(cells, format, grid.resolution() as f32)
+            .with_translation([corner[0] as f32, corner[1] as f32, 0.0])
+            .with_rotation_axis_angle(rerun::RotationAxisAngle::new(
+                [0.0, 0.0, 1.0],
+                rerun::Angle::from_radians(frame_pose.theta as f32),
+            ))
+            .with_colormap(rerun::components::Colormap::RvizMap);
+        self.rec.log(entity, &map).map_err(|e| self.err(e))
+    }
+
+    /// Logs an RGB picture (e.g. an overlay PNG's pixels) at `entity`.
+    pub fn log_image(&self, entity: &str, image: &image::RgbImage) -> Result<(), RecordError> {
+        self.rec
+            .log(
+                entity,
+                &rerun::Image::from_rgb24(image.as_raw().clone(), [image.width(), image.height()]),
+            )
+            .map_err(|e| self.err(e))
+    }
+
+    /// Logs poses as labelled arrows at `entity` (e.g. the true against the recovered pose).
+    pub fn log_poses(
+        &self,
+        entity: &str,
+        poses: &[(Pose2, String)],
+        robot: usize,
+    ) -> Result<(), RecordError> {
+        let c = color(robot);
+        let vectors: Vec<[f32; 2]> = poses
+            .iter()
+            .map(|(p, _)| {
+                let d = p.rotate([0.5, 0.0]);
+                [d[0] as f32, d[1] as f32]
+            })
+            .collect();
+        self.rec
+            .log(
+                entity,
+                &rerun::Arrows2D::from_vectors(vectors)
+                    .with_origins(poses.iter().map(|(p, _)| xy(p)))
+                    .with_labels(poses.iter().map(|(_, l)| l.clone()))
+                    .with_colors([c]),
+            )
+            .map_err(|e| self.err(e))
+    }
+
+    /// Logs a Markdown text document at `entity`.
+    pub fn log_markdown(&self, entity: &str, markdown: &str) -> Result<(), RecordError> {
+        self.rec
+            .log_static(entity, &rerun::TextDocument::from_markdown(markdown))
+            .map_err(|e| self.err(e))
+    }
+
+    /// A search observer logging every candidate of the search of `pair` on the
+    /// `search_step` timeline.
+    pub fn search_observer(&self, pair: &str) -> SearchRecorder<'_> {
+        let base = format!("search/{pair}");
+        let _ = self.rec.log_static(
+            format!("{base}/psi/current"),
+            &rerun::SeriesLines::new().with_names(["ψ current"]),
+        );
+        let _ = self.rec.log_static(
+            format!("{base}/psi/best"),
+            &rerun::SeriesLines::new().with_names(["ψ best"]),
+        );
+        SearchRecorder {
+            recorder: self,
+            base,
+            failed: None,
+        }
+    }
+
+    /// Flushes and closes the recording, then moves it to its final path.
+    pub fn finish(self) -> Result<PathBuf, RecordError> {
+        self.rec.flush_blocking().map_err(|e| self.err(e))?;
+        let Recorder { rec, path, tmp } = self;
+        drop(rec);
+        std::fs::rename(&tmp, &path).map_err(|e| RecordError::Rerun {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        Ok(path)
+    }
+}
+
+/// Records a search: see [`Recorder::search_observer`].
+pub struct SearchRecorder<'a> {
+    recorder: &'a Recorder,
+    base: String,
+    failed: Option<RecordError>,
+}
+
+impl SearchRecorder<'_> {
+    /// The first logging error, if any (observers cannot return errors).
+    pub fn error(self) -> Option<RecordError> {
+        self.failed
+    }
+}
+
+impl SearchObserver for SearchRecorder<'_> {
+    fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored) {
+        if self.failed.is_some() {
+            return;
+        }
+        let rec = &self.recorder.rec;
+        rec.set_time_sequence("search_step", k as i64);
+        let r = rec
+            .log(
+                format!("{}/psi/current", self.base),
+                &rerun::Scalars::single(evaluation.psi),
+            )
+            .and_then(|_| {
+                rec.log(
+                    format!("{}/psi/best", self.base),
+                    &rerun::Scalars::single(best.evaluation.psi),
+                )
+            })
+            .and_then(|_| {
+                rec.log(
+                    format!("{}/candidate", self.base),
+                    &rerun::Points2D::new([xy(pose), xy(&best.pose)])
+                        .with_radii([0.04, 0.08])
+                        .with_colors([
+                            rerun::Color::from_rgb(160, 160, 160),
+                            rerun::Color::from_rgb(230, 60, 40),
+                        ]),
+                )
+            });
+        if let Err(e) = r {
+            self.failed = Some(self.recorder.err(e));
+        }
+    }
+}
+
+/// The layout: world and maps side by side, the search's ψ below, the result and summary.
+fn blueprint() -> Blueprint {
+    let views: Vec<ContainerLike> = vec![
+        Vertical::new([
+            Spatial2DView::new("World: walls, robots, scans")
+                .with_origin("/world")
+                .into(),
+            Spatial2DView::new("Partial maps (true frames)")
+                .with_origin("/maps")
+                .into(),
+        ])
+        .into(),
+        Vertical::new([
+            TimeSeriesView::new("ψ during the search (Fig. 6d)")
+                .with_origin("/search")
+                .into(),
+            Spatial2DView::new("Search candidates")
+                .with_origin("/search")
+                .into(),
+        ])
+        .into(),
+        Vertical::new([
+            Spatial2DView::new("Result").with_origin("/result").into(),
+            TextDocumentView::new("Summary")
+                .with_origin("/result/summary")
+                .into(),
+        ])
+        .into(),
+    ];
+    Blueprint::new(Horizontal::new(views))
+}
+
+/// ROS `OccupancyGrid` value of a belief: 0 free … 100 occupied, 255 (-1) unknown.
+fn ros_occupancy(belief: i16) -> u8 {
+    if belief == 0 {
+        255
+    } else {
+        ((255 - belief as i32) * 100 / 510) as u8
+    }
+}
+
+fn color(k: usize) -> rerun::Color {
+    let [r, g, b] = PALETTE[k % PALETTE.len()];
+    rerun::Color::from_rgb(r, g, b)
+}
+
+fn xy(p: &Pose2) -> [f32; 2] {
+    [p.x as f32, p.y as f32]
+}
+
+fn to_f32(points: &[[f64; 2]]) -> Vec<[f32; 2]> {
+    points.iter().map(|p| [p[0] as f32, p[1] as f32]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::SearchObserver;
+
+    #[test]
+    fn occupancy_values_follow_ros() {
+        assert_eq!(ros_occupancy(0), 255);
+        assert_eq!(ros_occupancy(255), 0);
+        assert_eq!(ros_occupancy(-255), 100);
+        assert_eq!(ros_occupancy(1), 49);
+    }
+
+    #[test]
+    fn writes_a_recording_with_every_kind_of_entity() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.rrd");
+        let rec = Recorder::create(&path).unwrap();
+        assert!(!path.exists(), "the file appears only when finished");
+        rec.log_walls(&[vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]])
+            .unwrap();
+        rec.set_sim_time(0.5);
+        let p = Pose2::new(0.2, 0.3, 0.4);
+        rec.log_robot(0, "r0", &p, &p, &[[0.5, 0.5]]).unwrap();
+        rec.log_trajectories(0, "r0", &[[0.0, 0.0], [0.2, 0.3]], &[[0.0, 0.0]])
+            .unwrap();
+        let g = crate::synthetic::rooms(30, 20, 0.05, 1);
+        rec.log_grid("maps/r0", &g, &p).unwrap();
+        let mut obs = rec.search_observer("r0-r1");
+        let e = Evaluation {
+            psi: 1.0,
+            omega: 0.5,
+            overlap: 3,
+        };
+        obs.candidate(0, &p, &e, &Scored { pose: p, evaluation: e });
+        assert!(obs.error().is_none());
+        rec.log_markdown("result/summary", "# ok").unwrap();
+        let out = rec.finish().unwrap();
+        let bytes = std::fs::read(&out).unwrap();
+        assert!(bytes.len() > 1000, "{} bytes", bytes.len());
+        assert!(!dir.path().join("t.rrd.partial").exists());
+    }
+}
