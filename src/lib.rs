@@ -6,5 +6,6 @@ pub mod grid;
 pub mod io;
 pub mod metric;
 pub mod record;
+pub mod score;
 pub mod search;
 pub mod synthetic;

@@ -1,0 +1,88 @@
+//! Scoring recovered poses against ground truth: translation and rotation error, and whether
+//! ψ's optimum sits at the truth (ψ at the found pose against ψ at the true pose).
+
+use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
+use crate::metric::{DistanceKind, FastPsi, MetricError, Objective};
+use serde::{Deserialize, Serialize};
+
+/// How far one recovered pose is from the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseError {
+    /// Distance between the recovered and the true translation, metres.
+    pub translation_m: f64,
+    /// Absolute rotation difference, degrees, in [0, 180].
+    pub rotation_deg: f64,
+}
+
+impl PoseError {
+    /// The error of `found` against `truth` (both poses of the same frame in the same frame).
+    pub fn of(found: &Pose2, truth: &Pose2) -> PoseError {
+        PoseError {
+            translation_m: found.translation_distance(truth),
+            rotation_deg: found.rotation_distance(truth).to_degrees(),
+        }
+    }
+
+    /// Whether both errors are within the bounds.
+    pub fn within(&self, max_translation_m: f64, max_rotation_deg: f64) -> bool {
+        self.translation_m <= max_translation_m && self.rotation_deg <= max_rotation_deg
+    }
+}
+
+/// ψ at the recovered pose against ψ at the true pose (fast evaluator): a negative
+/// `psi_found - psi_true` means the metric prefers the recovered pose to the truth, i.e. the
+/// metric's optimum does not sit at the truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PsiAtTruth {
+    /// ψ at the recovered pose.
+    pub psi_found: f64,
+    /// ψ at the true pose.
+    pub psi_true: f64,
+    /// ω at the true pose.
+    pub omega_true: f64,
+}
+
+/// Evaluates ψ of `m2` in `m1` at the found and at the true pose.
+pub fn psi_at_truth(
+    m1: &BeliefGrid,
+    m2: &BeliefGrid,
+    found: &Pose2,
+    truth: &Pose2,
+    distance: DistanceKind,
+) -> Result<PsiAtTruth, MetricError> {
+    let fast = FastPsi::new(m1, m2, distance)?;
+    let t = fast.evaluate(truth);
+    Ok(PsiAtTruth {
+        psi_found: fast.evaluate(found).psi,
+        psi_true: t.psi,
+        omega_true: t.omega,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_wrap_and_measure() {
+        let a = Pose2::new(1.0, 2.0, 179f64.to_radians());
+        let b = Pose2::new(1.3, 2.4, -179f64.to_radians());
+        let e = PoseError::of(&a, &b);
+        assert!((e.translation_m - 0.5).abs() < 1e-12);
+        assert!((e.rotation_deg - 2.0).abs() < 1e-9);
+        assert!(e.within(0.5, 2.0 + 1e-9));
+        assert!(!e.within(0.49, 3.0));
+    }
+
+    #[test]
+    fn psi_at_truth_is_lower_at_the_truth_of_a_moved_copy() {
+        let world = crate::synthetic::padded(&crate::synthetic::rooms(60, 60, 0.05, 3), 20);
+        let truth = Pose2::new(0.2, 0.1, 0.3);
+        let copy = crate::synthetic::moved_copy(&world, &truth);
+        let off = Pose2::new(0.5, 0.1, 0.3);
+        let r = psi_at_truth(&world, &copy, &off, &truth, DistanceKind::Euclidean).unwrap();
+        assert!(r.psi_true < r.psi_found);
+        assert!(r.omega_true > 0.95);
+    }
+}
