@@ -410,5 +410,31 @@ mod tests {
         let bytes = std::fs::read(&out).unwrap();
         assert!(bytes.len() > 1000, "{} bytes", bytes.len());
         assert!(!dir.path().join("t.rrd.partial").exists());
+        verify_with_rerun_cli(&out);
+    }
+
+    /// Runs `rerun rrd verify` on a recording when the rerun CLI is installed
+    /// (`pip install rerun-sdk==0.36.3`); skips with a message otherwise.
+    pub(crate) fn verify_with_rerun_cli(path: &Path) {
+        match std::process::Command::new("rerun")
+            .args(["rrd", "verify"])
+            .arg(path)
+            .output()
+        {
+            Ok(out) => {
+                let said = format!(
+                    "{}{}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                // A file it cannot read as a recording gives "0 files verified" and exit 0.
+                assert!(
+                    out.status.success() && said.contains("1 file verified without error"),
+                    "rerun rrd verify {} failed: {said}",
+                    path.display()
+                );
+            }
+            Err(_) => eprintln!("skipping `rerun rrd verify`: the rerun CLI is not installed"),
+        }
     }
 }
