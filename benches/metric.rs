@@ -1,10 +1,10 @@
 //! Distance maps and ψ (reference vs fast) on the paper's map size (200 × 200) and on the real
 //! 450 × 300 maps (when ../shared is present). `cargo bench --bench metric`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use mapmerge::geometry::Pose2;
-use mapmerge::grid::{ros, BeliefGrid, CellClass};
-use mapmerge::metric::{psi_reference, DistanceKind, DistanceMap, FastPsi, Objective};
+use mapmerge::grid::{BeliefGrid, CellClass, ros};
+use mapmerge::metric::{DistanceKind, DistanceMap, FastPsi, Objective, psi_reference};
 use mapmerge::synthetic::{keep_window, moved_copy, rooms};
 use std::hint::black_box;
 use std::path::Path;
@@ -19,7 +19,10 @@ fn paper_pair() -> (BeliefGrid, BeliefGrid, Pose2) {
 }
 
 fn real_pair() -> Option<(BeliefGrid, BeliefGrid, Pose2)> {
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real/carpin"));
+    let dir = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/real/carpin"
+    ));
     let a = ros::load_map(&dir.join("robot0.yaml")).ok()?;
     let b = ros::load_map(&dir.join("robot1.yaml")).ok()?;
     Some((a, b, Pose2::new(0.2, -0.1, 0.05)))

@@ -16,8 +16,7 @@ use crate::grid::BeliefGrid;
 use crate::metric::Evaluation;
 use crate::search::{Scored, SearchObserver};
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextDocumentView, TimeSeriesView,
-    Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextDocumentView, TimeSeriesView, Vertical,
 };
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -403,7 +402,15 @@ mod tests {
             omega: 0.5,
             overlap: 3,
         };
-        obs.candidate(0, &p, &e, &Scored { pose: p, evaluation: e });
+        obs.candidate(
+            0,
+            &p,
+            &e,
+            &Scored {
+                pose: p,
+                evaluation: e,
+            },
+        );
         assert!(obs.error().is_none());
         rec.log_markdown("result/summary", "# ok").unwrap();
         let out = rec.finish().unwrap();

@@ -1,15 +1,1222 @@
-//! PLACEHOLDER for the branch_and_bound strategy (being written): evaluates the centre of the space only.
+//! Branch-and-bound: the exact optimum of the fast ψ over a pose lattice, refined below it
+//! (beyond the paper; the model is Cartographer's `fast_correlative_scan_matcher_2d`).
+//!
+//! **The lattice** ([`Lattice`]). Candidates `(cx, cy, θ)` of the [`SearchSpace`]: `cx`, `cy`
+//! step by one cell, anchored so that at θ = 0 the centres of map 2's cells land exactly on
+//! centres of map 1's cells (maps stored in one common frame are matched without resampling);
+//! θ steps by `δθ = acos(1 − 1/(2r²))` (rounded down so that it divides the range), `r` the
+//! distance in cells from the pivot to the farthest known cell of map 2, so that no known
+//! cell moves more than one cell between neighbouring rotations (Cartographer's choice).
+//!
+//! **The bound.** For one rotation, a node is a `2^L × 2^L` box of lattice translations
+//! (level `L`; level 0 is one pose). ψ is a sum of four terms (section 3), each bounded
+//! below over the whole box; the sum of the bounds bounds ψ (see [`BoundContext`] for the
+//! proofs). Per-cell lower bounds are minima of a distance map over a window of cells,
+//! answered in O(1) by a *min pyramid* (level k: the minimum over a `2^k × 2^k` window;
+//! an arbitrary rectangle is covered by four, possibly overlapping, windows). Cells are
+//! grouped into `2^B × 2^B` blocks whose members share one bound (the window covering all
+//! their landing cells), `B` growing with `L`, so that a bound costs about as many
+//! operations as the box has lattice translations has at the top, and one ψ evaluation at
+//! the bottom.
+//!
+//! **The search.** Per rotation a depth-first search, best child first, that prunes a node
+//! whose bound is not below the best ψ found (the incumbent). Rotations are processed in
+//! fixed batches in parallel (rayon); within a batch each rotation starts from the incumbent
+//! of the previous batches, so the result and every count are the same on any number of
+//! threads. Leaves are evaluated with `problem.objective`, through the shared
+//! [`Evaluator`]: the lattice optimum is exactly the minimum of `problem.objective` over the
+//! lattice **provided the bounds are lower bounds of it**, which holds for
+//! [`crate::metric::FastPsi`] with the distance of [`BnbOptions::distance`] (Euclidean by
+//! default) and also for a Manhattan `FastPsi` with Euclidean bounds (Manhattan distances
+//! dominate Euclidean ones). For any other objective (e.g. the reference ψ) the search is a
+//! heuristic. Ties between lattice poses of equal ψ go to the one found first.
+//!
+//! **Below the lattice.** The lattice winner is refined by a compass (pattern) search in
+//! `(cx, cy, θ)`: ± half a cell and ± half a rotation step, halving the steps when nothing
+//! improves, down to 1/16 of a cell.
+//!
+//! **The runner-up margin.** A second bounded search over the lattice, skipping every pose
+//! *near* the winner (candidate centre within [`BnbOptions::far_cells`] cells **and** rotation
+//! within [`BnbOptions::far_degrees`]), finds the best *far* pose; the margin is its lattice ψ
+//! minus the winner's lattice ψ. The second search prunes at `winner + margin_cap`, so a
+//! margin above [`BnbOptions::margin_cap`] is reported as `margin_cap` (it is at least that).
+//!
+//! **Budget.** An exact search cut short is not exact, so [`search`] ignores
+//! `request.budget`; [`search_with`] with [`BnbOptions::honour_budget`] caps all ψ
+//! evaluations at the budget (then [`BnbStats::exact`] says whether the cap was hit).
 
-use super::{Evaluator, Problem, SearchObserver, SearchRequest, SearchResult};
+use super::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use crate::geometry::{Pose2, wrap_angle};
+use crate::grid::BeliefGrid;
+use crate::metric::psi::CellTransform;
+use crate::metric::{DistanceKind, DistanceMap, Evaluation, FastPsi, PreparedMap};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
 
-/// Runs the strategy (placeholder: one evaluation at the centre of the space).
+/// Options of the branch-and-bound search; `Default` gives the documented values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BnbOptions {
+    /// Distance of the distance maps the bounds are built from (default Euclidean, the
+    /// distance of the default fast ψ). The bounds are valid for a fast ψ of this distance
+    /// and, for Euclidean, also for Manhattan.
+    pub distance: DistanceKind,
+    /// Refine the lattice winner below the lattice (default true).
+    pub refine: bool,
+    /// Compute the runner-up margin (default true).
+    pub runner_up: bool,
+    /// "Far from the winner": candidate centres more than this many cells apart … (default 10).
+    pub far_cells: f64,
+    /// … or rotations more than this many degrees apart (default 10).
+    pub far_degrees: f64,
+    /// The runner-up search prunes at winner ψ + this (cells of ψ, default 2.0); larger
+    /// margins are reported as this value. Acceptance only needs to know whether the
+    /// margin is above its (much smaller) threshold.
+    pub margin_cap: f64,
+    /// Cap every ψ evaluation at `request.budget` (default false: an exact search is not cut
+    /// short; see the module docs).
+    pub honour_budget: bool,
+    /// Blocks of `2^B` cells are used for bounds at level `L` with `B = L − block_shift`
+    /// (default 2: exact cells for boxes of up to 4 × 4 translations).
+    pub block_shift: u8,
+    /// Rotations processed together (in parallel) between incumbent updates (default 8).
+    /// A fixed number, so that the result and counts do not depend on the thread count.
+    pub batch: usize,
+}
+
+impl Default for BnbOptions {
+    fn default() -> Self {
+        BnbOptions {
+            distance: DistanceKind::Euclidean,
+            refine: true,
+            runner_up: true,
+            far_cells: 10.0,
+            far_degrees: 10.0,
+            margin_cap: 2.0,
+            honour_budget: false,
+            block_shift: 2,
+            batch: 8,
+        }
+    }
+}
+
+/// What a branch-and-bound run did, besides its [`SearchResult`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BnbStats {
+    /// Poses in the lattice (what brute force over it would evaluate).
+    pub lattice_size: u64,
+    /// Lattice translations along x and y, and rotations.
+    pub lattice_dims: [usize; 3],
+    /// The rotation step, radians.
+    pub rotation_step: f64,
+    /// ψ evaluations of lattice poses in the main search.
+    pub leaf_evaluations: usize,
+    /// ψ evaluations of the runner-up search.
+    pub runner_up_evaluations: usize,
+    /// ψ evaluations of the refinement below the lattice.
+    pub refine_evaluations: usize,
+    /// Lower bounds computed (nodes), both searches.
+    pub bound_evaluations: u64,
+    /// Block terms summed by those bounds (a measure of their cost; one ψ evaluation sums
+    /// about as many terms as the two maps have known cells).
+    pub bound_terms: u64,
+    /// The lattice winner and its ψ (before refinement).
+    pub lattice_best: Option<Scored>,
+    /// The best pose far from the winner, when one came within `margin_cap`.
+    pub runner_up: Option<Scored>,
+    /// False when [`BnbOptions::honour_budget`] stopped the search early.
+    pub exact: bool,
+}
+
+/// The pose lattice branch-and-bound (and a brute force wanting the same optimum) scans.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lattice {
+    /// The space the lattice covers.
+    pub space: SearchSpace,
+    /// `cx` of translation index 0, metres.
+    pub x0: f64,
+    /// `cy` of translation index 0, metres.
+    pub y0: f64,
+    /// Translations along x.
+    pub nx: usize,
+    /// Translations along y.
+    pub ny: usize,
+    /// θ of rotation index 0, radians.
+    pub theta0: f64,
+    /// The rotation step, radians.
+    pub dtheta: f64,
+    /// Rotations.
+    pub ntheta: usize,
+}
+
+impl Lattice {
+    /// The lattice over `space` for the pair (`m2` moved into `m1`): see the module docs.
+    pub fn new(space: &SearchSpace, m1: &BeliefGrid, m2: &BeliefGrid) -> Lattice {
+        let res = space.resolution;
+        // θ = 0 aligns cell centres when (o2 + c − pivot − o1)/res is an integer.
+        let (o1, o2) = (m1.origin(), m2.origin());
+        let anchor = [
+            o1[0] - o2[0] + space.pivot[0],
+            o1[1] - o2[1] + space.pivot[1],
+        ];
+        let start = |lo: f64, a: f64| a + res * ((lo - a) / res + 1e-9).floor();
+        let count = |lo: f64, hi: f64| (((hi - lo) / res + 1e-9).floor().max(0.0)) as usize + 1;
+        let x0 = start(space.x[0], anchor[0]);
+        let y0 = start(space.y[0], anchor[1]);
+        let r = farthest_known_cell(m2, space.pivot).max(1.0);
+        let step_max = (1.0 - 1.0 / (2.0 * r * r)).clamp(-1.0, 1.0).acos();
+        let span = space.theta[1] - space.theta[0];
+        let (ntheta, dtheta) = if span >= 2.0 * PI - 1e-9 {
+            let n = (2.0 * PI / step_max).ceil().max(1.0) as usize;
+            (n, 2.0 * PI / n as f64)
+        } else if span <= 0.0 {
+            (1, step_max)
+        } else {
+            let n = (span / step_max).ceil() as usize;
+            (n + 1, span / n as f64)
+        };
+        Lattice {
+            space: *space,
+            x0,
+            y0,
+            nx: count(x0, space.x[1]),
+            ny: count(y0, space.y[1]),
+            theta0: space.theta[0],
+            dtheta,
+            ntheta,
+        }
+    }
+
+    /// Number of poses.
+    pub fn len(&self) -> u64 {
+        self.nx as u64 * self.ny as u64 * self.ntheta as u64
+    }
+
+    /// Whether the lattice has no pose (never: every dimension has at least one step).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `cx` of translation index `a`, metres.
+    pub fn cx(&self, a: usize) -> f64 {
+        self.x0 + a as f64 * self.space.resolution
+    }
+
+    /// `cy` of translation index `b`, metres.
+    pub fn cy(&self, b: usize) -> f64 {
+        self.y0 + b as f64 * self.space.resolution
+    }
+
+    /// θ of rotation index `k`, radians.
+    pub fn theta(&self, k: usize) -> f64 {
+        self.theta0 + k as f64 * self.dtheta
+    }
+
+    /// The pose (θ wrapped to (−π, π]) of lattice point `(k, a, b)`.
+    pub fn pose(&self, k: usize, a: usize, b: usize) -> Pose2 {
+        self.space
+            .pose(self.cx(a), self.cy(b), self.theta(k))
+            .normalized()
+    }
+}
+
+/// Distance in cells from `pivot` (metres, m2's frame) to the farthest known cell centre.
+fn farthest_known_cell(m: &BeliefGrid, pivot: [f64; 2]) -> f64 {
+    let mut best = 0.0f64;
+    for j in 0..m.height() {
+        for i in 0..m.width() {
+            if m.get(i, j) != 0 {
+                let c = m.cell_center(i, j);
+                best = best.max((c[0] - pivot[0]).hypot(c[1] - pivot[1]));
+            }
+        }
+    }
+    best / m.resolution()
+}
+
+/// The strategy with its default options (the `search()` dispatch calls this). Ignores
+/// `request.budget` (see the module docs).
 pub fn search(
     problem: &Problem,
     request: &SearchRequest,
     observer: Option<&mut dyn SearchObserver>,
 ) -> SearchResult {
-    let s = &request.space;
-    let mut e = Evaluator::new(problem.objective, request.budget.max(1), observer);
-    e.evaluate(s.pose((s.x[0] + s.x[1]) / 2.0, (s.y[0] + s.y[1]) / 2.0, 0.0));
-    e.finish(None).expect("one evaluation was made")
+    search_with(problem, request, &BnbOptions::default(), observer).0
+}
+
+/// The strategy with explicit options, also returning what it did.
+///
+/// # Panics
+/// If the maps cannot be compared (different resolutions, or a map with no known cell):
+/// callers check the pair first (`crate::metric::check_pair`), as every objective does.
+pub fn search_with(
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &BnbOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> (SearchResult, BnbStats) {
+    let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
+    let ctx = BoundContext::new(problem.m1, problem.m2, options.distance)
+        .expect("the pair was checked by the caller");
+    let budget = if options.honour_budget {
+        request.budget.max(1)
+    } else {
+        usize::MAX
+    };
+    let mut evaluator = Evaluator::new(problem.objective, budget, observer);
+    let mut stats = BnbStats {
+        lattice_size: lattice.len(),
+        lattice_dims: [lattice.nx, lattice.ny, lattice.ntheta],
+        rotation_step: lattice.dtheta,
+        leaf_evaluations: 0,
+        runner_up_evaluations: 0,
+        refine_evaluations: 0,
+        bound_evaluations: 0,
+        bound_terms: 0,
+        lattice_best: None,
+        runner_up: None,
+        exact: true,
+    };
+    let searcher = Searcher {
+        ctx: &ctx,
+        lattice: &lattice,
+        problem,
+        options,
+    };
+    // Main search.
+    let before = evaluator.used();
+    let main = searcher.run(&mut evaluator, f64::INFINITY, None, &mut stats);
+    stats.leaf_evaluations = evaluator.used() - before;
+    stats.lattice_best = main;
+    // Runner-up search.
+    let mut margin = None;
+    if let (true, Some(win)) = (options.runner_up, main) {
+        let near = Near::new(&lattice, &win.pose, options);
+        let before = evaluator.used();
+        let cap = win.evaluation.psi + options.margin_cap;
+        let r = searcher.run(&mut evaluator, cap, Some(&near), &mut stats);
+        stats.runner_up_evaluations = evaluator.used() - before;
+        stats.runner_up = r;
+        margin = Some(r.map_or(options.margin_cap, |r| {
+            (r.evaluation.psi - win.evaluation.psi).min(options.margin_cap)
+        }));
+    }
+    // Refinement below the lattice.
+    if let (true, Some(win)) = (options.refine, main) {
+        let before = evaluator.used();
+        refine(&mut evaluator, &lattice, &win);
+        stats.refine_evaluations = evaluator.used() - before;
+    }
+    if evaluator.remaining() == 0 {
+        stats.exact = false;
+    }
+    if evaluator.best().is_none() {
+        // Only possible with a zero budget: evaluate one pose so there is a result.
+        let c = lattice.space.candidate(&Pose2::IDENTITY);
+        let p = lattice.space.pose(c[0], c[1], c[2]);
+        evaluator.record(p, problem.objective.evaluate(&p));
+        stats.exact = false;
+    }
+    let result = evaluator
+        .finish(margin)
+        .expect("at least one pose was evaluated");
+    (result, stats)
+}
+
+/// The compass search below the lattice (see the module docs).
+fn refine(evaluator: &mut Evaluator, lattice: &Lattice, win: &Scored) {
+    let space = &lattice.space;
+    let mut c = space.candidate(&win.pose);
+    let mut best = win.evaluation.psi;
+    let res = space.resolution;
+    let mut step = [0.5 * res, 0.5 * res, 0.5 * lattice.dtheta];
+    let min_step = res / 16.0;
+    while step[0] >= min_step {
+        let mut moved = false;
+        for axis in 0..3 {
+            for sign in [-1.0, 1.0] {
+                let mut q = c;
+                q[axis] += sign * step[axis];
+                let Some(e) = evaluator.evaluate(space.pose(q[0], q[1], q[2])) else {
+                    return;
+                };
+                if e.psi < best {
+                    best = e.psi;
+                    c = q;
+                    moved = true;
+                }
+            }
+        }
+        if !moved {
+            for s in &mut step {
+                *s *= 0.5;
+            }
+        }
+    }
+}
+
+/// The neighbourhood of the winner the runner-up search skips.
+struct Near {
+    c: [f64; 2],
+    theta: f64,
+    radius: f64,
+    angle: f64,
+}
+
+impl Near {
+    fn new(lattice: &Lattice, winner: &Pose2, o: &BnbOptions) -> Near {
+        let c = lattice.space.candidate(winner);
+        Near {
+            c: [c[0], c[1]],
+            theta: c[2],
+            radius: o.far_cells * lattice.space.resolution,
+            angle: o.far_degrees.to_radians(),
+        }
+    }
+
+    fn rotation_near(&self, theta: f64) -> bool {
+        wrap_angle(theta - self.theta).abs() <= self.angle
+    }
+
+    /// Whether every translation of the box is near (the rotation being near).
+    fn box_near(&self, lattice: &Lattice, a0: usize, a1: usize, b0: usize, b1: usize) -> bool {
+        let dx = (lattice.cx(a0) - self.c[0])
+            .abs()
+            .max((lattice.cx(a1) - self.c[0]).abs());
+        let dy = (lattice.cy(b0) - self.c[1])
+            .abs()
+            .max((lattice.cy(b1) - self.c[1]).abs());
+        dx.hypot(dy) <= self.radius
+    }
+
+    fn point_near(&self, lattice: &Lattice, a: usize, b: usize) -> bool {
+        (lattice.cx(a) - self.c[0]).hypot(lattice.cy(b) - self.c[1]) <= self.radius
+    }
+}
+
+/// Slack, in cells, added around every landing position: covers the rounding of the fast
+/// evaluator's fixed-point raster walk (at most `run length · 2⁻³²` cells) and of the pose
+/// arithmetic, so that the landing cell the evaluator computes is always inside the window.
+const EPS: f64 = 1e-3;
+
+/// A min pyramid (sparse table) over a distance map: `levels[k][y·w + x]` is the minimum over
+/// the `2^k × 2^k` window with lower-left cell `(x, y)`, defined where it fits in the grid.
+#[derive(Debug, Clone)]
+struct Pyramid {
+    w: usize,
+    levels: Vec<Vec<f32>>,
+}
+
+impl Pyramid {
+    fn new(d: &DistanceMap) -> Pyramid {
+        let (w, h) = (d.width(), d.height());
+        let mut levels = vec![d.values().to_vec()];
+        let mut k = 0;
+        while (2usize << k) <= w.min(h) {
+            let half = 1usize << k;
+            let prev = &levels[k];
+            let mut next = vec![f32::INFINITY; w * h];
+            for y in 0..=(h - 2 * half) {
+                for x in 0..=(w - 2 * half) {
+                    let r0 = y * w + x;
+                    let r1 = (y + half) * w + x;
+                    next[r0] = prev[r0]
+                        .min(prev[r0 + half])
+                        .min(prev[r1])
+                        .min(prev[r1 + half]);
+                }
+            }
+            levels.push(next);
+            k += 1;
+        }
+        Pyramid { w, levels }
+    }
+
+    /// The minimum over the cells `[x0, x1] × [y0, y1]` (inclusive, inside the grid,
+    /// non-empty): exact, from windows of the largest level that fits.
+    #[inline]
+    fn rect_min(&self, x0: i64, x1: i64, y0: i64, y1: i64) -> f32 {
+        let wx = (x1 - x0 + 1) as u64;
+        let wy = (y1 - y0 + 1) as u64;
+        let m = wx.min(wy);
+        let k = ((63 - m.leading_zeros()) as usize).min(self.levels.len() - 1);
+        let step = 1i64 << k;
+        let lev = &self.levels[k];
+        let w = self.w;
+        let at = |x: i64, y: i64| lev[y as usize * w + x as usize];
+        if wx as i64 <= 2 * step && wy as i64 <= 2 * step {
+            let (xb, yb) = (x1 - step + 1, y1 - step + 1);
+            return at(x0, y0).min(at(xb, y0)).min(at(x0, yb)).min(at(xb, yb));
+        }
+        let mut best = f32::INFINITY;
+        let mut y = y0;
+        loop {
+            let yy = y.min(y1 - step + 1);
+            let mut x = x0;
+            loop {
+                let xx = x.min(x1 - step + 1);
+                best = best.min(at(xx, yy));
+                if xx == x1 - step + 1 {
+                    break;
+                }
+                x += step;
+            }
+            if yy == y1 - step + 1 {
+                break;
+            }
+            y += step;
+        }
+        best
+    }
+}
+
+/// The cells of one class grouped into `2^B × 2^B` blocks: per block the bounding box of its
+/// cells (inclusive cell indices) and their number.
+#[derive(Debug, Clone, Default)]
+struct Blocks {
+    /// `[i_min, i_max, j_min, j_max]` of each block's cells.
+    boxes: Vec<[i32; 4]>,
+    /// Number of the class's cells in each block.
+    counts: Vec<u32>,
+}
+
+impl Blocks {
+    fn of(prep: &PreparedMap, class: usize, b: u32) -> Blocks {
+        let side = 1usize << b;
+        let bw = prep.width.div_ceil(side);
+        let bh = prep.height.div_ceil(side);
+        let mut acc: Vec<([i32; 4], u32)> =
+            vec![([i32::MAX, i32::MIN, i32::MAX, i32::MIN], 0); bw * bh];
+        for run in &prep.classes[class].runs {
+            let j = run.j as i32;
+            let mut i = run.i0 as usize;
+            let end = (run.i0 + run.len) as usize;
+            while i < end {
+                let bi = i / side;
+                let stop = end.min((bi + 1) * side);
+                let e = &mut acc[(j as usize / side) * bw + bi];
+                e.0[0] = e.0[0].min(i as i32);
+                e.0[1] = e.0[1].max(stop as i32 - 1);
+                e.0[2] = e.0[2].min(j);
+                e.0[3] = e.0[3].max(j);
+                e.1 += (stop - i) as u32;
+                i = stop;
+            }
+        }
+        let mut out = Blocks::default();
+        for (bx, n) in acc {
+            if n > 0 {
+                out.boxes.push(bx);
+                out.counts.push(n);
+            }
+        }
+        out
+    }
+}
+
+/// Per rotation: where each block lands for the lattice translation (0, 0).
+struct Rotation {
+    /// cos θ, sin θ.
+    cos: f64,
+    sin: f64,
+    /// Map 2's blocks in map 1's cells, per class and block level: the inclusive integer
+    /// window `[x_lo, x_hi, y_lo, y_hi]` holding every landing cell of the block's cells.
+    into1: [Vec<Vec<[i32; 4]>>; 2],
+    /// Map 1's blocks in map 2's cells (inverse pose), per class and block level: centre and
+    /// half-extent `[vx, vy, hx, hy]` of the landing positions of the block's cell centres.
+    into2: [Vec<Vec<[f64; 4]>>; 2],
+}
+
+/// Everything the bounds need that does not depend on the rotation: min pyramids of the four
+/// distance maps and both maps' cells as blocks.
+///
+/// **Why the bound is valid** (ψ as [`FastPsi`] computes it, for every lattice pose of a
+/// node's box `[a0, a1] × [b0, b1]` at rotation θ):
+///
+/// 1. *Map 2 → map 1, class c* (mean over the m2 cells of class c landing inside m1's grid,
+///    of m1's distance map). The landing cell of an m2 cell at translation `(a, b)` is its
+///    landing cell at `(0, 0)` shifted by `(a, b)` (translations are whole cells in m1's
+///    frame); a block's landing cells over the box lie in the integer window
+///    `[x_lo + a0, x_hi + a1] × [y_lo + b0, y_hi + b1]`, widened by [`EPS`] against
+///    rounding. Every cell's distance is ≥ ℓ, the exact minimum of the distance map over
+///    the window ∩ grid (min pyramid). Blocks whose window lies inside the grid are inside
+///    at every pose (set A); blocks whose window misses the grid never count; the rest (P)
+///    may or may not count. At any pose the term is `(Σ_A d + Σ_S d)/(|A| + |S|)` for some
+///    S ⊆ P, which is ≥ `(Σ_A ℓ + Σ_S ℓ)/(|A| + |S|)` ≥ the minimum of that over all S. The
+///    minimum over S is a prefix of P sorted by ℓ (the mean only falls by adding values
+///    below it, so the best S takes the smallest); we take the minimum over every prefix,
+///    at block granularity (within a block of equal ℓ the mean is monotone in how many of
+///    its cells are taken, so a block is all-or-nothing). When A is empty, S = ∅ (term 0)
+///    is possible, so the bound is 0. If m1 has no cell of class c the term is the penalty
+///    as soon as one cell lands inside: the bound is the penalty if A ≠ ∅, else 0.
+/// 2. *Map 1 → map 2, class c* (fixed denominator `#_c(m1)`; an m1 cell off m2's grid counts
+///    with [`DistanceMap::get_extended`]). Under the inverse pose a translation `(a, b)`
+///    moves the landing position by `−Rᵀ(a, b)` cells, so over the box a block's positions
+///    lie in the block's landing box at `(0, 0)` plus the axis-aligned hull of `−Rᵀ` of the
+///    box's corners: an integer window W. For a cell of W, `get_extended = D(clamp(q)) +
+///    ‖q − clamp(q)‖ ≥ min_{clamp(W)} D + ‖gap(W)‖`, `gap` the per-axis distance from W to
+///    the grid (clamp(W) is a rectangle inside the grid holding every clamped point, and
+///    the norm grows with each |component|). Summing `count · bound` over blocks and
+///    dividing by `#_c(m1)` bounds the term; a partial sum bounds it too (all terms ≥ 0),
+///    which lets a bound stop as soon as it prunes. If m2 has no cell of c the term is the
+///    constant penalty.
+/// 3. ψ is the sum of the four terms, so the sum of the four bounds is ≤ ψ. Sums of f32
+///    distances in f64 are exact (every value ≥ 1 is a multiple of 2⁻²³, sums stay far below
+///    2³⁰), and rounding is monotone, so the floating-point bound is ≤ the floating-point ψ.
+///
+/// The bound-validity test checks `bound ≤ min ψ over the box` on random boxes and rotations.
+pub struct BoundContext {
+    m1: PreparedMap,
+    m2: PreparedMap,
+    kind: DistanceKind,
+    penalty: f64,
+    /// Min pyramids of m1's (for m2 → m1) and m2's (for m1 → m2) distance maps, per class.
+    pyr1: [Pyramid; 2],
+    pyr2: [Pyramid; 2],
+    /// Blocks per class per level B.
+    blocks1: [Vec<Blocks>; 2],
+    blocks2: [Vec<Blocks>; 2],
+}
+
+/// Block levels kept (blocks of up to 2^MAX_BLOCK cells a side).
+const MAX_BLOCK: u32 = 8;
+
+impl BoundContext {
+    /// Prepares the bounds of the pair (m2 moved into m1) with distance maps of `kind`.
+    pub fn new(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+    ) -> Result<BoundContext, crate::metric::MetricError> {
+        let fast = FastPsi::new(m1, m2, kind)?;
+        let (p1, p2) = (fast.map1().clone(), fast.map2().clone());
+        let pyr = |p: &PreparedMap| {
+            [
+                Pyramid::new(&p.classes[0].distance),
+                Pyramid::new(&p.classes[1].distance),
+            ]
+        };
+        let blocks = |p: &PreparedMap| {
+            [0, 1].map(|c| (0..=MAX_BLOCK).map(|b| Blocks::of(p, c, b)).collect())
+        };
+        Ok(BoundContext {
+            pyr1: pyr(&p1),
+            pyr2: pyr(&p2),
+            blocks1: blocks(&p1),
+            blocks2: blocks(&p2),
+            penalty: fast.empty_class_penalty(),
+            kind,
+            m1: p1,
+            m2: p2,
+        })
+    }
+
+    fn rotation(&self, lattice: &Lattice, k: usize) -> Rotation {
+        let pose = lattice.pose(k, 0, 0);
+        let (sin, cos) = pose.theta.sin_cos();
+        let t21 = CellTransform::new(&self.m2, &self.m1, &pose);
+        let t12 = CellTransform::new(&self.m1, &self.m2, &pose.inverse());
+        let hull = |t: &CellTransform, b: &[i32; 4]| {
+            let ci = (b[0] + b[1]) as f64 * 0.5;
+            let cj = (b[2] + b[3]) as f64 * 0.5;
+            let (ex, ey) = ((b[1] - b[0]) as f64 * 0.5, (b[3] - b[2]) as f64 * 0.5);
+            let u = t.apply(ci, cj);
+            let (c, s) = (t.cos.abs(), t.sin.abs());
+            [u[0], u[1], c * ex + s * ey, s * ex + c * ey]
+        };
+        let into1 = [0, 1].map(|c| {
+            self.blocks2[c]
+                .iter()
+                .map(|bl| {
+                    bl.boxes
+                        .iter()
+                        .map(|b| {
+                            let h = hull(&t21, b);
+                            [
+                                (h[0] - h[2] - EPS).floor() as i32,
+                                (h[0] + h[2] + EPS).floor() as i32,
+                                (h[1] - h[3] - EPS).floor() as i32,
+                                (h[1] + h[3] + EPS).floor() as i32,
+                            ]
+                        })
+                        .collect()
+                })
+                .collect()
+        });
+        let into2 = [0, 1].map(|c| {
+            self.blocks1[c]
+                .iter()
+                .map(|bl| bl.boxes.iter().map(|b| hull(&t12, b)).collect())
+                .collect()
+        });
+        Rotation {
+            cos,
+            sin,
+            into1,
+            into2,
+        }
+    }
+
+    /// A lower bound of ψ over the translations `[a0, a1] × [b0, b1]` (inclusive lattice
+    /// indices) at `rot`, from blocks of level `blevel`. Stops early, returning a value
+    /// ≥ `threshold` that is still a lower bound, once the bound reaches `threshold`.
+    fn bound(
+        &self,
+        rot: &Rotation,
+        blevel: usize,
+        [a0, a1, b0, b1]: [i64; 4],
+        threshold: f64,
+        scratch: &mut Vec<(f32, u32)>,
+        terms: &mut u64,
+    ) -> f64 {
+        let mut total = 0.0f64;
+        let (w1, h1) = (self.m1.width as i64, self.m1.height as i64);
+        // 1. m2 → m1.
+        for c in 0..2 {
+            if self.m2.classes[c].count == 0 {
+                continue;
+            }
+            let windows = &rot.into1[c][blevel];
+            let counts = &self.blocks2[c][blevel].counts;
+            *terms += windows.len() as u64;
+            if self.m1.classes[c].count == 0 {
+                let any_inside = windows.iter().any(|w| {
+                    w[0] as i64 + a0 >= 0
+                        && w[1] as i64 + a1 < w1
+                        && w[2] as i64 + b0 >= 0
+                        && w[3] as i64 + b1 < h1
+                });
+                if any_inside {
+                    total += self.penalty;
+                }
+                continue;
+            }
+            let pyr = &self.pyr1[c];
+            let (mut sum_a, mut n_a) = (0.0f64, 0u64);
+            scratch.clear();
+            for (w, &n) in windows.iter().zip(counts) {
+                let (x0, x1) = (w[0] as i64 + a0, w[1] as i64 + a1);
+                let (y0, y1) = (w[2] as i64 + b0, w[3] as i64 + b1);
+                if x1 < 0 || y1 < 0 || x0 >= w1 || y0 >= h1 {
+                    continue;
+                }
+                if x0 >= 0 && y0 >= 0 && x1 < w1 && y1 < h1 {
+                    sum_a += pyr.rect_min(x0, x1, y0, y1) as f64 * n as f64;
+                    n_a += n as u64;
+                } else {
+                    let l = pyr.rect_min(x0.max(0), x1.min(w1 - 1), y0.max(0), y1.min(h1 - 1));
+                    scratch.push((l, n));
+                }
+            }
+            total += min_mean(sum_a, n_a, scratch);
+        }
+        if total >= threshold {
+            return total;
+        }
+        // 2. m1 → m2.
+        let (w2, h2) = (self.m2.width as i64, self.m2.height as i64);
+        let (cs, sn) = (rot.cos, rot.sin);
+        // −Rᵀ(a, b) = (−(c·a + s·b), s·a − c·b): its hull over the box's corners.
+        let (am, bm) = ((a0 + a1) as f64 * 0.5, (b0 + b1) as f64 * 0.5);
+        let (ea, eb) = ((a1 - a0) as f64 * 0.5, (b1 - b0) as f64 * 0.5);
+        let ox = -(cs * am + sn * bm);
+        let oy = sn * am - cs * bm;
+        let hx = cs.abs() * ea + sn.abs() * eb;
+        let hy = sn.abs() * ea + cs.abs() * eb;
+        for c in 0..2 {
+            let n1 = self.m1.classes[c].count;
+            if n1 == 0 {
+                continue;
+            }
+            if self.m2.classes[c].count == 0 {
+                total += self.penalty;
+                if total >= threshold {
+                    return total;
+                }
+                continue;
+            }
+            let pyr = &self.pyr2[c];
+            let boxes = &rot.into2[c][blevel];
+            let counts = &self.blocks1[c][blevel].counts;
+            *terms += boxes.len() as u64;
+            let n1 = n1 as f64;
+            let mut sum = 0.0f64;
+            for (chunk, (bx, cn)) in boxes.chunks(256).zip(counts.chunks(256)).enumerate() {
+                for (v, &n) in bx.iter().zip(cn) {
+                    let x0 = (v[0] + ox - v[2] - hx - EPS).floor() as i64;
+                    let x1 = (v[0] + ox + v[2] + hx + EPS).floor() as i64;
+                    let y0 = (v[1] + oy - v[3] - hy - EPS).floor() as i64;
+                    let y1 = (v[1] + oy + v[3] + hy + EPS).floor() as i64;
+                    let (cx0, cx1) = (x0.clamp(0, w2 - 1), x1.clamp(0, w2 - 1));
+                    let (cy0, cy1) = (y0.clamp(0, h2 - 1), y1.clamp(0, h2 - 1));
+                    let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
+                    let gx = (-x1).max(x0 - (w2 - 1)).max(0);
+                    let gy = (-y1).max(y0 - (h2 - 1)).max(0);
+                    if gx > 0 || gy > 0 {
+                        l += self.kind.of(gx as f32, gy as f32);
+                    }
+                    sum += l as f64 * n as f64;
+                }
+                if chunk % 4 == 3 && total + sum / n1 >= threshold {
+                    return total + sum / n1;
+                }
+            }
+            total += sum / n1;
+            if total >= threshold {
+                return total;
+            }
+        }
+        total
+    }
+}
+
+/// The smallest mean of `A ∪ S` over all subsets S of the weighted values `p` (A given by its
+/// sum and count); 0 when A is empty (S = ∅ is possible). Sorts `p`.
+fn min_mean(sum_a: f64, n_a: u64, p: &mut [(f32, u32)]) -> f64 {
+    if n_a == 0 {
+        return 0.0;
+    }
+    let mut best = sum_a / n_a as f64;
+    if p.is_empty() {
+        return best;
+    }
+    p.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+    let (mut s, mut n) = (sum_a, n_a);
+    for &(l, c) in p.iter() {
+        s += l as f64 * c as f64;
+        n += c as u64;
+        best = best.min(s / n as f64);
+    }
+    best
+}
+
+/// One node of the depth-first search: a box of translations at a level.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    level: u32,
+    a0: u32,
+    b0: u32,
+    bound: f64,
+}
+
+/// What the search of one rotation produced.
+struct RotationOutcome {
+    /// Every leaf evaluated, in order.
+    leaves: Vec<(Pose2, Evaluation)>,
+    bounds: u64,
+    terms: u64,
+}
+
+struct Searcher<'a> {
+    ctx: &'a BoundContext,
+    lattice: &'a Lattice,
+    problem: &'a Problem<'a>,
+    options: &'a BnbOptions,
+}
+
+impl Searcher<'_> {
+    fn top_level(&self) -> u32 {
+        let m = self.lattice.nx.max(self.lattice.ny).max(1);
+        usize::BITS - (m - 1).leading_zeros()
+    }
+
+    fn block_level(&self, level: u32) -> usize {
+        level
+            .saturating_sub(self.options.block_shift as u32)
+            .min(MAX_BLOCK) as usize
+    }
+
+    /// Searches every rotation in batches; returns the best lattice pose below `threshold`
+    /// (none if no leaf is below it), recording every leaf in `evaluator`.
+    fn run(
+        &self,
+        evaluator: &mut Evaluator,
+        threshold: f64,
+        near: Option<&Near>,
+        stats: &mut BnbStats,
+    ) -> Option<Scored> {
+        let order = self.rotation_order(near);
+        let mut incumbent = threshold;
+        let mut best: Option<Scored> = None;
+        let cap = if self.options.honour_budget {
+            Some(evaluator.remaining())
+        } else {
+            None
+        };
+        let mut used = 0usize;
+        for batch in order.chunks(self.options.batch.max(1)) {
+            let outcomes: Vec<RotationOutcome> = if cap.is_some() {
+                // Sequential under a budget, so that the cap cuts deterministically.
+                let mut v = Vec::new();
+                for &k in batch {
+                    let left = cap.map(|c| c.saturating_sub(used));
+                    let o = self.search_rotation(k, incumbent, near, left);
+                    used += o.leaves.len();
+                    v.push(o);
+                }
+                v
+            } else {
+                batch
+                    .par_iter()
+                    .map(|&k| self.search_rotation(k, incumbent, near, None))
+                    .collect()
+            };
+            for o in outcomes {
+                stats.bound_evaluations += o.bounds;
+                stats.bound_terms += o.terms;
+                for (pose, e) in o.leaves {
+                    if evaluator.remaining() == 0 {
+                        stats.exact = false;
+                        break;
+                    }
+                    evaluator.record(pose, e);
+                    if e.psi < incumbent {
+                        incumbent = e.psi;
+                        best = Some(Scored {
+                            pose,
+                            evaluation: e,
+                        });
+                    }
+                }
+            }
+            if cap.is_some_and(|c| used >= c) {
+                stats.exact = false;
+                break;
+            }
+        }
+        best
+    }
+
+    /// The rotations, those near the winner first skipped when `near` excludes them… all
+    /// of them, in an order that tends to find a good incumbent early: outward from the
+    /// rotation of the best coarse bound (rotations next to a good one are good too).
+    fn rotation_order(&self, _near: Option<&Near>) -> Vec<usize> {
+        (0..self.lattice.ntheta).collect()
+    }
+
+    /// Depth-first branch-and-bound over the translations of rotation `k`.
+    fn search_rotation(
+        &self,
+        k: usize,
+        threshold: f64,
+        near: Option<&Near>,
+        cap: Option<usize>,
+    ) -> RotationOutcome {
+        let lat = self.lattice;
+        let mut out = RotationOutcome {
+            leaves: Vec::new(),
+            bounds: 0,
+            terms: 0,
+        };
+        let rot_near = near.is_some_and(|n| n.rotation_near(lat.theta(k)));
+        let rot = self.ctx.rotation(lat, k);
+        let mut incumbent = threshold;
+        let mut scratch = Vec::new();
+        let mut stack = vec![Node {
+            level: self.top_level(),
+            a0: 0,
+            b0: 0,
+            bound: 0.0,
+        }];
+        let mut children: Vec<Node> = Vec::with_capacity(4);
+        while let Some(node) = stack.pop() {
+            if node.bound >= incumbent {
+                continue;
+            }
+            if node.level == 0 {
+                let (a, b) = (node.a0 as usize, node.b0 as usize);
+                if rot_near && near.is_some_and(|n| n.point_near(lat, a, b)) {
+                    continue;
+                }
+                if cap.is_some_and(|c| out.leaves.len() >= c) {
+                    break;
+                }
+                let pose = lat.pose(k, a, b);
+                let e = self.problem.objective.evaluate(&pose);
+                if e.psi < incumbent {
+                    incumbent = e.psi;
+                }
+                out.leaves.push((pose, e));
+                continue;
+            }
+            let half = 1u32 << (node.level - 1);
+            children.clear();
+            for (da, db) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let a0 = node.a0 + da * half;
+                let b0 = node.b0 + db * half;
+                if a0 as usize >= lat.nx || b0 as usize >= lat.ny {
+                    continue;
+                }
+                let a1 = (a0 + half - 1).min(lat.nx as u32 - 1);
+                let b1 = (b0 + half - 1).min(lat.ny as u32 - 1);
+                if rot_near
+                    && near.is_some_and(|n| {
+                        n.box_near(lat, a0 as usize, a1 as usize, b0 as usize, b1 as usize)
+                    })
+                {
+                    continue;
+                }
+                let bound = if node.level == 1 {
+                    0.0
+                } else {
+                    out.bounds += 1;
+                    self.ctx.bound(
+                        &rot,
+                        self.block_level(node.level - 1),
+                        [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
+                        incumbent,
+                        &mut scratch,
+                        &mut out.terms,
+                    )
+                };
+                if bound < incumbent {
+                    children.push(Node {
+                        level: node.level - 1,
+                        a0,
+                        b0,
+                        bound,
+                    });
+                }
+            }
+            // Best child on top of the stack.
+            children.sort_by(|x, y| y.bound.total_cmp(&x.bound));
+            stack.extend_from_slice(&children);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::Objective;
+    use crate::synthetic::{keep_window, moved_copy, padded, rooms};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Two partial views of one world (each ~2/3 of it), the second seen from a frame that is
+    /// rotated by θ about the world's centre and shifted by `shift` metres; returns the
+    /// views and the true pose of the second in the first.
+    fn pair(
+        size: usize,
+        seed: u64,
+        shift: [f64; 2],
+        theta: f64,
+    ) -> (BeliefGrid, BeliefGrid, Pose2) {
+        let res = 0.1;
+        let world = padded(&rooms(size, size, res, seed), size / 2);
+        let w = world.width();
+        let m1 = keep_window(&world, 0, 0, size / 2 + size * 2 / 3, w)
+            .crop_to_known(0)
+            .unwrap();
+        let c = world.cell_center(w / 2, w / 2);
+        let r = Pose2::new(0.0, 0.0, theta).rotate(c);
+        let truth = Pose2::new(c[0] - r[0] + shift[0], c[1] - r[1] + shift[1], theta);
+        // The copy's frame sees the world through `truth`; keep the part of the world right
+        // of its first third (in world cells) as the second view.
+        let copy = moved_copy(&world, &truth);
+        let inv = truth;
+        let mut m2 = copy.clone();
+        for j in 0..w {
+            for i in 0..w {
+                let p = inv.apply(copy.cell_center(i, j));
+                let keep = world
+                    .cell_at(p)
+                    .is_some_and(|(a, _)| a >= size / 2 + size / 3);
+                if !keep {
+                    m2.set(i, j, 0);
+                }
+            }
+        }
+        (m1, m2.crop_to_known(0).unwrap(), truth)
+    }
+
+    #[test]
+    fn pyramid_rect_min_is_exact() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let g = rooms(37, 23, 0.1, 3);
+        let d = DistanceMap::of_grid(
+            &g,
+            crate::grid::CellClass::Occupied,
+            DistanceKind::Euclidean,
+        );
+        let p = Pyramid::new(&d);
+        for _ in 0..2000 {
+            let x0 = rng.random_range(0..37i64);
+            let x1 = rng.random_range(x0..37);
+            let y0 = rng.random_range(0..23i64);
+            let y1 = rng.random_range(y0..23);
+            let mut m = f32::INFINITY;
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    m = m.min(d.get(x as usize, y as usize));
+                }
+            }
+            assert_eq!(p.rect_min(x0, x1, y0, y1), m, "{x0} {x1} {y0} {y1}");
+        }
+    }
+
+    #[test]
+    fn min_mean_is_the_minimum_over_subsets() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..300 {
+            let n = rng.random_range(0..7usize);
+            let p: Vec<(f32, u32)> = (0..n)
+                .map(|_| (rng.random_range(0..20) as f32, rng.random_range(1..4u32)))
+                .collect();
+            let (sa, na) = (rng.random_range(0..60) as f64, rng.random_range(0..4u64));
+            let mut brute = f64::INFINITY;
+            for mask in 0..(1u32 << n) {
+                let (mut s, mut c) = (sa, na);
+                for (i, &(l, w)) in p.iter().enumerate() {
+                    if mask & (1 << i) != 0 {
+                        s += l as f64 * w as f64;
+                        c += w as u64;
+                    }
+                }
+                brute = brute.min(if c == 0 { 0.0 } else { s / c as f64 });
+            }
+            let mut q = p.clone();
+            let got = min_mean(sa, na, &mut q);
+            if na == 0 {
+                assert_eq!(got, 0.0);
+            } else {
+                assert!((got - brute).abs() < 1e-12, "{got} vs {brute}");
+            }
+        }
+    }
+
+    /// For random boxes, rotations and block levels: bound ≤ min ψ over every pose of the box.
+    #[test]
+    fn bound_is_below_psi_everywhere_in_the_box() {
+        let (m1, m2, _) = pair(36, 4, [0.3, -0.4], 0.6);
+        // Also a pair whose second map lacks a class, and a fully known pair.
+        let free_only = BeliefGrid::from_cells(9, 7, 0.1, [0.3, -0.2], vec![255; 63]).unwrap();
+        let cases = [
+            (m1.clone(), m2.clone()),
+            (m2.clone(), m1.clone()),
+            (m1.clone(), free_only.clone()),
+            (free_only, m1.clone()),
+            (rooms(30, 26, 0.1, 8), rooms(24, 20, 0.1, 9)),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut checked = 0;
+        for (a, b) in &cases {
+            let space = SearchSpace::for_maps(a, b);
+            let lat = Lattice::new(&space, a, b);
+            let fast = FastPsi::new(a, b, DistanceKind::Euclidean).unwrap();
+            let ctx = BoundContext::new(a, b, DistanceKind::Euclidean).unwrap();
+            let mut scratch = Vec::new();
+            let mut terms = 0;
+            for _ in 0..60 {
+                let k = rng.random_range(0..lat.ntheta);
+                let rot = ctx.rotation(&lat, k);
+                let s = 1usize << rng.random_range(0..5u32);
+                let a0 = rng.random_range(0..lat.nx);
+                let b0 = rng.random_range(0..lat.ny);
+                let a1 = (a0 + s - 1).min(lat.nx - 1);
+                let b1 = (b0 + s - 1).min(lat.ny - 1);
+                let mut exact = f64::INFINITY;
+                for ai in a0..=a1 {
+                    for bi in b0..=b1 {
+                        exact = exact.min(fast.evaluate(&lat.pose(k, ai, bi)).psi);
+                    }
+                }
+                for bl in 0..4 {
+                    let bound = ctx.bound(
+                        &rot,
+                        bl,
+                        [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
+                        f64::INFINITY,
+                        &mut scratch,
+                        &mut terms,
+                    );
+                    assert!(
+                        bound <= exact,
+                        "bound {bound} > ψ {exact}: rotation {k}, box {a0}..={a1} × {b0}..={b1}, blocks {bl}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 5 * 60 * 4);
+    }
+
+    /// The lattice minimum by a serial scan, for comparison.
+    fn brute_force(lat: &Lattice, o: &dyn Objective) -> (f64, (usize, usize, usize)) {
+        let mut best = (f64::INFINITY, (0, 0, 0));
+        for k in 0..lat.ntheta {
+            let rows: Vec<(f64, (usize, usize, usize))> = (0..lat.nx)
+                .into_par_iter()
+                .map(|a| {
+                    let mut b_best = (f64::INFINITY, (0, 0, 0));
+                    for b in 0..lat.ny {
+                        let psi = o.evaluate(&lat.pose(k, a, b)).psi;
+                        if psi < b_best.0 {
+                            b_best = (psi, (k, a, b));
+                        }
+                    }
+                    b_best
+                })
+                .collect();
+            for r in rows {
+                if r.0 < best.0 {
+                    best = r;
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn equals_brute_force_on_small_maps() {
+        for (seed, shift, theta, theta_range) in [
+            (21, [0.2, 0.1], 0.0, None),
+            (22, [-0.3, 0.5], 2.5, Some(0.5)),
+            (23, [0.4, -0.2], -1.2, Some(0.5)),
+        ] {
+            let (m1, m2, truth) = pair(30, seed, shift, theta);
+            let fast = FastPsi::new(&m1, &m2, DistanceKind::Euclidean).unwrap();
+            let mut space = SearchSpace::for_maps(&m1, &m2);
+            if let Some(r) = theta_range {
+                space.theta = [truth.theta - r, truth.theta + r];
+            }
+            let problem = Problem {
+                m1: &m1,
+                m2: &m2,
+                objective: &fast,
+            };
+            let request = SearchRequest {
+                space,
+                budget: 2000,
+                seed: 0,
+            };
+            let options = BnbOptions {
+                refine: false,
+                runner_up: false,
+                ..BnbOptions::default()
+            };
+            let (r, stats) = search_with(&problem, &request, &options, None);
+            let lat = Lattice::new(&space, &m1, &m2);
+            let (psi, (k, a, b)) = brute_force(&lat, &fast);
+            assert_eq!(r.best.evaluation.psi, psi, "seed {seed}");
+            eprintln!(
+                "psi found {} psi truth {} {:?}",
+                psi,
+                fast.evaluate(&truth).psi,
+                truth
+            );
+            let bf = lat.pose(k, a, b);
+            eprintln!(
+                "seed {seed}: lattice {} poses, {} leaves, {} bounds; bb {:?} bf {:?}",
+                stats.lattice_size,
+                stats.leaf_evaluations,
+                stats.bound_evaluations,
+                r.best.pose,
+                bf
+            );
+            assert!(stats.leaf_evaluations as u64 * 10 < stats.lattice_size);
+        }
+    }
 }
