@@ -8,28 +8,28 @@
 //! distance in cells from the pivot to the farthest known cell of map 2, so that no known
 //! cell moves more than one cell between neighbouring rotations (Cartographer's choice).
 //!
-//! **The bound.** For one rotation, a node is a `2^L × 2^L` box of lattice translations
-//! (level `L`; level 0 is one pose). ψ is a sum of four terms (section 3), each bounded
-//! below over the whole box; the sum of the bounds bounds ψ (see [`BoundContext`] for the
-//! proofs). Per-cell lower bounds are minima of a distance map over a window of cells,
-//! answered in O(1) by a *min pyramid* (level k: the minimum over a `2^k × 2^k` window;
-//! an arbitrary rectangle is covered by four, possibly overlapping, windows). Cells are
-//! grouped into `2^B × 2^B` blocks whose members share one bound (the window covering all
-//! their landing cells), `B` growing with `L`, so that a bound costs about as many
-//! operations as the box has lattice translations has at the top, and one ψ evaluation at
-//! the bottom.
+//! **The bound.** A node is a `2^L × 2^L` box of lattice translations (level `L`; level 0
+//! is one pose) and, from level `rotation_shift` up, an interval of `2^(L − rotation_shift)`
+//! lattice rotations. ψ is a sum of four terms (section 3), each bounded below over the whole
+//! node; the sum of the bounds bounds ψ (see [`BoundContext`] for the proofs). Per-cell lower
+//! bounds are minima of a distance map over a window of cells, answered in O(1) by a *min
+//! pyramid* (level k: the minimum over a `2^k × 2^k` window; an arbitrary rectangle is
+//! covered by four, possibly overlapping, windows). Cells are grouped into `2^B × 2^B`
+//! blocks whose members share one bound (the window covering all their landing cells), `B`
+//! growing with `L`, so that coarse nodes cost few operations.
 //!
-//! **The search.** Per rotation a depth-first search, best child first, that prunes a node
-//! whose bound is not below the best ψ found (the incumbent). Rotations are processed in
-//! fixed batches in parallel (rayon); within a batch each rotation starts from the incumbent
-//! of the previous batches, so the result and every count are the same on any number of
-//! threads. Leaves are evaluated with `problem.objective`, through the shared
-//! [`Evaluator`]: the lattice optimum is exactly the minimum of `problem.objective` over the
-//! lattice **provided the bounds are lower bounds of it**, which holds for
+//! **The search.** Best-first: the open nodes of lowest bound are expanded a few at a time
+//! ([`EXPAND`]), their children bounded in parallel (rayon) and kept only when their bound
+//! is below the best ψ found (the incumbent); the poses of level-1 nodes are evaluated.
+//! The search ends when no open node's bound is below the incumbent. The control is
+//! sequential and ties are broken by creation order, so the result and every count are the
+//! same on any number of threads. Poses are evaluated with `problem.objective`, through the
+//! shared [`Evaluator`]: the lattice optimum is exactly the minimum of `problem.objective`
+//! over the lattice **provided the bounds are lower bounds of it**, which holds for
 //! [`crate::metric::FastPsi`] with the distance of [`BnbOptions::distance`] (Euclidean by
 //! default) and also for a Manhattan `FastPsi` with Euclidean bounds (Manhattan distances
 //! dominate Euclidean ones). For any other objective (e.g. the reference ψ) the search is a
-//! heuristic. Ties between lattice poses of equal ψ go to the one found first.
+//! heuristic. Ties between lattice poses of equal ψ go to the one evaluated first.
 //!
 //! **Below the lattice.** The lattice winner is refined by a compass (pattern) search in
 //! `(cx, cy, θ)`: ± half a cell and ± half a rotation step, halving the steps when nothing
@@ -53,6 +53,7 @@ use crate::metric::{DistanceKind, DistanceMap, Evaluation, FastPsi, PreparedMap}
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// Options of the branch-and-bound search; `Default` gives the documented values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -77,12 +78,15 @@ pub struct BnbOptions {
     /// Cap every ψ evaluation at `request.budget` (default false: an exact search is not cut
     /// short; see the module docs).
     pub honour_budget: bool,
-    /// Blocks of `2^B` cells are used for bounds at level `L` with `B = L − block_shift`
-    /// (default 2: exact cells for boxes of up to 4 × 4 translations).
-    pub block_shift: u8,
-    /// Rotations processed together (in parallel) between incumbent updates (default 8).
-    /// A fixed number, so that the result and counts do not depend on the thread count.
-    pub batch: usize,
+    /// Occupied cells are grouped into blocks of `2^B` cells a side for bounds at level `L`
+    /// with `B = L − block_shift[1]`, free cells with `B = L − block_shift[0]` (default
+    /// `[1, 2]`: free space is large blobs whose distance terms vary slowly, walls are thin).
+    pub block_shift: [u8; 2],
+    /// Nodes at level `L` cover `2^g` lattice rotations, `g = L − rotation_shift` (at most
+    /// `max_group`), so that coarse nodes bound several rotations at once (default 2).
+    pub rotation_shift: u8,
+    /// The largest rotation group, as a power of two (default 5: 32 rotations per root).
+    pub max_group: u8,
 }
 
 impl Default for BnbOptions {
@@ -95,8 +99,9 @@ impl Default for BnbOptions {
             far_degrees: 10.0,
             margin_cap: 2.0,
             honour_budget: false,
-            block_shift: 2,
-            batch: 8,
+            block_shift: [1, 2],
+            rotation_shift: 2,
+            max_group: 5,
         }
     }
 }
@@ -121,6 +126,13 @@ pub struct BnbStats {
     /// Block terms summed by those bounds (a measure of their cost; one ψ evaluation sums
     /// about as many terms as the two maps have known cells).
     pub bound_terms: u64,
+    /// Wall time spent computing bounds, seconds.
+    pub bound_seconds: f64,
+    /// Wall time spent evaluating lattice poses (both searches), seconds.
+    pub leaf_seconds: f64,
+    /// Per node level (index = level; level 0 = single poses, whose "bound" is the ψ
+    /// evaluation itself): `[nodes bounded, block terms summed, nodes pruned]`.
+    pub per_level: Vec<[u64; 3]>,
     /// The lattice winner and its ψ (before refinement).
     pub lattice_best: Option<Scored>,
     /// The best pose far from the winner, when one came within `margin_cap`.
@@ -257,8 +269,13 @@ pub fn search_with(
     observer: Option<&mut dyn SearchObserver>,
 ) -> (SearchResult, BnbStats) {
     let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
-    let ctx = BoundContext::new(problem.m1, problem.m2, options.distance)
-        .expect("the pair was checked by the caller");
+    let ctx = BoundContext::new(
+        problem.m1,
+        problem.m2,
+        options.distance,
+        request.space.pivot,
+    )
+    .expect("the pair was checked by the caller");
     let budget = if options.honour_budget {
         request.budget.max(1)
     } else {
@@ -274,16 +291,14 @@ pub fn search_with(
         refine_evaluations: 0,
         bound_evaluations: 0,
         bound_terms: 0,
+        per_level: Vec::new(),
+        bound_seconds: 0.0,
+        leaf_seconds: 0.0,
         lattice_best: None,
         runner_up: None,
         exact: true,
     };
-    let searcher = Searcher {
-        ctx: &ctx,
-        lattice: &lattice,
-        problem,
-        options,
-    };
+    let searcher = Searcher::new(&ctx, &lattice, problem, options);
     // Main search.
     let before = evaluator.used();
     let main = searcher.run(&mut evaluator, f64::INFINITY, None, &mut stats);
@@ -389,16 +404,19 @@ impl Near {
             .max((lattice.cy(b1) - self.c[1]).abs());
         dx.hypot(dy) <= self.radius
     }
-
-    fn point_near(&self, lattice: &Lattice, a: usize, b: usize) -> bool {
-        (lattice.cx(a) - self.c[0]).hypot(lattice.cy(b) - self.c[1]) <= self.radius
-    }
 }
 
 /// Slack, in cells, added around every landing position: covers the rounding of the fast
 /// evaluator's fixed-point raster walk (at most `run length · 2⁻³²` cells) and of the pose
 /// arithmetic, so that the landing cell the evaluator computes is always inside the window.
 const EPS: f64 = 1e-3;
+
+/// `⌊x⌋` as an integer, without a libm call (|x| is far below 2⁶³ here).
+#[inline(always)]
+fn ifloor(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
 
 /// A min pyramid (sparse table) over a distance map: `levels[k][y·w + x]` is the minimum over
 /// the `2^k × 2^k` window with lower-left cell `(x, y)`, defined where it fits in the grid.
@@ -435,7 +453,7 @@ impl Pyramid {
 
     /// The minimum over the cells `[x0, x1] × [y0, y1]` (inclusive, inside the grid,
     /// non-empty): exact, from windows of the largest level that fits.
-    #[inline]
+    #[inline(always)]
     fn rect_min(&self, x0: i64, x1: i64, y0: i64, y1: i64) -> f32 {
         let wx = (x1 - x0 + 1) as u64;
         let wy = (y1 - y0 + 1) as u64;
@@ -515,17 +533,30 @@ impl Blocks {
     }
 }
 
-/// Per rotation: where each block lands for the lattice translation (0, 0).
-struct Rotation {
-    /// cos θ, sin θ.
+/// Where each block lands at one lattice rotation and the lattice translation (0, 0), at
+/// one block level.
+struct RotLevel {
+    /// Map 2's blocks in map 1's cells, per class: the inclusive integer window
+    /// `[x_lo, x_hi, y_lo, y_hi]` holding every landing cell of the block's cells.
+    into1: [Vec<[i32; 4]>; 2],
+    /// Map 1's blocks in map 2's cells (inverse pose), per class: centre and half-extent
+    /// `[vx, vy, hx, hy]` of the landing positions of the block's cell centres.
+    into2: [Vec<[f64; 4]>; 2],
+}
+
+impl RotLevel {
+    fn len(&self) -> usize {
+        self.into1[0].len() + self.into1[1].len() + self.into2[0].len() + self.into2[1].len()
+    }
+}
+
+/// The rotations of a node: cos and sin of the reference rotation, and how far (radians)
+/// the node's other rotations are from it.
+#[derive(Debug, Clone, Copy)]
+struct RotSpan {
     cos: f64,
     sin: f64,
-    /// Map 2's blocks in map 1's cells, per class and block level: the inclusive integer
-    /// window `[x_lo, x_hi, y_lo, y_hi]` holding every landing cell of the block's cells.
-    into1: [Vec<Vec<[i32; 4]>>; 2],
-    /// Map 1's blocks in map 2's cells (inverse pose), per class and block level: centre and
-    /// half-extent `[vx, vy, hx, hy]` of the landing positions of the block's cell centres.
-    into2: [Vec<Vec<[f64; 4]>>; 2],
+    delta: f64,
 }
 
 /// Everything the bounds need that does not depend on the rotation: min pyramids of the four
@@ -565,7 +596,17 @@ struct Rotation {
 ///    distances in f64 are exact (every value ≥ 1 is a multiple of 2⁻²³, sums stay far below
 ///    2³⁰), and rounding is monotone, so the floating-point bound is ≤ the floating-point ψ.
 ///
-/// The bound-validity test checks `bound ≤ min ψ over the box` on random boxes and rotations.
+/// 4. *Rotation intervals.* A node may also cover the lattice rotations `[k0, k1]`; its
+///    bound uses the data of one rotation θ_r of the interval, with every window grown by
+///    how far a cell can move between θ_r and any θ of the interval, `|θ − θ_r| ≤ Δ`:
+///    rotating about the pivot moves an m2 cell by at most `ρ·Δ` cells (ρ its distance from
+///    the pivot, in cells), and under the inverse pose an m1 cell at distance ρ' from the
+///    candidate centre by at most `ρ'·Δ` (ρ' bounded from the block's position at θ_r plus
+///    the half-diagonals of the block and of the translation box). Growing a window only
+///    lowers its minimum, so the argument above holds unchanged.
+///
+/// The bound-validity test checks `bound ≤ min ψ over the box` on random boxes, rotation
+/// intervals and block levels.
 pub struct BoundContext {
     m1: PreparedMap,
     m2: PreparedMap,
@@ -577,17 +618,25 @@ pub struct BoundContext {
     /// Blocks per class per level B.
     blocks1: [Vec<Blocks>; 2],
     blocks2: [Vec<Blocks>; 2],
+    /// Per m2 block (class, level): the largest distance of its cells from the pivot, cells.
+    rho2: [Vec<Vec<f32>>; 2],
+    /// Per m1 block (class, level): the half-diagonal of its cell-centre box, cells.
+    half_diag1: [Vec<Vec<f32>>; 2],
+    /// The pivot in m2's cell coordinates.
+    pivot2: [f64; 2],
 }
 
 /// Block levels kept (blocks of up to 2^MAX_BLOCK cells a side).
 const MAX_BLOCK: u32 = 8;
 
 impl BoundContext {
-    /// Prepares the bounds of the pair (m2 moved into m1) with distance maps of `kind`.
+    /// Prepares the bounds of the pair (m2 moved into m1) with distance maps of `kind`;
+    /// `pivot` is the rotation centre (metres, m2's frame) of the [`SearchSpace`].
     pub fn new(
         m1: &BeliefGrid,
         m2: &BeliefGrid,
         kind: DistanceKind,
+        pivot: [f64; 2],
     ) -> Result<BoundContext, crate::metric::MetricError> {
         let fast = FastPsi::new(m1, m2, kind)?;
         let (p1, p2) = (fast.map1().clone(), fast.map2().clone());
@@ -598,13 +647,47 @@ impl BoundContext {
             ]
         };
         let blocks = |p: &PreparedMap| {
-            [0, 1].map(|c| (0..=MAX_BLOCK).map(|b| Blocks::of(p, c, b)).collect())
+            [0, 1].map(|c| {
+                (0..=MAX_BLOCK)
+                    .map(|b| Blocks::of(p, c, b))
+                    .collect::<Vec<_>>()
+            })
         };
+        let (blocks1, blocks2) = (blocks(&p1), blocks(&p2));
+        let pivot2 = [
+            (pivot[0] - p2.origin[0]) / p2.resolution,
+            (pivot[1] - p2.origin[1]) / p2.resolution,
+        ];
+        let half_diag = |b: &[i32; 4]| ((b[1] - b[0]) as f64).hypot((b[3] - b[2]) as f64) * 0.5;
+        let rho2 = [0, 1].map(|c| {
+            blocks2[c]
+                .iter()
+                .map(|bl: &Blocks| {
+                    bl.boxes
+                        .iter()
+                        .map(|b| {
+                            let ci = (b[0] + b[1]) as f64 * 0.5 + 0.5;
+                            let cj = (b[2] + b[3]) as f64 * 0.5 + 0.5;
+                            ((ci - pivot2[0]).hypot(cj - pivot2[1]) + half_diag(b)) as f32
+                        })
+                        .collect()
+                })
+                .collect()
+        });
+        let half_diag1 = [0, 1].map(|c| {
+            blocks1[c]
+                .iter()
+                .map(|bl: &Blocks| bl.boxes.iter().map(|b| half_diag(b) as f32).collect())
+                .collect()
+        });
         Ok(BoundContext {
             pyr1: pyr(&p1),
             pyr2: pyr(&p2),
-            blocks1: blocks(&p1),
-            blocks2: blocks(&p2),
+            blocks1,
+            blocks2,
+            rho2,
+            half_diag1,
+            pivot2,
             penalty: fast.empty_class_penalty(),
             kind,
             m1: p1,
@@ -612,9 +695,9 @@ impl BoundContext {
         })
     }
 
-    fn rotation(&self, lattice: &Lattice, k: usize) -> Rotation {
+    /// The landing windows of every block of level `b` at lattice rotation `k`.
+    fn rot_level(&self, lattice: &Lattice, k: usize, b: usize) -> RotLevel {
         let pose = lattice.pose(k, 0, 0);
-        let (sin, cos) = pose.theta.sin_cos();
         let t21 = CellTransform::new(&self.m2, &self.m1, &pose);
         let t12 = CellTransform::new(&self.m1, &self.m2, &pose.inverse());
         let hull = |t: &CellTransform, b: &[i32; 4]| {
@@ -626,97 +709,145 @@ impl BoundContext {
             [u[0], u[1], c * ex + s * ey, s * ex + c * ey]
         };
         let into1 = [0, 1].map(|c| {
-            self.blocks2[c]
+            self.blocks2[c][b]
+                .boxes
                 .iter()
-                .map(|bl| {
-                    bl.boxes
-                        .iter()
-                        .map(|b| {
-                            let h = hull(&t21, b);
-                            [
-                                (h[0] - h[2] - EPS).floor() as i32,
-                                (h[0] + h[2] + EPS).floor() as i32,
-                                (h[1] - h[3] - EPS).floor() as i32,
-                                (h[1] + h[3] + EPS).floor() as i32,
-                            ]
-                        })
-                        .collect()
+                .map(|bx| {
+                    let h = hull(&t21, bx);
+                    [
+                        ifloor(h[0] - h[2] - EPS) as i32,
+                        ifloor(h[0] + h[2] + EPS) as i32,
+                        ifloor(h[1] - h[3] - EPS) as i32,
+                        ifloor(h[1] + h[3] + EPS) as i32,
+                    ]
                 })
                 .collect()
         });
         let into2 = [0, 1].map(|c| {
-            self.blocks1[c]
+            self.blocks1[c][b]
+                .boxes
                 .iter()
-                .map(|bl| bl.boxes.iter().map(|b| hull(&t12, b)).collect())
+                .map(|bx| hull(&t12, bx))
                 .collect()
         });
-        Rotation {
-            cos,
-            sin,
-            into1,
-            into2,
-        }
+        RotLevel { into1, into2 }
     }
 
     /// A lower bound of ψ over the translations `[a0, a1] × [b0, b1]` (inclusive lattice
-    /// indices) at `rot`, from blocks of level `blevel`. Stops early, returning a value
-    /// ≥ `threshold` that is still a lower bound, once the bound reaches `threshold`.
+    /// indices) and the rotations of `span`, from the landing data `lv[c]` of blocks of level
+    /// `bl[c]` for class c. Stops early, returning a value ≥ `threshold` that is still a
+    /// lower bound, once the bound reaches `threshold`.
+    ///
+    /// The m1 → m2 terms are computed first (their partial sums are lower bounds, so they
+    /// can stop early); the full bound adds the four terms in the order [`FastPsi`] adds
+    /// them, so that on a single pose it is ≤ ψ also in floating point.
+    #[allow(clippy::too_many_arguments)]
     fn bound(
         &self,
-        rot: &Rotation,
-        blevel: usize,
-        [a0, a1, b0, b1]: [i64; 4],
+        lv: [&RotLevel; 2],
+        bl: [usize; 2],
+        span: RotSpan,
+        bx: [i64; 4],
         threshold: f64,
         scratch: &mut Vec<(f32, u32)>,
         terms: &mut u64,
     ) -> f64 {
-        let mut total = 0.0f64;
-        let (w1, h1) = (self.m1.width as i64, self.m1.height as i64);
-        // 1. m2 → m1.
+        // Early stops compare with a relative margin far above rounding, so that a stop
+        // proves the exact bound reaches the threshold.
+        let stop = threshold + threshold.abs() * 1e-9;
+        let mut t12 = [0.0f64; 2];
         for c in 0..2 {
-            if self.m2.classes[c].count == 0 {
-                continue;
+            let (v, done) = self.term12(c, lv[c], bl[c], span, bx, stop - t12[0], terms);
+            t12[c] = v;
+            if done || t12[0] + t12[1] >= stop {
+                return t12[0] + t12[1];
             }
-            let windows = &rot.into1[c][blevel];
-            let counts = &self.blocks2[c][blevel].counts;
-            *terms += windows.len() as u64;
-            if self.m1.classes[c].count == 0 {
-                let any_inside = windows.iter().any(|w| {
-                    w[0] as i64 + a0 >= 0
-                        && w[1] as i64 + a1 < w1
-                        && w[2] as i64 + b0 >= 0
-                        && w[3] as i64 + b1 < h1
-                });
-                if any_inside {
-                    total += self.penalty;
-                }
-                continue;
-            }
-            let pyr = &self.pyr1[c];
-            let (mut sum_a, mut n_a) = (0.0f64, 0u64);
-            scratch.clear();
-            for (w, &n) in windows.iter().zip(counts) {
-                let (x0, x1) = (w[0] as i64 + a0, w[1] as i64 + a1);
-                let (y0, y1) = (w[2] as i64 + b0, w[3] as i64 + b1);
-                if x1 < 0 || y1 < 0 || x0 >= w1 || y0 >= h1 {
-                    continue;
-                }
-                if x0 >= 0 && y0 >= 0 && x1 < w1 && y1 < h1 {
-                    sum_a += pyr.rect_min(x0, x1, y0, y1) as f64 * n as f64;
-                    n_a += n as u64;
-                } else {
-                    let l = pyr.rect_min(x0.max(0), x1.min(w1 - 1), y0.max(0), y1.min(h1 - 1));
-                    scratch.push((l, n));
-                }
-            }
-            total += min_mean(sum_a, n_a, scratch);
         }
-        if total >= threshold {
+        let mut t21 = [0.0f64; 2];
+        for c in 0..2 {
+            t21[c] = self.term21(c, lv[c], bl[c], span.delta, bx, scratch, terms);
+        }
+        t21[0] + t21[1] + t12[0] + t12[1]
+    }
+
+    /// Lower bound of the m2 → m1 term of class `c` (see the type docs, item 1).
+    #[allow(clippy::too_many_arguments)]
+    fn term21(
+        &self,
+        c: usize,
+        lv: &RotLevel,
+        blevel: usize,
+        delta: f64,
+        [a0, a1, b0, b1]: [i64; 4],
+        scratch: &mut Vec<(f32, u32)>,
+        terms: &mut u64,
+    ) -> f64 {
+        let (w1, h1) = (self.m1.width as i64, self.m1.height as i64);
+        let mut total = 0.0f64;
+        if self.m2.classes[c].count == 0 {
+            return 0.0;
+        }
+        let windows = &lv.into1[c];
+        let counts = &self.blocks2[c][blevel].counts;
+        let rho = &self.rho2[c][blevel];
+        *terms += windows.len() as u64;
+        let grow = |i: usize| -> i64 {
+            if delta > 0.0 {
+                -ifloor(-(rho[i] as f64 * delta + EPS))
+            } else {
+                0
+            }
+        };
+        if self.m1.classes[c].count == 0 {
+            let any_inside = windows.iter().enumerate().any(|(i, w)| {
+                let e = grow(i);
+                w[0] as i64 + a0 - e >= 0
+                    && w[1] as i64 + a1 + e < w1
+                    && w[2] as i64 + b0 - e >= 0
+                    && w[3] as i64 + b1 + e < h1
+            });
+            if any_inside {
+                total += self.penalty;
+            }
             return total;
         }
-        // 2. m1 → m2.
+        let pyr = &self.pyr1[c];
+        let (mut sum_a, mut n_a) = (0.0f64, 0u64);
+        scratch.clear();
+        for (i, (w, &n)) in windows.iter().zip(counts).enumerate() {
+            let e = grow(i);
+            let (x0, x1) = (w[0] as i64 + a0 - e, w[1] as i64 + a1 + e);
+            let (y0, y1) = (w[2] as i64 + b0 - e, w[3] as i64 + b1 + e);
+            if x1 < 0 || y1 < 0 || x0 >= w1 || y0 >= h1 {
+                continue;
+            }
+            if x0 >= 0 && y0 >= 0 && x1 < w1 && y1 < h1 {
+                sum_a += pyr.rect_min(x0, x1, y0, y1) as f64 * n as f64;
+                n_a += n as u64;
+            } else {
+                let l = pyr.rect_min(x0.max(0), x1.min(w1 - 1), y0.max(0), y1.min(h1 - 1));
+                scratch.push((l, n));
+            }
+        }
+        total += min_mean(sum_a, n_a, scratch);
+        total
+    }
+
+    /// Lower bound of the m1 → m2 term of class `c` (see the type docs, item 2); stops,
+    /// returning `(partial, true)`, once the partial bound reaches `stop`.
+    #[allow(clippy::too_many_arguments)]
+    fn term12(
+        &self,
+        c: usize,
+        lv: &RotLevel,
+        blevel: usize,
+        span: RotSpan,
+        [a0, a1, b0, b1]: [i64; 4],
+        stop: f64,
+        terms: &mut u64,
+    ) -> (f64, bool) {
         let (w2, h2) = (self.m2.width as i64, self.m2.height as i64);
-        let (cs, sn) = (rot.cos, rot.sin);
+        let (cs, sn, delta) = (span.cos, span.sin, span.delta);
         // −Rᵀ(a, b) = (−(c·a + s·b), s·a − c·b): its hull over the box's corners.
         let (am, bm) = ((a0 + a1) as f64 * 0.5, (b0 + b1) as f64 * 0.5);
         let (ea, eb) = ((a1 - a0) as f64 * 0.5, (b1 - b0) as f64 * 0.5);
@@ -724,50 +855,53 @@ impl BoundContext {
         let oy = sn * am - cs * bm;
         let hx = cs.abs() * ea + sn.abs() * eb;
         let hy = sn.abs() * ea + cs.abs() * eb;
-        for c in 0..2 {
-            let n1 = self.m1.classes[c].count;
-            if n1 == 0 {
-                continue;
-            }
-            if self.m2.classes[c].count == 0 {
-                total += self.penalty;
-                if total >= threshold {
-                    return total;
+        let box_half_diag = ea.hypot(eb);
+        let p2 = self.pivot2;
+        let n1 = self.m1.classes[c].count;
+        if n1 == 0 {
+            return (0.0, false);
+        }
+        if self.m2.classes[c].count == 0 {
+            return (self.penalty, self.penalty >= stop);
+        }
+        let pyr = &self.pyr2[c];
+        let boxes = &lv.into2[c];
+        let counts = &self.blocks1[c][blevel].counts;
+        let hd = &self.half_diag1[c][blevel];
+        *terms += boxes.len() as u64;
+        let n1 = n1 as f64;
+        let mut sum = 0.0f64;
+        for (chunk, start) in (0..boxes.len()).step_by(256).enumerate() {
+            let end = (start + 256).min(boxes.len());
+            for i in start..end {
+                let v = &boxes[i];
+                let (vx, vy) = (v[0] + ox, v[1] + oy);
+                let e = if delta > 0.0 {
+                    let (dx, dy) = (vx - p2[0], vy - p2[1]);
+                    ((dx * dx + dy * dy).sqrt() + hd[i] as f64 + box_half_diag) * delta
+                } else {
+                    0.0
+                };
+                let (gx, gy) = (v[2] + hx + e + EPS, v[3] + hy + e + EPS);
+                let x0 = ifloor(vx - gx);
+                let x1 = ifloor(vx + gx);
+                let y0 = ifloor(vy - gy);
+                let y1 = ifloor(vy + gy);
+                let (cx0, cx1) = (x0.clamp(0, w2 - 1), x1.clamp(0, w2 - 1));
+                let (cy0, cy1) = (y0.clamp(0, h2 - 1), y1.clamp(0, h2 - 1));
+                let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
+                let gapx = (-x1).max(x0 - (w2 - 1)).max(0);
+                let gapy = (-y1).max(y0 - (h2 - 1)).max(0);
+                if gapx > 0 || gapy > 0 {
+                    l += self.kind.of(gapx as f32, gapy as f32);
                 }
-                continue;
+                sum += l as f64 * counts[i] as f64;
             }
-            let pyr = &self.pyr2[c];
-            let boxes = &rot.into2[c][blevel];
-            let counts = &self.blocks1[c][blevel].counts;
-            *terms += boxes.len() as u64;
-            let n1 = n1 as f64;
-            let mut sum = 0.0f64;
-            for (chunk, (bx, cn)) in boxes.chunks(256).zip(counts.chunks(256)).enumerate() {
-                for (v, &n) in bx.iter().zip(cn) {
-                    let x0 = (v[0] + ox - v[2] - hx - EPS).floor() as i64;
-                    let x1 = (v[0] + ox + v[2] + hx + EPS).floor() as i64;
-                    let y0 = (v[1] + oy - v[3] - hy - EPS).floor() as i64;
-                    let y1 = (v[1] + oy + v[3] + hy + EPS).floor() as i64;
-                    let (cx0, cx1) = (x0.clamp(0, w2 - 1), x1.clamp(0, w2 - 1));
-                    let (cy0, cy1) = (y0.clamp(0, h2 - 1), y1.clamp(0, h2 - 1));
-                    let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
-                    let gx = (-x1).max(x0 - (w2 - 1)).max(0);
-                    let gy = (-y1).max(y0 - (h2 - 1)).max(0);
-                    if gx > 0 || gy > 0 {
-                        l += self.kind.of(gx as f32, gy as f32);
-                    }
-                    sum += l as f64 * n as f64;
-                }
-                if chunk % 4 == 3 && total + sum / n1 >= threshold {
-                    return total + sum / n1;
-                }
-            }
-            total += sum / n1;
-            if total >= threshold {
-                return total;
+            if chunk % 4 == 3 && sum / n1 >= stop {
+                return (sum / n1, true);
             }
         }
-        total
+        (sum / n1, false)
     }
 }
 
@@ -791,21 +925,97 @@ fn min_mean(sum_a: f64, n_a: u64, p: &mut [(f32, u32)]) -> f64 {
     best
 }
 
-/// One node of the depth-first search: a box of translations at a level.
+/// A node of the search: the rotations `[k0, k0 + 2^g)` (clipped to the lattice) and the
+/// translations `[a0, a0 + 2^level) × [b0, b0 + 2^level)` (clipped), with its bound.
 #[derive(Debug, Clone, Copy)]
 struct Node {
     level: u32,
+    g: u32,
+    k0: u32,
     a0: u32,
     b0: u32,
     bound: f64,
 }
 
-/// What the search of one rotation produced.
-struct RotationOutcome {
-    /// Every leaf evaluated, in order.
-    leaves: Vec<(Pose2, Evaluation)>,
+/// Landing data of recently used (rotation, block level) pairs, least recently used evicted.
+struct Cache {
+    map: std::collections::HashMap<(usize, usize), (Arc<RotLevel>, u64)>,
+    entries: usize,
+    tick: u64,
+}
+
+/// Block entries cached before the least recently used are evicted (≈ 40 bytes each).
+const CACHE_ENTRIES: usize = 1 << 22;
+
+impl Cache {
+    fn new() -> Cache {
+        Cache {
+            map: std::collections::HashMap::new(),
+            entries: 0,
+            tick: 0,
+        }
+    }
+
+    /// Computes (in parallel) whatever of `keys` is missing.
+    fn fill(&mut self, ctx: &BoundContext, lattice: &Lattice, keys: &[(usize, usize)]) {
+        let mut missing: Vec<(usize, usize)> = keys
+            .iter()
+            .copied()
+            .filter(|k| !self.map.contains_key(k))
+            .collect();
+        missing.sort_unstable();
+        missing.dedup();
+        if missing.is_empty() {
+            return;
+        }
+        let made: Vec<RotLevel> = if missing.len() > 1 {
+            missing
+                .par_iter()
+                .map(|&(k, b)| ctx.rot_level(lattice, k, b))
+                .collect()
+        } else {
+            vec![ctx.rot_level(lattice, missing[0].0, missing[0].1)]
+        };
+        let incoming: usize = made.iter().map(RotLevel::len).sum();
+        if self.entries + incoming > CACHE_ENTRIES {
+            let mut by_age: Vec<((usize, usize), u64, usize)> = self
+                .map
+                .iter()
+                .map(|(k, (l, t))| (*k, *t, l.len()))
+                .collect();
+            by_age.sort_unstable_by_key(|e| e.1);
+            for (key, _, len) in by_age {
+                if self.entries + incoming <= CACHE_ENTRIES / 2 {
+                    break;
+                }
+                if keys.contains(&key) {
+                    continue;
+                }
+                self.map.remove(&key);
+                self.entries -= len;
+            }
+        }
+        for (key, l) in missing.into_iter().zip(made) {
+            self.entries += l.len();
+            self.map.insert(key, (Arc::new(l), self.tick));
+        }
+    }
+
+    /// The entry of `key`, which [`Cache::fill`] made present.
+    fn get(&mut self, key: (usize, usize)) -> Arc<RotLevel> {
+        self.tick += 1;
+        let e = self.map.get_mut(&key).expect("filled before use");
+        e.1 = self.tick;
+        e.0.clone()
+    }
+}
+
+/// Counts of the bounds computed.
+#[derive(Default)]
+struct TaskOutcome {
     bounds: u64,
     terms: u64,
+    per_level: Vec<[u64; 3]>,
 }
 
 struct Searcher<'a> {
@@ -813,22 +1023,137 @@ struct Searcher<'a> {
     lattice: &'a Lattice,
     problem: &'a Problem<'a>,
     options: &'a BnbOptions,
+    top: u32,
+    g_top: u32,
 }
 
-impl Searcher<'_> {
-    fn top_level(&self) -> u32 {
-        let m = self.lattice.nx.max(self.lattice.ny).max(1);
-        usize::BITS - (m - 1).leading_zeros()
+impl<'a> Searcher<'a> {
+    fn new(
+        ctx: &'a BoundContext,
+        lattice: &'a Lattice,
+        problem: &'a Problem<'a>,
+        options: &'a BnbOptions,
+    ) -> Self {
+        let ceil_log2 = |n: usize| usize::BITS - (n.max(1) - 1).leading_zeros();
+        let top = ceil_log2(lattice.nx.max(lattice.ny));
+        let g_top = top
+            .saturating_sub(options.rotation_shift as u32)
+            .min(options.max_group as u32)
+            .min(ceil_log2(lattice.ntheta));
+        Searcher {
+            ctx,
+            lattice,
+            problem,
+            options,
+            top,
+            g_top,
+        }
     }
 
-    fn block_level(&self, level: u32) -> usize {
+    fn g_of(&self, level: u32) -> u32 {
         level
-            .saturating_sub(self.options.block_shift as u32)
-            .min(MAX_BLOCK) as usize
+            .saturating_sub(self.options.rotation_shift as u32)
+            .min(self.g_top)
     }
 
-    /// Searches every rotation in batches; returns the best lattice pose below `threshold`
-    /// (none if no leaf is below it), recording every leaf in `evaluator`.
+    fn block_levels(&self, level: u32) -> [usize; 2] {
+        self.options
+            .block_shift
+            .map(|s| level.saturating_sub(s as u32).min(MAX_BLOCK) as usize)
+    }
+
+    /// The reference rotation of a node: the middle of its interval.
+    fn reference(&self, n: &Node) -> usize {
+        let (k0, k1) = (n.k0 as usize, self.k1(n));
+        k0 + (k1 - k0).div_ceil(2)
+    }
+
+    fn k1(&self, n: &Node) -> usize {
+        ((n.k0 as usize) + (1usize << n.g)).min(self.lattice.ntheta) - 1
+    }
+
+    fn a1(&self, n: &Node) -> usize {
+        (n.a0 as usize + (1usize << n.level)).min(self.lattice.nx) - 1
+    }
+
+    fn b1(&self, n: &Node) -> usize {
+        (n.b0 as usize + (1usize << n.level)).min(self.lattice.ny) - 1
+    }
+
+    /// Whether every pose of the node is near the winner (then the runner-up search skips it).
+    fn excluded(&self, n: &Node, near: Option<&Near>) -> bool {
+        let Some(near) = near else { return false };
+        let lat = self.lattice;
+        let (k0, k1) = (n.k0 as usize, self.k1(n));
+        near.rotation_near(lat.theta(k0))
+            && near.rotation_near(lat.theta(k1))
+            && (k1 - k0) as f64 * lat.dtheta <= 2.0 * near.angle
+            && near.box_near(lat, n.a0 as usize, self.a1(n), n.b0 as usize, self.b1(n))
+    }
+
+    /// The children of `n` (level ≥ 1), not yet bounded.
+    fn children(&self, n: &Node, into: &mut Vec<Node>) {
+        let lat = self.lattice;
+        let level = n.level - 1;
+        let g = self.g_of(level);
+        let half = 1u32 << level;
+        let rot_starts: &[u32] = if g < n.g {
+            &[n.k0, n.k0 + (1 << g)]
+        } else {
+            &[n.k0]
+        };
+        for &k0 in rot_starts {
+            if k0 as usize >= lat.ntheta {
+                continue;
+            }
+            for (da, db) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let a0 = n.a0 + da * half;
+                let b0 = n.b0 + db * half;
+                if a0 as usize >= lat.nx || b0 as usize >= lat.ny {
+                    continue;
+                }
+                // A child's poses are the parent's: the parent's bound holds for it too.
+                into.push(Node {
+                    level,
+                    g,
+                    k0,
+                    a0,
+                    b0,
+                    bound: n.bound,
+                });
+            }
+        }
+    }
+
+    /// The root nodes, each a group of `2^g_top` rotations over every translation.
+    fn roots(&self) -> Vec<Node> {
+        (0..self.lattice.ntheta)
+            .step_by(1 << self.g_top)
+            .map(|k0| Node {
+                level: self.top,
+                g: self.g_top,
+                k0: k0 as u32,
+                a0: 0,
+                b0: 0,
+                bound: 0.0,
+            })
+            .collect()
+    }
+
+    fn evaluate_leaf(&self, n: &Node) -> (Pose2, Evaluation) {
+        let pose = self
+            .lattice
+            .pose(n.k0 as usize, n.a0 as usize, n.b0 as usize);
+        (pose, self.problem.objective.evaluate(&pose))
+    }
+
+    /// The search, best-first: repeatedly expands the open nodes of lowest bound (a fixed
+    /// number at a time, their children bounded in parallel), evaluating the poses of
+    /// level-1 nodes, until no open node's bound is below the incumbent. Returns the best
+    /// lattice pose below `threshold` (none if no pose is below it), recording every
+    /// evaluation in `evaluator` in the order of the search. The control is sequential and
+    /// ties are broken by creation order, so the result and every count are the same on any
+    /// number of threads.
     fn run(
         &self,
         evaluator: &mut Evaluator,
@@ -836,39 +1161,88 @@ impl Searcher<'_> {
         near: Option<&Near>,
         stats: &mut BnbStats,
     ) -> Option<Scored> {
-        let order = self.rotation_order(near);
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
         let mut incumbent = threshold;
         let mut best: Option<Scored> = None;
-        let cap = if self.options.honour_budget {
-            Some(evaluator.remaining())
-        } else {
-            None
+        let mut cache = Cache::new();
+        let mut out = TaskOutcome::default();
+        let mut open: BinaryHeap<Reverse<Open>> = BinaryHeap::new();
+        let mut seq = 0u64;
+        let mut push = |open: &mut BinaryHeap<Reverse<Open>>, n: Node| {
+            seq += 1;
+            open.push(Reverse(Open { node: n, seq }));
         };
-        let mut used = 0usize;
-        for batch in order.chunks(self.options.batch.max(1)) {
-            let outcomes: Vec<RotationOutcome> = if cap.is_some() {
-                // Sequential under a budget, so that the cap cuts deterministically.
-                let mut v = Vec::new();
-                for &k in batch {
-                    let left = cap.map(|c| c.saturating_sub(used));
-                    let o = self.search_rotation(k, incumbent, near, left);
-                    used += o.leaves.len();
-                    v.push(o);
+        let mut roots = self.roots();
+        roots.retain(|r| !self.excluded(r, near));
+        let t0 = std::time::Instant::now();
+        roots.retain(|r| {
+            r.level > 0 || {
+                // A one-pose lattice: its only root is a pose.
+                let (pose, e) = self.evaluate_leaf(r);
+                evaluator.record(pose, e);
+                if e.psi < incumbent {
+                    incumbent = e.psi;
+                    best = Some(Scored {
+                        pose,
+                        evaluation: e,
+                    });
                 }
-                v
-            } else {
-                batch
-                    .par_iter()
-                    .map(|&k| self.search_rotation(k, incumbent, near, None))
-                    .collect()
-            };
-            for o in outcomes {
-                stats.bound_evaluations += o.bounds;
-                stats.bound_terms += o.terms;
-                for (pose, e) in o.leaves {
+                false
+            }
+        });
+        self.bound_all(&mut roots, incumbent, &mut cache, &mut out);
+        stats.bound_seconds += t0.elapsed().as_secs_f64();
+        for r in roots {
+            if r.bound < incumbent {
+                push(&mut open, r);
+            }
+        }
+        let mut batch: Vec<Node> = Vec::with_capacity(EXPAND);
+        let mut kids: Vec<Node> = Vec::new();
+        let mut leaves: Vec<Node> = Vec::new();
+        'search: loop {
+            batch.clear();
+            while batch.len() < EXPAND {
+                match open.peek() {
+                    Some(Reverse(o)) if o.node.bound < incumbent => {
+                        batch.push(o.node);
+                        open.pop();
+                    }
+                    _ => break,
+                }
+            }
+            if batch.is_empty() {
+                break;
+            }
+            kids.clear();
+            leaves.clear();
+            for n in &batch {
+                let target = if n.level == 1 { &mut leaves } else { &mut kids };
+                let from = target.len();
+                self.children(n, target);
+                let mut k = from;
+                while k < target.len() {
+                    if self.excluded(&target[k], near) {
+                        target.remove(k);
+                    } else {
+                        k += 1;
+                    }
+                }
+            }
+            // Poses of level-1 nodes: evaluate (in parallel), record in order.
+            if !leaves.is_empty() {
+                let t0 = std::time::Instant::now();
+                let evals: Vec<(Pose2, Evaluation)> = if leaves.len() > 1 {
+                    leaves.par_iter().map(|k| self.evaluate_leaf(k)).collect()
+                } else {
+                    vec![self.evaluate_leaf(&leaves[0])]
+                };
+                stats.leaf_seconds += t0.elapsed().as_secs_f64();
+                for (pose, e) in evals {
                     if evaluator.remaining() == 0 {
                         stats.exact = false;
-                        break;
+                        break 'search;
                     }
                     evaluator.record(pose, e);
                     if e.psi < incumbent {
@@ -880,112 +1254,141 @@ impl Searcher<'_> {
                     }
                 }
             }
-            if cap.is_some_and(|c| used >= c) {
-                stats.exact = false;
-                break;
+            if !kids.is_empty() {
+                let t0 = std::time::Instant::now();
+                self.bound_all(&mut kids, incumbent, &mut cache, &mut out);
+                stats.bound_seconds += t0.elapsed().as_secs_f64();
+                for k in kids.drain(..) {
+                    if k.bound < incumbent {
+                        push(&mut open, k);
+                    }
+                }
+            }
+        }
+        stats.bound_evaluations += out.bounds;
+        stats.bound_terms += out.terms;
+        if stats.per_level.len() < out.per_level.len() {
+            stats.per_level.resize(out.per_level.len(), [0; 3]);
+        }
+        for (s, l) in stats.per_level.iter_mut().zip(&out.per_level) {
+            for i in 0..3 {
+                s[i] += l[i];
             }
         }
         best
     }
 
-    /// The rotations, those near the winner first skipped when `near` excludes them… all
-    /// of them, in an order that tends to find a good incumbent early: outward from the
-    /// rotation of the best coarse bound (rotations next to a good one are good too).
-    fn rotation_order(&self, _near: Option<&Near>) -> Vec<usize> {
-        (0..self.lattice.ntheta).collect()
-    }
-
-    /// Depth-first branch-and-bound over the translations of rotation `k`.
-    fn search_rotation(
+    /// Bounds every node of `nodes` (level ≥ 1) against `threshold`, in parallel when the
+    /// work is large enough to pay for it.
+    fn bound_all(
         &self,
-        k: usize,
+        nodes: &mut [Node],
         threshold: f64,
-        near: Option<&Near>,
-        cap: Option<usize>,
-    ) -> RotationOutcome {
+        cache: &mut Cache,
+        out: &mut TaskOutcome,
+    ) {
         let lat = self.lattice;
-        let mut out = RotationOutcome {
-            leaves: Vec::new(),
-            bounds: 0,
-            terms: 0,
-        };
-        let rot_near = near.is_some_and(|n| n.rotation_near(lat.theta(k)));
-        let rot = self.ctx.rotation(lat, k);
-        let mut incumbent = threshold;
-        let mut scratch = Vec::new();
-        let mut stack = vec![Node {
-            level: self.top_level(),
-            a0: 0,
-            b0: 0,
-            bound: 0.0,
-        }];
-        let mut children: Vec<Node> = Vec::with_capacity(4);
-        while let Some(node) = stack.pop() {
-            if node.bound >= incumbent {
-                continue;
-            }
-            if node.level == 0 {
-                let (a, b) = (node.a0 as usize, node.b0 as usize);
-                if rot_near && near.is_some_and(|n| n.point_near(lat, a, b)) {
-                    continue;
-                }
-                if cap.is_some_and(|c| out.leaves.len() >= c) {
-                    break;
-                }
-                let pose = lat.pose(k, a, b);
-                let e = self.problem.objective.evaluate(&pose);
-                if e.psi < incumbent {
-                    incumbent = e.psi;
-                }
-                out.leaves.push((pose, e));
-                continue;
-            }
-            let half = 1u32 << (node.level - 1);
-            children.clear();
-            for (da, db) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                let a0 = node.a0 + da * half;
-                let b0 = node.b0 + db * half;
-                if a0 as usize >= lat.nx || b0 as usize >= lat.ny {
-                    continue;
-                }
-                let a1 = (a0 + half - 1).min(lat.nx as u32 - 1);
-                let b1 = (b0 + half - 1).min(lat.ny as u32 - 1);
-                if rot_near
-                    && near.is_some_and(|n| {
-                        n.box_near(lat, a0 as usize, a1 as usize, b0 as usize, b1 as usize)
-                    })
-                {
-                    continue;
-                }
-                let bound = if node.level == 1 {
-                    0.0
-                } else {
-                    out.bounds += 1;
-                    self.ctx.bound(
-                        &rot,
-                        self.block_level(node.level - 1),
-                        [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
-                        incumbent,
-                        &mut scratch,
-                        &mut out.terms,
-                    )
-                };
-                if bound < incumbent {
-                    children.push(Node {
-                        level: node.level - 1,
-                        a0,
-                        b0,
-                        bound,
-                    });
-                }
-            }
-            // Best child on top of the stack.
-            children.sort_by(|x, y| y.bound.total_cmp(&x.bound));
-            stack.extend_from_slice(&children);
+        let mut jobs = Vec::with_capacity(nodes.len());
+        let mut work = 0usize;
+        let keys: Vec<(usize, usize)> = nodes
+            .iter()
+            .flat_map(|n| {
+                let kr = self.reference(n);
+                self.block_levels(n.level).map(|b| (kr, b))
+            })
+            .collect();
+        cache.fill(self.ctx, lat, &keys);
+        for n in nodes.iter() {
+            let kr = self.reference(n);
+            let bl = self.block_levels(n.level);
+            let l0 = cache.get((kr, bl[0]));
+            let l1 = cache.get((kr, bl[1]));
+            work += l0.len() / 2 + l1.len() / 2;
+            jobs.push((kr, bl, l0, l1));
         }
-        out
+        let one =
+            |n: &Node, (kr, bl, l0, l1): &(usize, [usize; 2], Arc<RotLevel>, Arc<RotLevel>)| {
+                let (k0, k1) = (n.k0 as usize, self.k1(n));
+                let delta = (kr - k0).max(k1 - kr) as f64 * lat.dtheta;
+                let (sin, cos) = lat.theta(*kr).sin_cos();
+                let mut scratch = Vec::new();
+                let mut terms = 0u64;
+                let b = self.ctx.bound(
+                    [l0, l1],
+                    *bl,
+                    RotSpan { cos, sin, delta },
+                    [
+                        n.a0 as i64,
+                        self.a1(n) as i64,
+                        n.b0 as i64,
+                        self.b1(n) as i64,
+                    ],
+                    threshold,
+                    &mut scratch,
+                    &mut terms,
+                );
+                (b, terms)
+            };
+        let results: Vec<(f64, u64)> = if work > PARALLEL_WORK && nodes.len() > 1 {
+            nodes
+                .par_iter()
+                .zip(&jobs)
+                .map(|(n, j)| one(n, j))
+                .collect()
+        } else {
+            nodes.iter().zip(&jobs).map(|(n, j)| one(n, j)).collect()
+        };
+        for (n, (b, terms)) in nodes.iter_mut().zip(results) {
+            n.bound = n.bound.max(b);
+            out.bounds += 1;
+            out.terms += terms;
+            let level = n.level as usize;
+            if out.per_level.len() <= level {
+                out.per_level.resize(level + 1, [0; 3]);
+            }
+            let pl = &mut out.per_level[level];
+            pl[0] += 1;
+            pl[1] += terms;
+            pl[2] += u64::from(b >= threshold);
+        }
     }
 }
+
+/// Open nodes expanded together (their children bounded in parallel).
+const EXPAND: usize = 8;
+
+/// An open node in the best-first queue, ordered by bound then creation.
+#[derive(Debug, Clone, Copy)]
+struct Open {
+    node: Node,
+    seq: u64,
+}
+
+impl PartialEq for Open {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == std::cmp::Ordering::Equal
+    }
+}
+
+impl Eq for Open {}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+impl Ord for Open {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.node
+            .bound
+            .total_cmp(&o.node.bound)
+            .then(self.seq.cmp(&o.seq))
+    }
+}
+
+/// Block terms below which a node's children are bounded on one thread.
+const PARALLEL_WORK: usize = 4096;
 
 #[cfg(test)]
 mod tests {
@@ -1106,27 +1509,36 @@ mod tests {
             let space = SearchSpace::for_maps(a, b);
             let lat = Lattice::new(&space, a, b);
             let fast = FastPsi::new(a, b, DistanceKind::Euclidean).unwrap();
-            let ctx = BoundContext::new(a, b, DistanceKind::Euclidean).unwrap();
+            let ctx = BoundContext::new(a, b, DistanceKind::Euclidean, space.pivot).unwrap();
             let mut scratch = Vec::new();
             let mut terms = 0;
             for _ in 0..60 {
-                let k = rng.random_range(0..lat.ntheta);
-                let rot = ctx.rotation(&lat, k);
-                let s = 1usize << rng.random_range(0..5u32);
+                let k0 = rng.random_range(0..lat.ntheta);
+                let g = rng.random_range(0..4u32);
+                let k1 = (k0 + (1 << g) - 1).min(lat.ntheta - 1);
+                let kr = k0 + (k1 - k0).div_ceil(2);
+                let delta = (kr - k0).max(k1 - kr) as f64 * lat.dtheta;
+                let (sin, cos) = lat.theta(kr).sin_cos();
+                let s = 1usize << rng.random_range(0..(5 - g.min(2)));
                 let a0 = rng.random_range(0..lat.nx);
                 let b0 = rng.random_range(0..lat.ny);
                 let a1 = (a0 + s - 1).min(lat.nx - 1);
                 let b1 = (b0 + s - 1).min(lat.ny - 1);
                 let mut exact = f64::INFINITY;
-                for ai in a0..=a1 {
-                    for bi in b0..=b1 {
-                        exact = exact.min(fast.evaluate(&lat.pose(k, ai, bi)).psi);
+                for k in k0..=k1 {
+                    for ai in a0..=a1 {
+                        for bi in b0..=b1 {
+                            exact = exact.min(fast.evaluate(&lat.pose(k, ai, bi)).psi);
+                        }
                     }
                 }
-                for bl in 0..4 {
+                for bl in [[0, 0], [1, 0], [0, 2], [3, 1]] {
+                    let l0 = ctx.rot_level(&lat, kr, bl[0]);
+                    let l1 = ctx.rot_level(&lat, kr, bl[1]);
                     let bound = ctx.bound(
-                        &rot,
+                        [&l0, &l1],
                         bl,
+                        RotSpan { cos, sin, delta },
                         [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
                         f64::INFINITY,
                         &mut scratch,
@@ -1134,7 +1546,7 @@ mod tests {
                     );
                     assert!(
                         bound <= exact,
-                        "bound {bound} > ψ {exact}: rotation {k}, box {a0}..={a1} × {b0}..={b1}, blocks {bl}"
+                        "bound {bound} > ψ {exact}: rotations {k0}..={k1}, box {a0}..={a1} × {b0}..={b1}, blocks {bl:?}"
                     );
                     checked += 1;
                 }
