@@ -4,6 +4,7 @@
 pub mod geometry;
 pub mod grid;
 pub mod io;
+pub mod merge;
 pub mod metric;
 pub mod record;
 pub mod score;

@@ -78,6 +78,14 @@ pub struct BnbOptions {
     /// Cap every ψ evaluation at `request.budget` (default false: an exact search is not cut
     /// short; see the module docs).
     pub honour_budget: bool,
+    /// Coarse-to-fine (default 0: exact at full resolution). With `n > 0` the maps are
+    /// halved `n` times ([`halved`]), the search is exact on the coarsest pair, and each finer
+    /// level searches exactly a window around the previous winner (±[`COARSE_WINDOW_CELLS`]
+    /// cells of the coarser level, ±[`COARSE_WINDOW_STEPS`] of its rotation steps): the
+    /// result is the lattice optimum inside the final window, the runner-up margin that of
+    /// the coarsest level. About `32ⁿ` times faster; exact only if the coarse optimum lies in
+    /// the basin of the fine one.
+    pub coarse_levels: u8,
     /// Occupied cells are grouped into blocks of `2^B` cells a side for bounds at level `L`
     /// with `B = L − block_shift[1]`, free cells with `B = L − block_shift[0]` (default
     /// `[1, 2]`: free space is large blobs whose distance terms vary slowly, walls are thin).
@@ -99,6 +107,7 @@ impl Default for BnbOptions {
             far_degrees: 10.0,
             margin_cap: 2.0,
             honour_budget: false,
+            coarse_levels: 0,
             block_shift: [1, 2],
             rotation_shift: 2,
             max_group: 5,
@@ -268,6 +277,9 @@ pub fn search_with(
     options: &BnbOptions,
     observer: Option<&mut dyn SearchObserver>,
 ) -> (SearchResult, BnbStats) {
+    if options.coarse_levels > 0 {
+        return coarse_to_fine(problem, request, options, observer);
+    }
     let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
     let ctx = BoundContext::new(
         problem.m1,
@@ -337,6 +349,125 @@ pub fn search_with(
         .finish(margin)
         .expect("at least one pose was evaluated");
     (result, stats)
+}
+
+/// Translation half-width of a finer level's window, in cells of the coarser level.
+pub const COARSE_WINDOW_CELLS: f64 = 2.0;
+/// Rotation half-width of a finer level's window, in rotation steps of the coarser level.
+pub const COARSE_WINDOW_STEPS: f64 = 2.0;
+
+/// `grid` at half the resolution: coarse cell (i, j) covers fine cells (2i..2i+2, 2j..2j+2)
+/// and is occupied if any of them is, else free if any is, else unknown (walls survive);
+/// same origin, so the metric frame is unchanged.
+pub fn halved(grid: &BeliefGrid) -> BeliefGrid {
+    let (w, h) = (grid.width().div_ceil(2), grid.height().div_ceil(2));
+    let mut cells = vec![0i16; w * h];
+    for j in 0..grid.height() {
+        for i in 0..grid.width() {
+            let v = grid.get(i, j);
+            let c = &mut cells[(j / 2) * w + i / 2];
+            if v < 0 {
+                *c = -crate::grid::MAX_BELIEF;
+            } else if v > 0 && *c == 0 {
+                *c = crate::grid::MAX_BELIEF;
+            }
+        }
+    }
+    BeliefGrid::from_cells(w, h, grid.resolution() * 2.0, grid.origin(), cells)
+        .expect("halving a valid grid gives a valid grid")
+}
+
+/// How many halvings bring both maps to at most `max_known` known cells each.
+pub fn levels_for(m1: &BeliefGrid, m2: &BeliefGrid, max_known: usize) -> u8 {
+    let known = m1.counts().known().max(m2.counts().known()) as f64;
+    let mut n = 0u8;
+    while known / 4f64.powi(n as i32) > max_known as f64 && n < 6 {
+        n += 1;
+    }
+    n
+}
+
+/// The coarse-to-fine search of [`BnbOptions::coarse_levels`].
+fn coarse_to_fine(
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &BnbOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> (SearchResult, BnbStats) {
+    let mut pyramid = vec![(problem.m1.clone(), problem.m2.clone())];
+    for _ in 0..options.coarse_levels {
+        let (a, b) = pyramid.last().expect("non-empty");
+        let (a, b) = (halved(a), halved(b));
+        pyramid.push((a, b));
+    }
+    let mut used = 0usize;
+    let mut bounds = (0u64, 0u64);
+    let mut winner: Option<(Pose2, f64)> = None;
+    let mut margin = None;
+    let mut coarse_stats = None;
+    // Coarsest to the second finest: their own fast ψ; the finest uses the caller's objective.
+    for level in (1..pyramid.len()).rev() {
+        let (a, b) = &pyramid[level];
+        let fast = FastPsi::new(a, b, options.distance).expect("the pair was checked");
+        let sub = Problem {
+            m1: a,
+            m2: b,
+            objective: &fast,
+        };
+        let space = window(request.space, a.resolution(), winner);
+        let o = BnbOptions {
+            coarse_levels: 0,
+            refine: false,
+            runner_up: options.runner_up && winner.is_none(),
+            ..*options
+        };
+        let (r, st) = search_with(&sub, &SearchRequest { space, ..*request }, &o, None);
+        used += r.evaluations;
+        bounds.0 += st.bound_evaluations;
+        bounds.1 += st.bound_terms;
+        if winner.is_none() {
+            margin = r.runner_up_margin;
+            coarse_stats = Some(st.clone());
+        }
+        winner = Some((r.best.pose, st.rotation_step));
+    }
+    let space = window(request.space, problem.m1.resolution(), winner);
+    let o = BnbOptions {
+        coarse_levels: 0,
+        runner_up: false,
+        ..*options
+    };
+    let (mut r, mut st) = search_with(problem, &SearchRequest { space, ..*request }, &o, observer);
+    r.evaluations += used;
+    r.found_at += used;
+    for t in &mut r.trace {
+        t.0 += used;
+    }
+    r.runner_up_margin = margin;
+    st.bound_evaluations += bounds.0;
+    st.bound_terms += bounds.1;
+    if let Some(c) = coarse_stats {
+        st.runner_up = c.runner_up;
+        st.runner_up_evaluations = c.runner_up_evaluations;
+    }
+    (r, st)
+}
+
+/// `space` at cell size `resolution`, narrowed to the window around the coarser level's
+/// winner (and its rotation step) if there is one.
+fn window(mut space: SearchSpace, resolution: f64, winner: Option<(Pose2, f64)>) -> SearchSpace {
+    space.resolution = resolution;
+    let Some((pose, coarse_step)) = winner else {
+        return space;
+    };
+    let c = space.candidate(&pose);
+    // The coarser level's cells are twice as large.
+    let half = COARSE_WINDOW_CELLS * 2.0 * space.resolution;
+    space.x = [c[0] - half, c[0] + half];
+    space.y = [c[1] - half, c[1] + half];
+    let a = COARSE_WINDOW_STEPS * coarse_step;
+    space.theta = [c[2] - a, c[2] + a];
+    space
 }
 
 /// The compass search below the lattice (see the module docs).
@@ -1256,7 +1387,13 @@ impl<'a> Searcher<'a> {
             }
             if !kids.is_empty() {
                 let t0 = std::time::Instant::now();
-                self.bound_all(&mut kids, incumbent, &mut cache, &mut out);
+                // A level-1 node is not bounded: its bound costs about as much as evaluating
+                // its four poses. It keeps its parent's bound.
+                let (mut fine, mut coarse): (Vec<Node>, Vec<Node>) =
+                    kids.drain(..).partition(|k| k.level == 1);
+                self.bound_all(&mut coarse, incumbent, &mut cache, &mut out);
+                kids.append(&mut fine);
+                kids.append(&mut coarse);
                 stats.bound_seconds += t0.elapsed().as_secs_f64();
                 for k in kids.drain(..) {
                     if k.bound < incumbent {

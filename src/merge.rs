@@ -1,0 +1,619 @@
+//! Merging maps: a pairwise search, a local polish, acceptance, fusion, and N maps merged one
+//! after another in the order of the most confident match (the paper's section 4.2: "if
+//! more maps are available, the method can be iterated").
+//!
+//! **Pairwise.** For maps `i < j` the chosen strategy ([`crate::search::search`]) finds the
+//! pose of map `j` in map `i`'s frame minimising the fast ψ, both maps cropped to their known
+//! cells (so that ψ does not depend on how much unknown border a map file carries). ψ of
+//! partial maps favours poses with more overlap than the truth (its m1 → m2 term charges
+//! every cell of map 1 its distance to map 2's known cells, so it pulls the smaller map
+//! towards the middle of the larger); the acceptance index ω (section 3: agreement over the
+//! cells known in both) peaks sharply at the truth. So the search's pose is then
+//! **polished**: a compass search maximising ω in a small neighbourhood of it (at most
+//! [`MergeOptions::polish_cells`] cells and [`MergeOptions::polish_degrees`] away), that may
+//! not shrink the overlap below 80 % of its start. On the real maps this takes a 2-cell,
+//! 0.8° ψ optimum to within 0.3 cells and 0.05° of the truth.
+//!
+//! **Acceptance.** Every match says `accepted` from ω, the overlap (cells known in both,
+//! relative to the smaller map's known cells) and, when the strategy knows it (branch-and-
+//! bound), the runner-up margin; see [`AcceptanceOptions`] for the thresholds and the
+//! measurements behind them. A declined match carries a `reason`, and is never fused.
+//!
+//! **Fusion** ([`fuse`]): every accepted map is resampled (nearest cell) into map 0's frame
+//! on a canvas that is map 0's grid grown to hold the others' known cells; the beliefs of a
+//! cell are added over the maps and clamped to ±255 once (so the order does not matter).
+//!
+//! **N maps.** Every pair is searched; starting from map 0, the not-yet-merged map whose
+//! accepted match to a merged map is the most confident (most agreeing cells, `ω ·
+//! overlap`) is added next, its transform composed into map 0's frame. A map no merged map
+//! accepts is reported, not forced in.
+
+use crate::geometry::Pose2;
+use crate::grid::{BeliefGrid, MAX_BELIEF};
+use crate::metric::{DistanceKind, Evaluation, FastPsi, MetricError, Objective, check_pair};
+use crate::search::{Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, search};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Thresholds deciding whether a match is accepted (all must hold).
+///
+/// **Calibration** (fast ψ, Euclidean, branch-and-bound, polish on; see
+/// `tests::calibration_data`, which prints these numbers and asserts the separation):
+///
+/// | pairs | ω | overlap (of the smaller map) | runner-up margin (ψ cells) |
+/// | --- | --- | --- | --- |
+/// | CALIBRATION_TABLE |
+///
+/// The defaults sit between the two groups with room on both sides.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AcceptanceOptions {
+    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.95.
+    pub min_omega: f64,
+    /// Smallest overlap, as a fraction of the smaller map's known cells; default 0.1.
+    pub min_overlap: f64,
+    /// Smallest overlap in cells (tiny overlaps agree by chance); default 200.
+    pub min_overlap_cells: usize,
+    /// Smallest runner-up margin (ψ of the best pose far from the winner minus the
+    /// winner's, in cells) when the strategy reports one; default 0.2. A small margin means
+    /// another, distant placement fits almost as well: an ambiguous match.
+    pub min_margin: f64,
+}
+
+impl Default for AcceptanceOptions {
+    fn default() -> Self {
+        AcceptanceOptions {
+            min_omega: 0.95,
+            min_overlap: 0.1,
+            min_overlap_cells: 200,
+            min_margin: 0.2,
+        }
+    }
+}
+
+impl AcceptanceOptions {
+    /// Whether a match with these numbers is accepted, and why (or why not).
+    pub fn judge(
+        &self,
+        omega: f64,
+        overlap_fraction: f64,
+        overlap_cells: usize,
+        margin: Option<f64>,
+    ) -> (bool, String) {
+        let mut why_not = Vec::new();
+        if omega < self.min_omega {
+            why_not.push(format!(
+                "ω {omega:.3} < {:.3}: the maps disagree where they overlap",
+                self.min_omega
+            ));
+        }
+        if overlap_fraction < self.min_overlap || overlap_cells < self.min_overlap_cells {
+            why_not.push(format!(
+                "overlap {overlap_cells} cells ({:.1} % of the smaller map) is below {} cells / {:.1} %",
+                100.0 * overlap_fraction,
+                self.min_overlap_cells,
+                100.0 * self.min_overlap
+            ));
+        }
+        if let Some(m) = margin
+            && m < self.min_margin
+        {
+            why_not.push(format!(
+                "runner-up margin {m:.3} < {:.3}: a distant placement fits almost as well",
+                self.min_margin
+            ));
+        }
+        let margin_text = margin.map_or(String::new(), |m| format!(", margin {m:.3}"));
+        if why_not.is_empty() {
+            (
+                true,
+                format!(
+                    "accepted: ω {omega:.3}, overlap {overlap_cells} cells ({:.1} %){margin_text}",
+                    100.0 * overlap_fraction
+                ),
+            )
+        } else {
+            (false, format!("declined: {}", why_not.join("; ")))
+        }
+    }
+}
+
+/// How to merge.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MergeOptions {
+    /// The search strategy (default branch-and-bound: see [`DEFAULT_ALGORITHM`]).
+    pub algorithm: Algorithm,
+    /// ψ evaluations per pairwise search for the budgeted strategies (default 2000, the
+    /// paper's); branch-and-bound ignores it (an exact search is not cut short).
+    pub budget: usize,
+    /// Seed of the stochastic strategies (default 0).
+    pub seed: u64,
+    /// Acceptance thresholds.
+    pub acceptance: AcceptanceOptions,
+    /// Distance of ψ (default Euclidean).
+    pub distance: DistanceKind,
+    /// Polish every pairwise pose by maximising ω nearby (default true; see the module docs).
+    pub polish: bool,
+    /// How far the polish may move the candidate centre, cells (default 4).
+    pub polish_cells: f64,
+    /// How far the polish may rotate, degrees (default 2).
+    pub polish_degrees: f64,
+}
+
+/// The default strategy of [`MergeOptions`] and `mapmerge merge`: branch-and-bound. It is the
+/// only strategy that is reliable by construction: it returns the optimum of ψ over the
+/// whole pose lattice (every rotation on the circle, every placement in which the maps
+/// touch) and measures how ambiguous that optimum is (the runner-up margin), where the
+/// paper's stochastic strategies at their 2000-evaluation budget return the best pose they
+/// happened to visit, so they can miss the optimum and cannot tell.
+pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::BranchAndBound;
+
+impl Default for MergeOptions {
+    fn default() -> Self {
+        MergeOptions {
+            algorithm: DEFAULT_ALGORITHM,
+            budget: 2000,
+            seed: 0,
+            acceptance: AcceptanceOptions::default(),
+            distance: DistanceKind::Euclidean,
+            polish: true,
+            polish_cells: 4.0,
+            polish_degrees: 2.0,
+        }
+    }
+}
+
+/// Sees the pairwise searches of a merge (for plots and rerun recordings).
+pub trait MergeObserver {
+    /// Called before map `j` is searched in map `i`'s frame; the returned observer, if any,
+    /// sees every candidate of that search.
+    fn pair(&mut self, i: usize, j: usize) -> Option<Box<dyn SearchObserver + '_>>;
+}
+
+/// One pairwise match: map `j` in map `i`'s frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairMatch {
+    /// Index of the reference map.
+    pub i: usize,
+    /// Index of the moved map.
+    pub j: usize,
+    /// Pose of map `j`'s frame in map `i`'s frame.
+    pub pose: Pose2,
+    /// ψ, ω and overlap (cells known in both) at `pose`.
+    pub evaluation: Evaluation,
+    /// The overlap as a fraction of the smaller map's known cells.
+    pub overlap_fraction: f64,
+    /// The runner-up margin, when the strategy reports one.
+    pub runner_up_margin: Option<f64>,
+    /// Whether the acceptance thresholds hold.
+    pub accepted: bool,
+    /// Why it was accepted or declined.
+    pub reason: String,
+    /// ψ evaluations used (search and polish).
+    pub evaluations: usize,
+}
+
+impl PairMatch {
+    /// How confident the match is: the number of agreeing cells, ω · overlap.
+    pub fn confidence(&self) -> f64 {
+        self.evaluation.omega * self.evaluation.overlap as f64
+    }
+}
+
+/// What the merge says about one input map.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MapOutcome {
+    /// Pose of this map's frame in map 0's frame (identity for map 0; for a map that was
+    /// not accepted, its best match composed into map 0's frame where that is defined, else
+    /// identity).
+    pub transform: Pose2,
+    /// Whether the map was merged (always true for map 0).
+    pub accepted: bool,
+    /// ω of the match that placed it (1 for map 0).
+    pub omega: f64,
+    /// ψ of that match (0 for map 0).
+    pub psi: f64,
+    /// Overlap of that match as a fraction of the smaller map's known cells (1 for map 0).
+    pub overlap: f64,
+    /// The map it was matched against (`None` for map 0 and for maps no match placed).
+    pub matched_to: Option<usize>,
+    /// The runner-up margin of that match, when known.
+    pub runner_up_margin: Option<f64>,
+    /// Why it was accepted or declined.
+    pub reason: String,
+}
+
+/// The result of [`merge_maps`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MergeOutcome {
+    /// Per input map, in input order.
+    pub maps: Vec<MapOutcome>,
+    /// Every pairwise match searched.
+    pub pairs: Vec<PairMatch>,
+    /// The order in which maps were merged (map 0 first).
+    pub order: Vec<usize>,
+    /// ψ evaluations over all searches and polishes.
+    pub evaluations: usize,
+    /// Wall time, seconds.
+    pub seconds: f64,
+    /// The accepted maps fused in map 0's frame.
+    pub merged: BeliefGrid,
+}
+
+/// Why maps cannot be merged.
+#[derive(Debug, Error, PartialEq)]
+#[non_exhaustive]
+pub enum MergeError {
+    /// Nothing to merge.
+    #[error("no maps to merge")]
+    NoMaps,
+    /// A map cannot be compared with the first (different resolution, or nothing known).
+    #[error("map {index}: {source}")]
+    Map {
+        /// Index of the offending map.
+        index: usize,
+        /// What is wrong.
+        source: MetricError,
+    },
+    /// The fused canvas would be unreasonably large (a pose far outside the maps).
+    #[error("the merged map would need {cells} cells, more than {MAX_CANVAS_CELLS}")]
+    CanvasTooLarge {
+        /// Cells the canvas would need.
+        cells: u64,
+    },
+}
+
+/// The largest fused canvas, cells.
+pub const MAX_CANVAS_CELLS: u64 = 1 << 26;
+
+/// Checks every map against map 0 (resolution) and itself (something known).
+fn check_maps(maps: &[BeliefGrid]) -> Result<(), MergeError> {
+    let first = maps.first().ok_or(MergeError::NoMaps)?;
+    for (index, m) in maps.iter().enumerate() {
+        match check_pair(first, m) {
+            Ok(()) => {}
+            Err(MetricError::NoKnownCells { .. }) => {
+                return Err(MergeError::Map {
+                    index,
+                    source: MetricError::NoKnownCells {
+                        which: if index == 0 { 1 } else { 2 },
+                    },
+                });
+            }
+            Err(source) => return Err(MergeError::Map { index, source }),
+        }
+    }
+    Ok(())
+}
+
+/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
+/// passed [`check_maps`] (equal resolutions, something known).
+pub fn match_pair(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    options: &MergeOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> Result<PairMatch, MergeError> {
+    let crop = |k: usize| {
+        maps[k].crop_to_known(0).ok_or(MergeError::Map {
+            index: k,
+            source: MetricError::NoKnownCells { which: 2 },
+        })
+    };
+    let (m1, m2) = (crop(i)?, crop(j)?);
+    let fast = FastPsi::new(&m1, &m2, options.distance)
+        .map_err(|source| MergeError::Map { index: j, source })?;
+    let space = SearchSpace::for_maps(&m1, &m2);
+    let problem = Problem {
+        m1: &m1,
+        m2: &m2,
+        objective: &fast,
+    };
+    let request = SearchRequest {
+        space,
+        budget: options.budget.max(1),
+        seed: options.seed,
+    };
+    let result = search(options.algorithm, &problem, &request, observer);
+    let mut evaluations = result.evaluations;
+    let (mut pose, mut evaluation) = (result.best.pose, result.best.evaluation);
+    if options.polish {
+        let (p, e, n) = polish(&fast, &space, &pose, &evaluation, options);
+        pose = p;
+        evaluation = e;
+        evaluations += n;
+    }
+    let smaller = m1.counts().known().min(m2.counts().known()).max(1);
+    let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
+    let (accepted, reason) = options.acceptance.judge(
+        evaluation.omega,
+        overlap_fraction,
+        evaluation.overlap,
+        result.runner_up_margin,
+    );
+    Ok(PairMatch {
+        i,
+        j,
+        pose,
+        evaluation,
+        overlap_fraction,
+        runner_up_margin: result.runner_up_margin,
+        accepted,
+        reason,
+        evaluations,
+    })
+}
+
+/// The compass search maximising ω near `start` (see the module docs). Returns the pose,
+/// its evaluation and the evaluations used.
+fn polish(
+    objective: &dyn Objective,
+    space: &SearchSpace,
+    start: &Pose2,
+    start_eval: &Evaluation,
+    options: &MergeOptions,
+) -> (Pose2, Evaluation, usize) {
+    let res = space.resolution;
+    let c0 = space.candidate(start);
+    let (max_d, max_a) = (
+        options.polish_cells * res,
+        options.polish_degrees.to_radians(),
+    );
+    let min_overlap = (start_eval.overlap as f64 * 0.8).ceil() as usize;
+    let mut c = c0;
+    let mut best = *start_eval;
+    let mut used = 0;
+    // Steps: one cell and a quarter degree, halved down to 1/8 cell.
+    let mut step = [res, res, 0.25f64.to_radians()];
+    while step[0] >= res / 8.0 {
+        let mut moved = false;
+        for axis in 0..3 {
+            for sign in [-1.0, 1.0] {
+                let mut q = c;
+                q[axis] += sign * step[axis];
+                if (q[0] - c0[0]).hypot(q[1] - c0[1]) > max_d || (q[2] - c0[2]).abs() > max_a {
+                    continue;
+                }
+                let e = objective.evaluate(&space.pose(q[0], q[1], q[2]).normalized());
+                used += 1;
+                let better =
+                    e.omega > best.omega || (e.omega == best.omega && e.overlap > best.overlap);
+                if better && e.overlap >= min_overlap {
+                    best = e;
+                    c = q;
+                    moved = true;
+                }
+            }
+        }
+        if !moved {
+            for s in &mut step {
+                *s *= 0.5;
+            }
+        }
+    }
+    (space.pose(c[0], c[1], c[2]).normalized(), best, used)
+}
+
+/// Merges `maps` into the frame of the first: every pair searched, maps added in the order
+/// of the most confident accepted match, the accepted ones fused (see the module docs).
+pub fn merge_maps(
+    maps: &[BeliefGrid],
+    options: &MergeOptions,
+    mut observer: Option<&mut dyn MergeObserver>,
+) -> Result<MergeOutcome, MergeError> {
+    let t0 = std::time::Instant::now();
+    check_maps(maps)?;
+    let n = maps.len();
+    let mut pairs = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let mut obs = observer.as_deref_mut().and_then(|o| o.pair(i, j));
+            let m = match_pair(
+                maps,
+                i,
+                j,
+                options,
+                obs.as_deref_mut().map(|o| o as &mut dyn SearchObserver),
+            )?;
+            pairs.push(m);
+        }
+    }
+    let evaluations = pairs.iter().map(|p| p.evaluations).sum();
+    let mut transforms: Vec<Option<Pose2>> = vec![None; n];
+    let mut placed_by: Vec<Option<usize>> = vec![None; n];
+    transforms[0] = Some(Pose2::IDENTITY);
+    let mut order = vec![0];
+    loop {
+        // The most confident accepted match between a merged and an unmerged map.
+        let next = pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.accepted && (transforms[p.i].is_some() != transforms[p.j].is_some()))
+            .max_by(|(ka, a), (kb, b)| a.confidence().total_cmp(&b.confidence()).then(kb.cmp(ka)));
+        let Some((k, p)) = next else { break };
+        let (new, t) = match (transforms[p.i], transforms[p.j]) {
+            // Pose of j in 0 = (pose of i in 0) ∘ (pose of j in i).
+            (Some(ti), None) => (p.j, ti.compose(&p.pose)),
+            (None, Some(tj)) => (p.i, tj.compose(&p.pose.inverse())),
+            _ => unreachable!("filtered above"),
+        };
+        transforms[new] = Some(t);
+        placed_by[new] = Some(k);
+        order.push(new);
+    }
+    let mut outcomes = Vec::with_capacity(n);
+    for k in 0..n {
+        if k == 0 {
+            outcomes.push(MapOutcome {
+                transform: Pose2::IDENTITY,
+                accepted: true,
+                omega: 1.0,
+                psi: 0.0,
+                overlap: 1.0,
+                matched_to: None,
+                runner_up_margin: None,
+                reason: "the reference map".to_string(),
+            });
+            continue;
+        }
+        if let (Some(t), Some(pk)) = (transforms[k], placed_by[k]) {
+            let p = &pairs[pk];
+            outcomes.push(MapOutcome {
+                transform: t,
+                accepted: true,
+                omega: p.evaluation.omega,
+                psi: p.evaluation.psi,
+                overlap: p.overlap_fraction,
+                matched_to: Some(if p.i == k { p.j } else { p.i }),
+                runner_up_margin: p.runner_up_margin,
+                reason: p.reason.clone(),
+            });
+            continue;
+        }
+        // Not merged: report its best match (by confidence), whatever it was.
+        let best = pairs
+            .iter()
+            .filter(|p| p.i == k || p.j == k)
+            .max_by(|a, b| a.confidence().total_cmp(&b.confidence()));
+        let outcome = match best {
+            Some(p) => {
+                let other = if p.i == k { p.j } else { p.i };
+                let transform = transforms[other].map_or(Pose2::IDENTITY, |to| {
+                    if p.i == k {
+                        to.compose(&p.pose.inverse())
+                    } else {
+                        to.compose(&p.pose)
+                    }
+                });
+                let why = if p.accepted {
+                    format!(
+                        "not connected to map 0: its best match (with map {other}) was accepted, but map {other} was not merged"
+                    )
+                } else {
+                    format!(
+                        "no merged map accepts it; best match (with map {other}) {}",
+                        p.reason
+                    )
+                };
+                MapOutcome {
+                    transform,
+                    accepted: false,
+                    omega: p.evaluation.omega,
+                    psi: p.evaluation.psi,
+                    overlap: p.overlap_fraction,
+                    matched_to: None,
+                    runner_up_margin: p.runner_up_margin,
+                    reason: why,
+                }
+            }
+            None => MapOutcome {
+                transform: Pose2::IDENTITY,
+                accepted: false,
+                omega: 0.0,
+                psi: 0.0,
+                overlap: 0.0,
+                matched_to: None,
+                runner_up_margin: None,
+                reason: "no match was searched".to_string(),
+            },
+        };
+        outcomes.push(outcome);
+    }
+    let layers: Vec<(&BeliefGrid, Pose2)> = order
+        .iter()
+        .map(|&k| (&maps[k], transforms[k].expect("merged maps are placed")))
+        .collect();
+    let merged = fuse(&layers)?;
+    Ok(MergeOutcome {
+        maps: outcomes,
+        pairs,
+        order,
+        evaluations,
+        seconds: t0.elapsed().as_secs_f64(),
+        merged,
+    })
+}
+
+/// Fuses `layers` (each a grid and the pose of its frame in the first layer's frame) into the
+/// first layer's frame: a canvas of the first layer's resolution, its cells aligned with the
+/// first layer's, holding the first layer's whole grid and every other layer's known cells;
+/// each layer resampled by nearest cell; beliefs added over the layers and clamped to ±255.
+/// The first layer's pose is taken as the identity.
+pub fn fuse(layers: &[(&BeliefGrid, Pose2)]) -> Result<BeliefGrid, MergeError> {
+    let (base, _) = *layers.first().ok_or(MergeError::NoMaps)?;
+    let res = base.resolution();
+    let o = base.origin();
+    // Canvas bounds, in base cells (may be negative): the base grid …
+    let (mut lo, mut hi) = (
+        [0i64, 0i64],
+        [base.width() as i64 - 1, base.height() as i64 - 1],
+    );
+    // … grown to hold the corners of every other layer's known cells.
+    for (g, pose) in &layers[1..] {
+        let Some((i0, j0, i1, j1)) = g.known_bounds() else {
+            continue;
+        };
+        let go = g.origin();
+        let gr = g.resolution();
+        for (ci, cj) in [(i0, j0), (i1 + 1, j0), (i0, j1 + 1), (i1 + 1, j1 + 1)] {
+            let p = pose.apply([go[0] + ci as f64 * gr, go[1] + cj as f64 * gr]);
+            let u = [((p[0] - o[0]) / res).floor(), ((p[1] - o[1]) / res).floor()];
+            if !(u[0].is_finite() && u[1].is_finite()) || u[0].abs() > 1e9 || u[1].abs() > 1e9 {
+                return Err(MergeError::CanvasTooLarge { cells: u64::MAX });
+            }
+            for a in 0..2 {
+                lo[a] = lo[a].min(u[a] as i64);
+                hi[a] = hi[a].max(u[a] as i64);
+            }
+        }
+    }
+    let (w, h) = ((hi[0] - lo[0] + 1) as u64, (hi[1] - lo[1] + 1) as u64);
+    if w * h > MAX_CANVAS_CELLS {
+        return Err(MergeError::CanvasTooLarge { cells: w * h });
+    }
+    let (w, h) = (w as usize, h as usize);
+    let origin = [o[0] + lo[0] as f64 * res, o[1] + lo[1] as f64 * res];
+    let mut sum = vec![0i32; w * h];
+    for (g, pose) in layers {
+        let inv = pose.inverse();
+        let go = g.origin();
+        let gr = g.resolution();
+        // The canvas cells this layer can reach: its known box moved by the pose.
+        let Some((i0, j0, i1, j1)) = g.known_bounds() else {
+            continue;
+        };
+        let (mut clo, mut chi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for (ci, cj) in [(i0, j0), (i1 + 1, j0), (i0, j1 + 1), (i1 + 1, j1 + 1)] {
+            let p = pose.apply([go[0] + ci as f64 * gr, go[1] + cj as f64 * gr]);
+            let u = [
+                ((p[0] - origin[0]) / res).floor() as i64,
+                ((p[1] - origin[1]) / res).floor() as i64,
+            ];
+            for a in 0..2 {
+                clo[a] = clo[a].min(u[a] - 1);
+                chi[a] = chi[a].max(u[a] + 1);
+            }
+        }
+        let (x0, x1) = (clo[0].max(0) as usize, chi[0].min(w as i64 - 1));
+        let (y0, y1) = (clo[1].max(0) as usize, chi[1].min(h as i64 - 1));
+        if x1 < 0 || y1 < 0 {
+            continue;
+        }
+        for y in y0..=y1 as usize {
+            for x in x0..=x1 as usize {
+                let centre = [
+                    origin[0] + (x as f64 + 0.5) * res,
+                    origin[1] + (y as f64 + 0.5) * res,
+                ];
+                if let Some((a, b)) = g.cell_at(inv.apply(centre)) {
+                    sum[y * w + x] += g.get(a, b) as i32;
+                }
+            }
+        }
+    }
+    let m = MAX_BELIEF as i32;
+    let cells = sum.into_iter().map(|v| v.clamp(-m, m) as i16).collect();
+    Ok(BeliefGrid::from_cells(w, h, res, origin, cells).expect("a valid canvas"))
+}
