@@ -13,11 +13,11 @@
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
+use crate::grid::png::PALETTE;
 use crate::metric::Evaluation;
 use crate::search::{Scored, SearchObserver};
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextDocumentView, TimeSeriesView,
-    Vertical,
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextDocumentView, TimeSeriesView, Vertical,
 };
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -35,16 +35,6 @@ pub enum RecordError {
         message: String,
     },
 }
-
-/// Colours of robots / maps, in order (the same palette as the overlay PNGs).
-pub const PALETTE: [[u8; 3]; 6] = [
-    [230, 60, 40],
-    [40, 110, 230],
-    [40, 170, 70],
-    [240, 150, 20],
-    [150, 70, 200],
-    [20, 180, 190],
-];
 
 /// A recording being written; finish it with [`Recorder::finish`] so the footer is written.
 pub struct Recorder {
@@ -403,7 +393,15 @@ mod tests {
             omega: 0.5,
             overlap: 3,
         };
-        obs.candidate(0, &p, &e, &Scored { pose: p, evaluation: e });
+        obs.candidate(
+            0,
+            &p,
+            &e,
+            &Scored {
+                pose: p,
+                evaluation: e,
+            },
+        );
         assert!(obs.error().is_none());
         rec.log_markdown("result/summary", "# ok").unwrap();
         let out = rec.finish().unwrap();
