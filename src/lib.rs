@@ -5,3 +5,5 @@ pub mod geometry;
 pub mod grid;
 pub mod io;
 pub mod metric;
+pub mod scenario;
+pub mod sim;

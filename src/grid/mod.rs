@@ -392,10 +392,12 @@ mod tests {
         assert!((p[0] - q[0]).abs() < 1e-12 && (p[1] - q[1]).abs() < 1e-12);
         let m = g.crop_to_known(100).unwrap();
         assert_eq!((m.width(), m.height()), (10, 8));
-        assert!(BeliefGrid::new(3, 3, 0.1, [0.0, 0.0])
-            .unwrap()
-            .crop_to_known(1)
-            .is_none());
+        assert!(
+            BeliefGrid::new(3, 3, 0.1, [0.0, 0.0])
+                .unwrap()
+                .crop_to_known(1)
+                .is_none()
+        );
     }
 
     #[test]

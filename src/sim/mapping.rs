@@ -1,0 +1,277 @@
+//! Mapping: each robot turns its laser scans into its own belief grid, placed by its own
+//! pose estimate — so the map's errors are exactly the simulated sensors' errors.
+//!
+//! **The map frame.** A robot's map lives in its *map frame* M: origin at the robot's start
+//! position; with [`MapFrame::Compass`] (the default) its axes are those of the robot's
+//! (miscalibrated) compass, i.e. the robot's estimated heading at the start equals its first
+//! compass reading `c₀ = θ₀ + δ + noise`. The true pose of M in the world is therefore
+//! `(x₀, y₀, θ₀ − c₀)`, which is `(x₀, y₀, −δ)` with a noiseless compass: the map's content
+//! is the world rotated by the compass offset δ. With [`MapFrame::Start`] the x-axis of M is
+//! the robot's heading at the start (estimated heading 0), and M's true pose is
+//! `(x₀, y₀, θ₀)` up to compass noise in the heading estimate that follows.
+//!
+//! **Updates.** For every beam, the cells the beam crosses from the sensor to the measured
+//! point (a grid DDA, Amanatides & Woo) get `+free_delta` and the cell of the measured point
+//! `−occupied_delta`, clamped to [−255, 255]. A beam with no return clears free space up to
+//! the maximum range if `clear_on_no_return` (a dropout then wrongly clears cells behind a
+//! wall, as a real scanner's would) and marks no hit.
+//!
+//! **Size and cropping.** The internal grid is `width_cells × height_cells` cells centred on
+//! M's origin (default: twice the arena's larger side, so any start fits). The output map is
+//! cropped to its known cells plus `crop_margin_cells` (if `crop`); cropping keeps the metric
+//! frame — cell centres keep their coordinates in M.
+
+use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
+use serde::Deserialize;
+
+/// How a robot's map frame is oriented (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MapFrame {
+    /// Axes of the robot's compass: the start heading estimate is the first compass reading.
+    #[default]
+    Compass,
+    /// x-axis along the robot's heading at the start.
+    Start,
+}
+
+/// Mapping parameters (`[mapping]` in a scenario).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MappingParams {
+    /// Cell size, metres.
+    pub resolution_m: f64,
+    /// Grid columns; default twice the arena's larger side.
+    pub width_cells: Option<usize>,
+    /// Grid rows; default twice the arena's larger side.
+    pub height_cells: Option<usize>,
+    /// Belief added to each cell a beam crosses, in 1..=255.
+    pub free_delta: i32,
+    /// Belief subtracted from the cell a beam ends in, in 1..=255.
+    pub occupied_delta: i32,
+    /// Whether a beam without return clears free space up to the maximum range.
+    pub clear_on_no_return: bool,
+    /// Whether the output map is cropped to its known cells.
+    pub crop: bool,
+    /// Unknown cells kept around the known ones when cropping.
+    pub crop_margin_cells: usize,
+    /// Orientation of the map frame.
+    pub frame: MapFrame,
+}
+
+impl Default for MappingParams {
+    fn default() -> Self {
+        MappingParams {
+            resolution_m: 0.05,
+            width_cells: None,
+            height_cells: None,
+            free_delta: 24,
+            occupied_delta: 96,
+            clear_on_no_return: true,
+            crop: true,
+            crop_margin_cells: 5,
+            frame: MapFrame::Compass,
+        }
+    }
+}
+
+impl MappingParams {
+    /// The grid size for an arena of `extent` metres: `(width, height)` cells.
+    pub fn grid_size(&self, extent: [f64; 2]) -> (usize, usize) {
+        let auto = ((2.0 * extent[0].max(extent[1]) / self.resolution_m).ceil() as usize).max(1);
+        (
+            self.width_cells.unwrap_or(auto),
+            self.height_cells.unwrap_or(auto),
+        )
+    }
+}
+
+/// One robot's map under construction.
+#[derive(Debug, Clone)]
+pub struct Mapper {
+    grid: BeliefGrid,
+    free_delta: i32,
+    occupied_delta: i32,
+    clear_on_no_return: bool,
+}
+
+impl Mapper {
+    /// An empty map of `width × height` cells of `params.resolution_m`, centred on the map
+    /// frame's origin. `width`, `height` ≥ 1 and the resolution positive (validated).
+    pub fn new(params: &MappingParams, width: usize, height: usize) -> Mapper {
+        let res = params.resolution_m;
+        let origin = [-(width as f64) * res / 2.0, -(height as f64) * res / 2.0];
+        let grid = BeliefGrid::new(width, height, res, origin)
+            .unwrap_or_else(|e| unreachable!("validated mapping parameters: {e}"));
+        Mapper {
+            grid,
+            free_delta: params.free_delta,
+            occupied_delta: params.occupied_delta,
+            clear_on_no_return: params.clear_on_no_return,
+        }
+    }
+
+    /// The map so far.
+    pub fn grid(&self) -> &BeliefGrid {
+        &self.grid
+    }
+
+    /// The map, consumed.
+    pub fn into_grid(self) -> BeliefGrid {
+        self.grid
+    }
+
+    /// Integrates one scan taken from `sensor` (the sensor's pose in the map frame, as the
+    /// robot estimates it): `dirs[k]` is beam `k`'s direction (cos, sin) in the sensor frame
+    /// and `ranges[k]` its reading in metres (`None` = no return); `max_range` in metres.
+    pub fn integrate(
+        &mut self,
+        sensor: &Pose2,
+        dirs: &[[f64; 2]],
+        ranges: &[Option<f64>],
+        max_range: f64,
+    ) {
+        let (s, c) = (libm::sin(sensor.theta), libm::cos(sensor.theta));
+        for (d, r) in dirs.iter().zip(ranges) {
+            let (range, hit) = match r {
+                Some(r) => (*r, true),
+                None if self.clear_on_no_return => (max_range, false),
+                None => continue,
+            };
+            let wx = c * d[0] - s * d[1];
+            let wy = s * d[0] + c * d[1];
+            self.trace(
+                [sensor.x, sensor.y],
+                [sensor.x + range * wx, sensor.y + range * wy],
+                hit,
+            );
+        }
+    }
+
+    /// Free updates along the segment `a → b` (metres, map frame); the cell of `b` gets an
+    /// occupied update if `hit`, a free one otherwise.
+    fn trace(&mut self, a: [f64; 2], b: [f64; 2], hit: bool) {
+        let res = self.grid.resolution();
+        let o = self.grid.origin();
+        let (w, h) = (self.grid.width() as i64, self.grid.height() as i64);
+        let gx0 = (a[0] - o[0]) / res;
+        let gy0 = (a[1] - o[1]) / res;
+        let gx1 = (b[0] - o[0]) / res;
+        let gy1 = (b[1] - o[1]) / res;
+        let (mut i, mut j) = (gx0.floor() as i64, gy0.floor() as i64);
+        let (ie, je) = (gx1.floor() as i64, gy1.floor() as i64);
+        let (dx, dy) = (gx1 - gx0, gy1 - gy0);
+        let si = if dx > 0.0 { 1 } else { -1 };
+        let sj = if dy > 0.0 { 1 } else { -1 };
+        let tdx = if dx != 0.0 {
+            1.0 / dx.abs()
+        } else {
+            f64::INFINITY
+        };
+        let tdy = if dy != 0.0 {
+            1.0 / dy.abs()
+        } else {
+            f64::INFINITY
+        };
+        let mut tx = if dx > 0.0 {
+            (i as f64 + 1.0 - gx0) * tdx
+        } else if dx < 0.0 {
+            (gx0 - i as f64) * tdx
+        } else {
+            f64::INFINITY
+        };
+        let mut ty = if dy > 0.0 {
+            (j as f64 + 1.0 - gy0) * tdy
+        } else if dy < 0.0 {
+            (gy0 - j as f64) * tdy
+        } else {
+            f64::INFINITY
+        };
+        let n = (ie - i).abs() + (je - j).abs();
+        let free = self.free_delta;
+        let grid = &mut self.grid;
+        let mut bump = |i: i64, j: i64, delta: i32| {
+            if i >= 0 && j >= 0 && i < w && j < h {
+                grid.add(i as usize, j as usize, delta);
+            }
+        };
+        for _ in 0..n {
+            if i == ie && j == je {
+                break;
+            }
+            bump(i, j, free);
+            if tx < ty {
+                tx += tdx;
+                i += si;
+            } else {
+                ty += tdy;
+                j += sj;
+            }
+        }
+        if hit {
+            bump(ie, je, -self.occupied_delta);
+        } else {
+            bump(ie, je, free);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mapper() -> Mapper {
+        let p = MappingParams {
+            free_delta: 10,
+            occupied_delta: 100,
+            ..MappingParams::default()
+        };
+        Mapper::new(&p, 40, 40)
+    }
+
+    #[test]
+    fn beam_marks_free_then_occupied() {
+        let mut m = mapper();
+        let dirs = [[1.0, 0.0]];
+        m.integrate(&Pose2::new(0.01, 0.01, 0.0), &dirs, &[Some(0.5)], 3.0);
+        let g = m.grid();
+        let (i0, j0) = g.cell_at([0.01, 0.01]).unwrap();
+        for k in 0..10 {
+            assert_eq!(g.get(i0 + k, j0), 10, "cell {k}");
+        }
+        assert_eq!(g.get(i0 + 10, j0), -100);
+        assert_eq!(g.get(i0 + 11, j0), 0);
+        assert_eq!(g.counts().known(), 11);
+    }
+
+    #[test]
+    fn diagonal_beams_are_connected_and_clamped() {
+        let mut m = mapper();
+        let d = std::f64::consts::FRAC_1_SQRT_2;
+        for _ in 0..30 {
+            m.integrate(&Pose2::new(0.0, 0.0, 0.3), &[[d, d]], &[Some(0.6)], 3.0);
+        }
+        let g = m.grid();
+        assert!(g.cells().iter().all(|v| v.abs() <= 255));
+        assert_eq!(g.counts().occupied, 1);
+        assert!(g.counts().free >= 12);
+        // No return, clearing: free all the way, no hit.
+        let mut m = mapper();
+        m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[0.0, 1.0]], &[None], 0.5);
+        assert_eq!(m.grid().counts().occupied, 0);
+        assert_eq!(m.grid().counts().free, 11);
+    }
+
+    #[test]
+    fn beams_leaving_the_grid_are_cut() {
+        let mut m = mapper();
+        m.integrate(
+            &Pose2::new(0.0, 0.0, 0.0),
+            &[[-1.0, 0.0]],
+            &[Some(2.9)],
+            3.0,
+        );
+        assert_eq!(m.grid().counts().known(), 20);
+    }
+}

@@ -1,0 +1,822 @@
+//! Robots: the paper's two designs as rapier2d dynamic bodies with differential drive, and
+//! their controllers — a waypoint follower and a frontier explorer working on the robot's own
+//! map.
+//!
+//! Footprints (paper, section 4.1): papa goose 0.45 m long × 0.40 m wide, six wheels; mama
+//! goose 0.40 m × 0.30 m, tracked. A body is driven by setting its linear velocity (along its
+//! true heading) and angular velocity every physics step from the commanded `(v, ω)`; walls
+//! and the other robot stop it through contacts, so it never passes through them.
+//!
+//! **Explorer.** At most every `replan_period_s` (and when its target is reached) the
+//! explorer searches its belief grid breadth-first (8-connected) from its *estimated* cell,
+//! through free cells at least `half width + clearance_m` from every occupied cell, for the
+//! nearest *frontier* (a free cell next to an unknown one), and follows the path with a
+//! pure-pursuit law. With a `region` (the operator's assignment, world metres) only frontiers
+//! inside it count; membership is tested in world coordinates by converting map coordinates
+//! with the *true* pose of the map frame — the simulator stands in for the operator who draws
+//! the region on the robot's own map.
+//!
+//! **Getting stuck.** A robot commanded forward whose estimate moved less than 5 cm in
+//! `stuck_time_s`, or touching something for `contact_time_s`, backs off (reverses while
+//! turning) for `backoff_time_s`, blacklists its target and replans. A target not reached in
+//! `give_up_s` is blacklisted too; after three plans in a row find nothing the explorer stops.
+
+use crate::geometry::{Pose2, wrap_angle};
+use crate::grid::BeliefGrid;
+use crate::sim::norm;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use std::collections::VecDeque;
+
+/// The two robot designs of the paper.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotKind {
+    /// Papa goose: six wheels, 0.45 × 0.40 m.
+    Papa,
+    /// Mama goose: tracked, 0.40 × 0.30 m.
+    Mama,
+}
+
+impl RobotKind {
+    /// Its name as in scenario files: `papa` or `mama`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobotKind::Papa => "papa",
+            RobotKind::Mama => "mama",
+        }
+    }
+
+    /// Footprint `[length along the heading, width]`, metres.
+    pub fn footprint_m(self) -> [f64; 2] {
+        match self {
+            RobotKind::Papa => [0.45, 0.40],
+            RobotKind::Mama => [0.40, 0.30],
+        }
+    }
+
+    /// Half the footprint, metres.
+    pub fn half_extents_m(self) -> [f64; 2] {
+        let f = self.footprint_m();
+        [f[0] / 2.0, f[1] / 2.0]
+    }
+
+    /// Distance between the left and right wheels (tracks), metres.
+    pub fn track_m(self) -> f64 {
+        match self {
+            RobotKind::Papa => 0.36,
+            RobotKind::Mama => 0.26,
+        }
+    }
+
+    /// Mass, kilograms.
+    pub fn mass_kg(self) -> f64 {
+        match self {
+            RobotKind::Papa => 25.0,
+            RobotKind::Mama => 15.0,
+        }
+    }
+}
+
+/// An axis-aligned rectangle of the world, metres: the operator's assignment.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Lower-left corner `[x, y]`, metres.
+    pub min: [f64; 2],
+    /// Upper-right corner `[x, y]`, metres.
+    pub max: [f64; 2],
+}
+
+impl Region {
+    /// Whether the world point `p` (metres) is inside.
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        p[0] >= self.min[0] && p[0] <= self.max[0] && p[1] >= self.min[1] && p[1] <= self.max[1]
+    }
+}
+
+/// A controller as written in a scenario (`[robots.controller]`, `kind = "explore"` …).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum ControllerSpec {
+    /// Frontier exploration on the robot's own map.
+    Explore(ExploreParams),
+    /// Follow world waypoints.
+    Waypoints(WaypointParams),
+    /// Stand still (the robot still scans and maps).
+    Idle,
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        ControllerSpec::Explore(ExploreParams::default())
+    }
+}
+
+/// Parameters of the frontier explorer.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExploreParams {
+    /// Top speed, m/s.
+    pub max_speed_mps: f64,
+    /// Top turn rate, rad/s.
+    pub max_turn_rps: f64,
+    /// Time between plans, seconds.
+    pub replan_period_s: f64,
+    /// Extra clearance kept from occupied cells beyond half the robot's width, metres.
+    pub clearance_m: f64,
+    /// Frontiers closer than this are ignored, metres.
+    pub min_frontier_distance_m: f64,
+    /// Pure-pursuit look-ahead, metres.
+    pub lookahead_m: f64,
+    /// Commanded forward but no progress for this long means stuck, seconds.
+    pub stuck_time_s: f64,
+    /// Touching something for this long means stuck, seconds.
+    pub contact_time_s: f64,
+    /// Reversing time after getting stuck, seconds.
+    pub backoff_time_s: f64,
+    /// A target not reached in this time is given up, seconds.
+    pub give_up_s: f64,
+}
+
+impl Default for ExploreParams {
+    fn default() -> Self {
+        ExploreParams {
+            max_speed_mps: 0.3,
+            max_turn_rps: 1.0,
+            replan_period_s: 1.5,
+            clearance_m: 0.06,
+            min_frontier_distance_m: 0.3,
+            lookahead_m: 0.35,
+            stuck_time_s: 3.0,
+            contact_time_s: 1.0,
+            backoff_time_s: 1.2,
+            give_up_s: 40.0,
+        }
+    }
+}
+
+/// Parameters of the waypoint follower. It steers by the robot's *true* pose (a teleoperator
+/// watching the arena), so scripted paths are followed exactly while odometry drifts.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WaypointParams {
+    /// Waypoints, world metres.
+    pub points: Vec<[f64; 2]>,
+    /// Start over after the last waypoint.
+    pub repeat: bool,
+    /// A waypoint closer than this is reached, metres.
+    pub tolerance_m: f64,
+    /// Top speed, m/s.
+    pub max_speed_mps: f64,
+    /// Top turn rate, rad/s.
+    pub max_turn_rps: f64,
+    /// A waypoint not reached in this time is skipped, seconds.
+    pub give_up_s: f64,
+}
+
+impl Default for WaypointParams {
+    fn default() -> Self {
+        WaypointParams {
+            points: Vec::new(),
+            repeat: false,
+            tolerance_m: 0.15,
+            max_speed_mps: 0.3,
+            max_turn_rps: 1.0,
+            give_up_s: 60.0,
+        }
+    }
+}
+
+/// A velocity command: forward speed (m/s) and turn rate (rad/s, counter-clockwise).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriveCommand {
+    /// Forward speed, m/s.
+    pub v: f64,
+    /// Turn rate, rad/s.
+    pub omega: f64,
+}
+
+/// What a controller sees at a control tick.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlInput<'a> {
+    /// Simulated time, seconds.
+    pub t: f64,
+    /// The robot's estimated pose in its map frame.
+    pub estimate: Pose2,
+    /// The robot's true pose in the world.
+    pub truth: Pose2,
+    /// The robot's map.
+    pub map: &'a BeliefGrid,
+    /// The true pose of the map frame in the world (for region tests only).
+    pub map_in_world: Pose2,
+    /// Whether the body touches a wall or another robot.
+    pub in_contact: bool,
+}
+
+/// A running controller.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// Frontier explorer.
+    Explore(Box<Explorer>),
+    /// Waypoint follower.
+    Waypoints(WaypointFollower),
+    /// Stands still.
+    Idle,
+}
+
+impl Controller {
+    /// A controller for a robot of `kind`, from its spec.
+    pub fn new(
+        spec: &ControllerSpec,
+        kind: RobotKind,
+        region: Option<Region>,
+        rng: ChaCha8Rng,
+    ) -> Self {
+        match spec {
+            ControllerSpec::Explore(p) => {
+                Controller::Explore(Box::new(Explorer::new(p.clone(), kind, region, rng)))
+            }
+            ControllerSpec::Waypoints(p) => {
+                Controller::Waypoints(WaypointFollower::new(p.clone(), rng))
+            }
+            ControllerSpec::Idle => Controller::Idle,
+        }
+    }
+
+    /// The command for this tick.
+    pub fn command(&mut self, input: &ControlInput) -> DriveCommand {
+        match self {
+            Controller::Explore(e) => e.command(input),
+            Controller::Waypoints(w) => w.command(input),
+            Controller::Idle => DriveCommand::default(),
+        }
+    }
+}
+
+/// Watches progress and contact; decides when the robot is stuck.
+#[derive(Debug, Clone, Default)]
+struct StuckMonitor {
+    /// (time, estimated position) when forward motion was last commanded from rest/progress.
+    anchor: Option<(f64, [f64; 2])>,
+    contact_since: Option<f64>,
+    backoff_until: f64,
+    backoff_omega: f64,
+}
+
+impl StuckMonitor {
+    fn backing_off(&self, t: f64) -> Option<DriveCommand> {
+        (t < self.backoff_until).then_some(DriveCommand {
+            v: -0.15,
+            omega: self.backoff_omega,
+        })
+    }
+
+    /// Updates with the last command; true if the robot is stuck now.
+    fn stuck(
+        &mut self,
+        input: &ControlInput,
+        last: DriveCommand,
+        stuck_time: f64,
+        contact_time: f64,
+    ) -> bool {
+        let t = input.t;
+        let p = [input.estimate.x, input.estimate.y];
+        if input.in_contact {
+            let since = *self.contact_since.get_or_insert(t);
+            if t - since >= contact_time {
+                return true;
+            }
+        } else {
+            self.contact_since = None;
+        }
+        if last.v > 0.02 {
+            match self.anchor {
+                None => self.anchor = Some((t, p)),
+                Some((t0, p0)) => {
+                    if norm(p[0] - p0[0], p[1] - p0[1]) > 0.05 {
+                        self.anchor = Some((t, p));
+                    } else if t - t0 >= stuck_time {
+                        return true;
+                    }
+                }
+            }
+        } else {
+            self.anchor = None;
+        }
+        false
+    }
+
+    fn start_backoff(&mut self, t: f64, duration: f64, rng: &mut ChaCha8Rng) {
+        self.backoff_until = t + duration;
+        self.backoff_omega = if rng.random::<bool>() { 0.7 } else { -0.7 };
+        self.anchor = None;
+        self.contact_since = None;
+    }
+}
+
+/// Steering toward a point: turn in place when far off, otherwise drive while turning.
+fn steer(from: &Pose2, to: [f64; 2], max_v: f64, max_w: f64, slow_within: f64) -> DriveCommand {
+    let dx = to[0] - from.x;
+    let dy = to[1] - from.y;
+    let err = wrap_angle(libm::atan2(dy, dx) - from.theta);
+    let omega = (2.0 * err).clamp(-max_w, max_w);
+    let v = if err.abs() > 0.7 {
+        0.0
+    } else {
+        let dist = norm(dx, dy);
+        max_v * libm::cos(err) * (dist / slow_within).clamp(0.3, 1.0)
+    };
+    DriveCommand { v, omega }
+}
+
+/// The frontier explorer (see the module docs).
+#[derive(Debug, Clone)]
+pub struct Explorer {
+    params: ExploreParams,
+    half_width: f64,
+    region: Option<Region>,
+    rng: ChaCha8Rng,
+    monitor: StuckMonitor,
+    last: DriveCommand,
+    /// Path to follow, map frame, metres; the last point is the target.
+    path: Vec<[f64; 2]>,
+    target_since: f64,
+    next_plan: f64,
+    blacklist: Vec<[f64; 2]>,
+    failures: u32,
+    done: bool,
+    spin_until: f64,
+    // Reused planning buffers.
+    dist: Vec<u32>,
+    parent: Vec<u32>,
+    clear: Vec<u16>,
+    queue: VecDeque<u32>,
+}
+
+impl Explorer {
+    fn new(
+        params: ExploreParams,
+        kind: RobotKind,
+        region: Option<Region>,
+        rng: ChaCha8Rng,
+    ) -> Self {
+        Explorer {
+            params,
+            half_width: kind.footprint_m()[1] / 2.0,
+            region,
+            rng,
+            monitor: StuckMonitor::default(),
+            last: DriveCommand::default(),
+            path: Vec::new(),
+            target_since: 0.0,
+            next_plan: 0.0,
+            blacklist: Vec::new(),
+            failures: 0,
+            done: false,
+            spin_until: 0.0,
+            dist: Vec::new(),
+            parent: Vec::new(),
+            clear: Vec::new(),
+            queue: VecDeque::new(),
+        }
+    }
+
+    /// Whether the explorer has given up finding frontiers.
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    fn command(&mut self, input: &ControlInput) -> DriveCommand {
+        let cmd = self.decide(input);
+        self.last = cmd;
+        cmd
+    }
+
+    fn decide(&mut self, input: &ControlInput) -> DriveCommand {
+        let t = input.t;
+        let p = self.params.clone();
+        if let Some(c) = self.monitor.backing_off(t) {
+            return c;
+        }
+        if self.done {
+            return DriveCommand::default();
+        }
+        if self
+            .monitor
+            .stuck(input, self.last, p.stuck_time_s, p.contact_time_s)
+        {
+            if let Some(target) = self.path.last() {
+                self.blacklist.push(*target);
+            }
+            self.path.clear();
+            self.monitor
+                .start_backoff(t, p.backoff_time_s, &mut self.rng);
+            self.next_plan = t + p.backoff_time_s;
+            return self.monitor.backing_off(t).unwrap_or_default();
+        }
+        let est = input.estimate;
+        // Drop path points already reached.
+        while self.path.len() > 1 {
+            let q = self.path[0];
+            if norm(q[0] - est.x, q[1] - est.y) < p.lookahead_m {
+                self.path.remove(0);
+            } else {
+                break;
+            }
+        }
+        let reached = self
+            .path
+            .last()
+            .is_some_and(|q| self.path.len() == 1 && norm(q[0] - est.x, q[1] - est.y) < 0.15);
+        if let Some(target) = self.path.last()
+            && t - self.target_since > p.give_up_s
+        {
+            self.blacklist.push(*target);
+            self.path.clear();
+        }
+        if reached || self.path.is_empty() || t >= self.next_plan {
+            self.next_plan = t + p.replan_period_s;
+            let old_target = self.path.last().copied();
+            match self.plan(input) {
+                Some(path) => {
+                    let new_target = path.last().copied();
+                    let same = match (old_target, new_target) {
+                        (Some(a), Some(b)) => norm(a[0] - b[0], a[1] - b[1]) < 0.3,
+                        _ => false,
+                    };
+                    if !same {
+                        self.target_since = t;
+                    }
+                    self.path = path;
+                    self.failures = 0;
+                }
+                None => {
+                    self.path.clear();
+                    self.failures += 1;
+                    if self.failures >= 3 {
+                        self.done = true;
+                        return DriveCommand::default();
+                    }
+                    // Look around: a turn in place may reveal new frontiers.
+                    self.spin_until = t + 2.0;
+                }
+            }
+        }
+        if t < self.spin_until && self.path.is_empty() {
+            return DriveCommand { v: 0.0, omega: 0.6 };
+        }
+        match self.path.first() {
+            Some(&q) => steer(&est, q, p.max_speed_mps, p.max_turn_rps, 0.5),
+            None => DriveCommand::default(),
+        }
+    }
+
+    /// Breadth-first search for the nearest admissible frontier; the path in map metres.
+    fn plan(&mut self, input: &ControlInput) -> Option<Vec<[f64; 2]>> {
+        let g = input.map;
+        let res = g.resolution();
+        let (w, h) = (g.width(), g.height());
+        let (si, sj) = g.cell_at([input.estimate.x, input.estimate.y])?;
+        let (bi0, bj0, bi1, bj1) = g.known_bounds()?;
+        // Window: known bounds plus a cell, and the start.
+        let i0 = bi0.min(si).saturating_sub(1);
+        let j0 = bj0.min(sj).saturating_sub(1);
+        let i1 = (bi1.max(si) + 1).min(w - 1);
+        let j1 = (bj1.max(sj) + 1).min(h - 1);
+        let ww = i1 - i0 + 1;
+        let wh = j1 - j0 + 1;
+        let n = ww * wh;
+        let cells = g.cells();
+        let at = |i: usize, j: usize| cells[(j + j0) * w + (i + i0)];
+        // Chamfer distance (in 1/10 cell) to the nearest occupied cell, capped.
+        let radius = ((self.half_width + self.params.clearance_m) / res * 10.0).ceil() as u16;
+        let cap = radius.saturating_add(20);
+        self.clear.clear();
+        self.clear.resize(n, cap);
+        for j in 0..wh {
+            for i in 0..ww {
+                if at(i, j) < 0 {
+                    self.clear[j * ww + i] = 0;
+                }
+            }
+        }
+        chamfer(&mut self.clear, ww, wh);
+        let start = (sj - j0) * ww + (si - i0);
+        let free_start_r = ((0.3 / res).ceil() as i64).pow(2);
+        let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
+        self.dist.clear();
+        self.dist.resize(n, u32::MAX);
+        self.parent.clear();
+        self.parent.resize(n, u32::MAX);
+        self.queue.clear();
+        self.dist[start] = 0;
+        self.queue.push_back(start as u32);
+        let (lsi, lsj) = ((si - i0) as i64, (sj - j0) as i64);
+        let mut found = None;
+        while let Some(k) = self.queue.pop_front() {
+            let k = k as usize;
+            let (i, j) = ((k % ww) as i64, (k / ww) as i64);
+            let d = self.dist[k];
+            // Frontier test.
+            if d >= min_d && at(i as usize, j as usize) > 0 {
+                let unknown_nb = [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|&(di, dj)| {
+                    let (a, b) = (i + di, j + dj);
+                    a >= 0
+                        && b >= 0
+                        && a < ww as i64
+                        && b < wh as i64
+                        && at(a as usize, b as usize) == 0
+                });
+                if unknown_nb {
+                    let pm = g.cell_center(i as usize + i0, j as usize + j0);
+                    let pw = crate::sim::apply(&input.map_in_world, pm);
+                    let in_region = self.region.is_none_or(|r| r.contains(pw));
+                    let listed = self
+                        .blacklist
+                        .iter()
+                        .any(|b| norm(b[0] - pm[0], b[1] - pm[1]) < 0.5);
+                    if in_region && !listed {
+                        found = Some(k);
+                        break;
+                    }
+                }
+            }
+            for (di, dj) in [
+                (1, 0),
+                (-1, 0),
+                (0, 1),
+                (0, -1),
+                (1, 1),
+                (1, -1),
+                (-1, 1),
+                (-1, -1),
+            ] {
+                let (a, b) = (i + di, j + dj);
+                if a < 0 || b < 0 || a >= ww as i64 || b >= wh as i64 {
+                    continue;
+                }
+                let m = b as usize * ww + a as usize;
+                if self.dist[m] != u32::MAX {
+                    continue;
+                }
+                let v = at(a as usize, b as usize);
+                let near_start = (a - lsi).pow(2) + (b - lsj).pow(2) <= free_start_r;
+                let ok = if near_start {
+                    v >= 0 && self.clear[m] > 0
+                } else {
+                    v > 0 && self.clear[m] >= radius
+                };
+                if ok {
+                    self.dist[m] = d + 1;
+                    self.parent[m] = k as u32;
+                    self.queue.push_back(m as u32);
+                }
+            }
+        }
+        let goal = found?;
+        let mut cells_path = vec![goal];
+        let mut k = goal;
+        while self.parent[k] != u32::MAX {
+            k = self.parent[k] as usize;
+            cells_path.push(k);
+        }
+        cells_path.reverse();
+        let step = ((0.2 / res).round() as usize).max(1);
+        let mut path: Vec<[f64; 2]> = cells_path
+            .iter()
+            .skip(1)
+            .step_by(step)
+            .map(|&k| g.cell_center(k % ww + i0, k / ww + j0))
+            .collect();
+        let last = g.cell_center(goal % ww + i0, goal / ww + j0);
+        if path.last() != Some(&last) {
+            path.push(last);
+        }
+        Some(path)
+    }
+}
+
+/// Two-pass 3-4 chamfer distance transform in place (units: 1/10 of a cell, roughly:
+/// orthogonal step 10, diagonal 14), starting from 0 at obstacles and `cap` elsewhere.
+fn chamfer(d: &mut [u16], w: usize, h: usize) {
+    let upd = |d: &mut [u16], k: usize, m: usize, c: u16| {
+        let v = d[m].saturating_add(c);
+        if v < d[k] {
+            d[k] = v;
+        }
+    };
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            if i > 0 {
+                upd(d, k, k - 1, 10);
+            }
+            if j > 0 {
+                upd(d, k, k - w, 10);
+                if i > 0 {
+                    upd(d, k, k - w - 1, 14);
+                }
+                if i + 1 < w {
+                    upd(d, k, k - w + 1, 14);
+                }
+            }
+        }
+    }
+    for j in (0..h).rev() {
+        for i in (0..w).rev() {
+            let k = j * w + i;
+            if i + 1 < w {
+                upd(d, k, k + 1, 10);
+            }
+            if j + 1 < h {
+                upd(d, k, k + w, 10);
+                if i + 1 < w {
+                    upd(d, k, k + w + 1, 14);
+                }
+                if i > 0 {
+                    upd(d, k, k + w - 1, 14);
+                }
+            }
+        }
+    }
+}
+
+/// The waypoint follower (see [`WaypointParams`]).
+#[derive(Debug, Clone)]
+pub struct WaypointFollower {
+    params: WaypointParams,
+    next: usize,
+    since: f64,
+    monitor: StuckMonitor,
+    last: DriveCommand,
+    rng: ChaCha8Rng,
+}
+
+impl WaypointFollower {
+    fn new(params: WaypointParams, rng: ChaCha8Rng) -> Self {
+        WaypointFollower {
+            params,
+            next: 0,
+            since: 0.0,
+            monitor: StuckMonitor::default(),
+            last: DriveCommand::default(),
+            rng,
+        }
+    }
+
+    /// Index of the waypoint being driven to (= number of waypoints when finished).
+    pub fn next_waypoint(&self) -> usize {
+        self.next
+    }
+
+    fn command(&mut self, input: &ControlInput) -> DriveCommand {
+        let cmd = self.decide(input);
+        self.last = cmd;
+        cmd
+    }
+
+    fn decide(&mut self, input: &ControlInput) -> DriveCommand {
+        let t = input.t;
+        let n = self.params.points.len();
+        if let Some(c) = self.monitor.backing_off(t) {
+            return c;
+        }
+        if self.next >= n {
+            if self.params.repeat && n > 0 {
+                self.next = 0;
+            } else {
+                return DriveCommand::default();
+            }
+        }
+        // The follower "sees" the true pose; progress is judged on it too.
+        let view = ControlInput {
+            estimate: input.truth,
+            ..*input
+        };
+        if self.monitor.stuck(&view, self.last, 3.0, 1.0) {
+            self.monitor.start_backoff(t, 1.0, &mut self.rng);
+            return self.monitor.backing_off(t).unwrap_or_default();
+        }
+        let q = self.params.points[self.next];
+        let tp = input.truth;
+        if norm(q[0] - tp.x, q[1] - tp.y) < self.params.tolerance_m
+            || t - self.since > self.params.give_up_s
+        {
+            self.next += 1;
+            self.since = t;
+            return self.decide(input);
+        }
+        steer(
+            &tp,
+            q,
+            self.params.max_speed_mps,
+            self.params.max_turn_rps,
+            0.4,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::sensors::{Stream, sensor_rng};
+
+    #[test]
+    fn chamfer_distances() {
+        let (w, h) = (7, 5);
+        let mut d = vec![u16::MAX / 2; w * h];
+        d[2 * w + 3] = 0;
+        chamfer(&mut d, w, h);
+        assert_eq!(d[2 * w + 3], 0);
+        assert_eq!(d[2 * w + 5], 20);
+        assert_eq!(d[3 * w + 4], 14);
+        assert_eq!(d[4 * w + 3], 20);
+    }
+
+    #[test]
+    fn explorer_heads_for_the_nearest_frontier_in_its_region() {
+        // A corridor map: free from x = -1 .. 1, unknown beyond, walls at y = ±0.5.
+        let mut g = BeliefGrid::new(80, 40, 0.05, [-2.0, -1.0]).unwrap();
+        for j in 0..40 {
+            for i in 0..80 {
+                let c = g.cell_center(i, j);
+                if c[1].abs() > 0.5 && c[1].abs() < 0.6 && c[0].abs() < 1.0 {
+                    g.set(i, j, -200);
+                } else if c[1].abs() < 0.5 && c[0].abs() < 1.0 {
+                    g.set(i, j, 200);
+                }
+            }
+        }
+        let spec = ControllerSpec::Explore(ExploreParams::default());
+        let region = Region {
+            min: [-10.0, -10.0],
+            max: [0.0, 10.0],
+        };
+        let mut c = Controller::new(
+            &spec,
+            RobotKind::Mama,
+            Some(region),
+            sensor_rng(0, 0, Stream::Controller),
+        );
+        let input = ControlInput {
+            t: 0.0,
+            estimate: Pose2::new(0.3, 0.0, 0.0),
+            truth: Pose2::new(0.3, 0.0, 0.0),
+            map: &g,
+            map_in_world: Pose2::IDENTITY,
+            in_contact: false,
+        };
+        let cmd = c.command(&input);
+        let Controller::Explore(e) = &c else { panic!() };
+        let target = *e.path.last().unwrap();
+        assert!(target[0] < -0.9, "left frontier in the region: {target:?}");
+        assert!(
+            cmd.omega.abs() > 0.5 && cmd.v == 0.0,
+            "turns around first: {cmd:?}"
+        );
+        // Without the region the nearer right frontier wins.
+        let mut c = Controller::new(
+            &spec,
+            RobotKind::Mama,
+            None,
+            sensor_rng(0, 0, Stream::Controller),
+        );
+        c.command(&input);
+        let Controller::Explore(e) = &c else { panic!() };
+        assert!(e.path.last().unwrap()[0] > 0.9);
+    }
+
+    #[test]
+    fn stuck_robot_backs_off() {
+        let g = BeliefGrid::new(10, 10, 0.05, [0.0, 0.0]).unwrap();
+        let spec = ControllerSpec::Waypoints(WaypointParams {
+            points: vec![[5.0, 0.0]],
+            ..WaypointParams::default()
+        });
+        let mut c = Controller::new(
+            &spec,
+            RobotKind::Papa,
+            None,
+            sensor_rng(0, 0, Stream::Controller),
+        );
+        let mut backed = false;
+        for k in 0..60 {
+            let input = ControlInput {
+                t: k as f64 * 0.1,
+                estimate: Pose2::IDENTITY,
+                truth: Pose2::IDENTITY,
+                map: &g,
+                map_in_world: Pose2::IDENTITY,
+                in_contact: false,
+            };
+            let cmd = c.command(&input);
+            backed |= cmd.v < 0.0;
+        }
+        assert!(
+            backed,
+            "never moving while commanded forward must trigger a back-off"
+        );
+    }
+}
