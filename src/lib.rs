@@ -6,6 +6,8 @@ pub mod grid;
 pub mod io;
 pub mod metric;
 pub mod record;
+pub mod scenario;
 pub mod score;
 pub mod search;
+pub mod sim;
 pub mod synthetic;

@@ -4,6 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::ros;
 use mapmerge::metric::{self, DistanceKind};
+use mapmerge::sim::{SimulateOptions, run_simulate};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,6 +23,23 @@ enum Command {
     Info(InfoArgs),
     /// Compute ψ (reference and fast), ω and the overlap of map B at a given pose in map A.
     Psi(PsiArgs),
+    /// Run a simulated rescue-arena scenario; write the robots' maps and the ground truth.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Scenario file (schema in scenarios/README.md).
+    scenario: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -78,6 +96,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(a) => info(a),
         Command::Psi(a) => psi(a),
+        Command::Simulate(a) => simulate(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -143,6 +162,24 @@ fn psi(args: PsiArgs) -> CliResult {
         println!(
             "ω:           {:.4} over {} cells known in both",
             report.reference.omega, report.reference.overlap
+        );
+    }
+    Ok(())
+}
+
+fn simulate(args: SimulateArgs) -> CliResult {
+    let report = run_simulate(&SimulateOptions {
+        scenario: args.scenario,
+        out: args.out,
+        seed: args.seed,
+        quiet: args.quiet,
+    })?;
+    if !args.quiet {
+        eprintln!(
+            "simulated {:.0} s (seed {}), wrote {} files",
+            report.simulated_s,
+            report.seed,
+            report.written.len()
         );
     }
     Ok(())
