@@ -1,0 +1,674 @@
+//! Scenario and CLI tests of the simulated rescue arena (issue 4).
+
+use mapmerge::geometry::Pose2;
+use mapmerge::grid::BeliefGrid;
+use mapmerge::scenario::Scenario;
+use mapmerge::sim::{NoObserver, ScanFrame, SimObserver, SimOutput, grid_hash, simulate};
+use std::path::Path;
+
+fn load(name: &str) -> Scenario {
+    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn with_duration(mut s: Scenario, d: f64) -> Scenario {
+    for r in &mut s.robots {
+        r.duration_s = d;
+    }
+    s
+}
+
+/// Noise-free sensors for every robot.
+fn perfect(mut s: Scenario) -> Scenario {
+    for r in &mut s.robots {
+        let o = &mut r.sensors.odometry;
+        o.trans_noise = 0.0;
+        o.rot_noise_per_rot = 0.0;
+        o.rot_noise_per_dist = 0.0;
+        o.wheel_radius_bias = 0.0;
+        let c = &mut r.sensors.compass;
+        c.noise_deg = 0.0;
+        let l = &mut r.sensors.laser;
+        l.range_noise_m = 0.0;
+        l.spurious_prob = 0.0;
+        l.dropout_prob = 0.0;
+    }
+    s
+}
+
+struct Penetration<'a> {
+    scenario: &'a Scenario,
+    worst: f64,
+    steps: usize,
+}
+
+impl SimObserver for Penetration<'_> {
+    fn on_physics_step(&mut self, _t: f64, poses: &[Pose2]) {
+        self.steps += 1;
+        for (r, p) in self.scenario.robots.iter().zip(poses) {
+            let d = self.scenario.world.penetration(p, r.kind.half_extents_m());
+            self.worst = self.worst.max(d);
+        }
+    }
+}
+
+fn assert_never_inside_walls(name: &str, seconds: f64) {
+    let s = with_duration(load(name), seconds);
+    let mut obs = Penetration {
+        scenario: &s,
+        worst: 0.0,
+        steps: 0,
+    };
+    let out = simulate(&s, &mut obs).unwrap();
+    assert_eq!(obs.steps, (seconds * 60.0).round() as usize);
+    // Rapier allows a few millimetres of contact overlap; passing through would be ≥ 5 cm.
+    assert!(obs.worst < 0.015, "{name}: a footprint went {} m into a wall", obs.worst);
+    // And the robots did move around.
+    for r in &out.robots {
+        let driven: f64 = r
+            .true_trajectory
+            .windows(2)
+            .map(|w| w[0].pose.translation_distance(&w[1].pose))
+            .sum();
+        assert!(driven > 2.0, "{name}: {} drove only {driven} m", r.name);
+    }
+}
+
+#[test]
+fn no_robot_ever_inside_a_wall_orange() {
+    assert_never_inside_walls("orange_pair.toml", 60.0);
+}
+
+#[test]
+fn no_robot_ever_inside_a_wall_red() {
+    assert_never_inside_walls("red_pair.toml", 60.0);
+}
+
+const SQUARE_ROOM: &str = r#"
+name = "square"
+[arena]
+width = 4.0
+height = 4.0
+boundary_thickness = 0.1
+"#;
+
+struct Scans(Vec<(usize, Vec<Option<f64>>, Pose2)>);
+
+impl SimObserver for Scans {
+    fn on_scan(&mut self, s: &ScanFrame) {
+        self.0.push((s.robot, s.ranges.to_vec(), s.truth));
+    }
+}
+
+/// Distance from `p` along direction `a` to the inner faces of the square room.
+fn room_distance(p: [f64; 2], a: f64) -> f64 {
+    let (s, c) = a.sin_cos();
+    let mut best = f64::INFINITY;
+    for (lo, hi, d, v) in [(0.1, 3.9, c, p[0]), (0.1, 3.9, s, p[1])] {
+        if d > 1e-12 {
+            best = best.min((hi - v) / d);
+        } else if d < -1e-12 {
+            best = best.min((lo - v) / d);
+        }
+    }
+    best
+}
+
+fn room_scenario(extra_robot: bool, quantisation: f64) -> Scenario {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("square.toml"), SQUARE_ROOM).unwrap();
+    let mut text = format!(
+        r#"
+world = "square.toml"
+duration_s = 0.5
+[sensors.laser]
+range_noise_m = 0.0
+spurious_prob = 0.0
+dropout_prob = 0.0
+quantisation_m = {quantisation}
+max_range_m = 5.0
+[[robots]]
+name = "a"
+type = "mama"
+start = {{ x = 1.3, y = 1.7, theta_deg = 20.0 }}
+[robots.controller]
+kind = "idle"
+"#
+    );
+    if extra_robot {
+        text.push_str(
+            r#"
+[[robots]]
+name = "b"
+type = "papa"
+start = { x = 3.0, y = 2.0, theta_deg = 20.0 }
+[robots.controller]
+kind = "idle"
+"#,
+        );
+    }
+    Scenario::from_toml_str(&text, "room.toml", dir.path()).unwrap()
+}
+
+#[test]
+fn laser_ranges_match_analytic_distances() {
+    for q in [0.0, 0.01] {
+        let s = room_scenario(false, q);
+        let mut scans = Scans(Vec::new());
+        simulate(&s, &mut scans).unwrap();
+        assert!(scans.0.len() >= 5);
+        let (_, ranges, truth) = &scans.0[0];
+        assert_eq!(ranges.len(), 91);
+        let sensor = truth.compose(&Pose2::new(0.1, 0.0, 0.0));
+        for (k, r) in ranges.iter().enumerate() {
+            let a = sensor.theta + (-81.0 + 1.8 * k as f64).to_radians();
+            let expected = room_distance([sensor.x, sensor.y], a);
+            let r = r.unwrap_or_else(|| panic!("beam {k} has no return"));
+            let tol = if q > 0.0 { 0.005 + 1e-4 } else { 2e-4 };
+            assert!(
+                (r - expected).abs() <= tol,
+                "q={q} beam {k}: measured {r}, exact {expected}"
+            );
+            if q > 0.0 {
+                assert!(((r / q).round() * q - r).abs() < 1e-9, "quantised to 1 cm");
+            }
+        }
+    }
+}
+
+#[test]
+fn laser_sees_the_other_robot_but_not_itself() {
+    let s = room_scenario(true, 0.0);
+    let mut scans = Scans(Vec::new());
+    simulate(&s, &mut scans).unwrap();
+    let (_, ranges, truth) = scans.0.iter().find(|(r, _, _)| *r == 0).unwrap();
+    // The middle beam (0°) points along the robot's heading at the papa goose, whose rear
+    // face is 0.225 m behind its centre; robot b lies on that line (both heading 20°).
+    let sensor = truth.compose(&Pose2::new(0.1, 0.0, 0.0));
+    let b = Pose2::new(3.0, 2.0, 20f64.to_radians());
+    let to_b = ((b.x - sensor.x).powi(2) + (b.y - sensor.y).powi(2)).sqrt();
+    let mid = ranges[45].unwrap();
+    assert!((mid - (to_b - 0.225)).abs() < 0.02, "hit {mid}, expected {}", to_b - 0.225);
+    // No beam returns a near-zero range (its own body is excluded).
+    assert!(ranges.iter().flatten().all(|&r| r > 0.3));
+}
+
+#[test]
+fn wheel_bias_drifts_the_heading_with_the_expected_sign_and_size() {
+    let text = r#"
+world = "yellow"
+duration_s = 40.0
+[sensors.odometry]
+trans_noise = 0.0
+rot_noise_per_rot = 0.0
+rot_noise_per_dist = 0.0
+wheel_radius_bias = 0.01
+[sensors.compass]
+weight = 0.0
+noise_deg = 0.0
+[[robots]]
+name = "p"
+type = "papa"
+start = { x = 0.8, y = 4.0, theta_deg = 0.0 }
+[robots.controller]
+kind = "waypoints"
+points = [[10.0, 4.0]]
+"#;
+    let s = Scenario::from_toml_str(text, "bias.toml", Path::new(".")).unwrap();
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    let r = &out.robots[0];
+    let t = r.true_trajectory.last().unwrap().pose;
+    let e = r.estimated_trajectory.last().unwrap().pose;
+    let driven = t.x - 0.8;
+    assert!(driven > 8.0, "drove {driven} m");
+    // Heading error: estimate minus truth, the map frame being the start frame here.
+    let err = e.theta - t.theta;
+    let expected = -0.01 / 0.36 * driven;
+    assert!(
+        (err - expected).abs() < 0.25 * expected.abs(),
+        "heading drift {err} rad, expected about {expected}"
+    );
+}
+
+#[test]
+fn odometry_noise_scales_the_error_over_seeds() {
+    let base = r#"
+world = "yellow"
+duration_s = 25.0
+[sensors.odometry]
+trans_noise = NOISE
+rot_noise_per_rot = 0.0
+rot_noise_per_dist = 0.0
+wheel_radius_bias = 0.0
+[sensors.compass]
+weight = 0.0
+[[robots]]
+name = "p"
+type = "papa"
+start = { x = 0.8, y = 4.0, theta_deg = 0.0 }
+[robots.controller]
+kind = "waypoints"
+points = [[7.0, 4.0]]
+"#;
+    let spread = |noise: f64| {
+        let mut errs = Vec::new();
+        for seed in 0..12 {
+            let mut s = Scenario::from_toml_str(
+                &base.replace("NOISE", &noise.to_string()),
+                "n.toml",
+                Path::new("."),
+            )
+            .unwrap();
+            s.seed = seed;
+            let out = simulate(&s, &mut NoObserver).unwrap();
+            let r = &out.robots[0];
+            let t = r.true_trajectory.last().unwrap().pose;
+            let e = r.estimated_trajectory.last().unwrap().pose;
+            errs.push((t.x - 0.8) - e.x);
+        }
+        (errs.iter().map(|x| x * x).sum::<f64>() / errs.len() as f64).sqrt()
+    };
+    let small = spread(0.01);
+    let large = spread(0.04);
+    // ~6 m driven: expected σ = k·√6.
+    assert!(large > 2.5 * small, "{small} vs {large}");
+    assert!((large - 0.04 * 6f64.sqrt()).abs() < 0.05, "σ {large}");
+}
+
+/// Fraction of a map's occupied cells that land on (or next to) occupied truth cells when
+/// placed in the world by `frame`.
+fn occupied_agreement(map: &BeliefGrid, truth: &BeliefGrid, frame: &Pose2) -> f64 {
+    let mut hit = 0;
+    let mut total = 0;
+    for j in 0..map.height() {
+        for i in 0..map.width() {
+            if map.get(i, j) >= 0 {
+                continue;
+            }
+            total += 1;
+            let p = frame.apply(map.cell_center(i, j));
+            let Some((ti, tj)) = truth.cell_at(p) else {
+                continue;
+            };
+            let near = (-1i64..=1).any(|di| {
+                (-1i64..=1).any(|dj| {
+                    let (a, b) = (ti as i64 + di, tj as i64 + dj);
+                    a >= 0
+                        && b >= 0
+                        && (a as usize) < truth.width()
+                        && (b as usize) < truth.height()
+                        && truth.get(a as usize, b as usize) < 0
+                })
+            });
+            hit += near as usize;
+        }
+    }
+    assert!(total > 100, "map has only {total} occupied cells");
+    hit as f64 / total as f64
+}
+
+#[test]
+fn compass_offset_rotates_the_map_by_the_offset() {
+    let mut s = perfect(with_duration(Scenario::builtin_default(), 60.0));
+    s.robots.truncate(1);
+    s.robots[0].sensors.compass.offset_deg = 15.0;
+    s.robots[0].sensors.compass.weight = 0.5;
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    let r = &out.robots[0];
+    let start = s.robots[0].start;
+    let f = r.frame_in_world;
+    assert!((f.theta - (-15f64).to_radians()).abs() < 1e-9, "{f:?}");
+    assert!((f.x - start.x).abs() < 1e-12 && (f.y - start.y).abs() < 1e-12);
+    let good = occupied_agreement(&r.map, &out.truth, &f);
+    assert!(good > 0.9, "placed by the true frame: {good}");
+    // Ignoring the rotation (placing with θ = 0) or rotating the wrong way does not fit.
+    let unrotated = occupied_agreement(&r.map, &out.truth, &Pose2::new(f.x, f.y, 0.0));
+    let wrong = occupied_agreement(&r.map, &out.truth, &Pose2::new(f.x, f.y, -f.theta));
+    assert!(unrotated < good - 0.25, "{unrotated} vs {good}");
+    assert!(wrong < good - 0.3, "{wrong} vs {good}");
+}
+
+#[test]
+fn noisy_maps_still_fit_the_truth_roughly() {
+    let s = with_duration(Scenario::builtin_default(), 60.0);
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    for r in &out.robots {
+        let fit = occupied_agreement(&r.map, &out.truth, &r.frame_in_world);
+        assert!(fit > 0.6, "{}: {fit}", r.name);
+    }
+}
+
+fn hashes(out: &SimOutput) -> Vec<u64> {
+    out.robots.iter().map(|r| grid_hash(&r.map)).collect()
+}
+
+#[test]
+fn maps_are_reproducible_golden_hash() {
+    let s = with_duration(Scenario::builtin_default(), 30.0);
+    let a = simulate(&s, &mut NoObserver).unwrap();
+    let b = simulate(&s, &mut NoObserver).unwrap();
+    assert_eq!(hashes(&a), hashes(&b));
+    for (ra, rb) in a.robots.iter().zip(&b.robots) {
+        assert_eq!(ra.map, rb.map);
+        assert_eq!(ra.estimated_trajectory, rb.estimated_trajectory);
+    }
+    let mut other = s.clone();
+    other.seed += 1;
+    let c = simulate(&other, &mut NoObserver).unwrap();
+    assert_ne!(hashes(&a), hashes(&c), "the seed must matter");
+    // Golden values: a change here means the simulation changed (update deliberately).
+    assert_eq!(hashes(&a), GOLDEN, "golden hashes changed");
+}
+
+const GOLDEN: Vec<u64> = Vec::new();
+
+#[test]
+fn split_world_maps_do_not_overlap() {
+    let s = with_duration(load("split_pair.toml"), 60.0);
+    assert_eq!(s.expect.as_ref().and_then(|e| e.declined), Some(true));
+    assert_eq!(s.merge.as_ref().and_then(|m| m.budget), Some(20000));
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    for (k, r) in out.robots.iter().enumerate() {
+        let m = &r.map;
+        for j in 0..m.height() {
+            for i in 0..m.width() {
+                if m.get(i, j) == 0 {
+                    continue;
+                }
+                let p = r.frame_in_world.apply(m.cell_center(i, j));
+                // Known cells stay on the robot's side of the 0.3 m wall at x = 6 (a spurious
+                // ray can't pass it; allow the cells of the wall itself and drift).
+                if k == 0 {
+                    assert!(p[0] < 6.4, "west map reaches x = {}", p[0]);
+                } else {
+                    assert!(p[0] > 5.6, "east map reaches x = {}", p[0]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn observer_sees_scans_and_maps() {
+    struct Count {
+        scans: usize,
+        maps: usize,
+        hits: usize,
+    }
+    impl SimObserver for Count {
+        fn wants_scans(&self) -> bool {
+            true
+        }
+        fn on_scan(&mut self, s: &ScanFrame) {
+            self.scans += 1;
+            assert_eq!(s.hits_world.len(), s.hits_map.len());
+            self.hits += s.hits_world.len();
+        }
+        fn on_map(&mut self, _robot: usize, _t: f64, _map: &BeliefGrid) {
+            self.maps += 1;
+        }
+    }
+    let s = with_duration(Scenario::builtin_default(), 5.0);
+    let mut c = Count {
+        scans: 0,
+        maps: 0,
+        hits: 0,
+    };
+    simulate(&s, &mut c).unwrap();
+    assert_eq!(c.scans, 2 * 51);
+    assert_eq!(c.maps, 2 * (1 + 5 + 1));
+    assert!(c.hits > 1000);
+}
+
+// ---- bad scenarios: each gets an error naming the file and the key ----
+
+const GOOD: &str = r#"
+world = "arena10"
+duration_s = 10.0
+[[robots]]
+name = "a"
+type = "papa"
+start = "left"
+"#;
+
+fn err(text: &str) -> String {
+    match Scenario::from_toml_str(text, "scenarios/x.toml", Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").as_path()) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_err(text: &str, needles: &[&str]) {
+    let e = err(text);
+    assert!(e.starts_with("scenarios/x.toml"), "{e}");
+    for n in needles {
+        assert!(e.contains(n), "`{n}` not in: {e}");
+    }
+}
+
+#[test]
+fn good_scenario_is_accepted() {
+    Scenario::from_toml_str(GOOD, "x", Path::new(".")).unwrap();
+}
+
+#[test]
+fn bad_unknown_world() {
+    assert_err(&GOOD.replace("arena10", "atlantis"), &["world", "atlantis"]);
+}
+
+#[test]
+fn bad_unknown_world_file() {
+    assert_err(&GOOD.replace("\"arena10\"", "\"nowhere/w.toml\""), &["world", "does not exist"]);
+}
+
+#[test]
+fn bad_unknown_top_level_key() {
+    assert_err(&format!("sead = 3\n{GOOD}"), &["sead"]);
+}
+
+#[test]
+fn bad_unknown_robot_key() {
+    assert_err(&format!("{GOOD}colour = \"red\"\n"), &["colour"]);
+}
+
+#[test]
+fn bad_unknown_sensor_key() {
+    assert_err(
+        &format!("{GOOD}[robots.sensors.laser]\nbeems = 3\n"),
+        &["robots[0].sensors", "beems"],
+    );
+}
+
+#[test]
+fn bad_start_inside_a_wall() {
+    assert_err(
+        &GOOD.replace("start = \"left\"", "start = { x = 5.0, y = 1.0 }"),
+        &["robots[0].start", "(5, 1)", "inside a wall"],
+    );
+}
+
+#[test]
+fn bad_start_outside_the_arena() {
+    assert_err(
+        &GOOD.replace("start = \"left\"", "start = { x = 12.0, y = 1.0 }"),
+        &["robots[0].start", "outside the arena"],
+    );
+}
+
+#[test]
+fn bad_unknown_named_start() {
+    assert_err(&GOOD.replace("\"left\"", "\"middle\""), &["robots[0].start", "middle", "left"]);
+}
+
+#[test]
+fn bad_negative_noise() {
+    assert_err(
+        &format!("[sensors.odometry]\ntrans_noise = -0.1\n{GOOD}"),
+        &["sensors.odometry.trans_noise", "-0.1"],
+    );
+    assert_err(
+        &format!("{GOOD}[robots.sensors.laser]\nrange_noise_m = -1.0\n"),
+        &["robots[0].sensors.laser.range_noise_m"],
+    );
+}
+
+#[test]
+fn bad_zero_beams() {
+    assert_err(&format!("[sensors.laser]\nbeams = 0\n{GOOD}"), &["sensors.laser.beams"]);
+}
+
+#[test]
+fn bad_rates() {
+    assert_err(&format!("physics_hz = 0.0\n{GOOD}"), &["physics_hz"]);
+    assert_err(&format!("laser_hz = -10.0\n{GOOD}"), &["laser_hz"]);
+    assert_err(&format!("laser_hz = 100.0\n{GOOD}"), &["laser_hz", "physics_hz"]);
+    assert_err(&GOOD.replace("duration_s = 10.0", "duration_s = 0.0"), &["duration_s"]);
+}
+
+#[test]
+fn bad_probability() {
+    assert_err(&format!("[sensors.laser]\nspurious_prob = 1.5\n{GOOD}"), &["sensors.laser.spurious_prob"]);
+}
+
+#[test]
+fn bad_duplicate_robot_names() {
+    let two = format!("{GOOD}[[robots]]\nname = \"a\"\ntype = \"mama\"\nstart = \"right\"\n");
+    assert_err(&two, &["robots[1].name", "twice"]);
+}
+
+#[test]
+fn bad_robots_too_close() {
+    let two = format!("{GOOD}[[robots]]\nname = \"b\"\ntype = \"mama\"\nstart = {{ x = 2.6, y = 5.6 }}\n");
+    assert_err(&two, &["robots[1].start", "too close"]);
+}
+
+#[test]
+fn bad_robot_type() {
+    assert_err(&GOOD.replace("\"papa\"", "\"goose\""), &["goose"]);
+}
+
+#[test]
+fn bad_region() {
+    assert_err(
+        &format!("{GOOD}region = {{ min = [5.0, 0.0], max = [1.0, 10.0] }}\n"),
+        &["robots[0].region"],
+    );
+}
+
+#[test]
+fn bad_mapping() {
+    assert_err(&format!("[mapping]\nresolution_m = 0.0\n{GOOD}"), &["mapping.resolution_m"]);
+    assert_err(&format!("[mapping]\nfree_delta = 300\n{GOOD}"), &["mapping.free_delta"]);
+}
+
+#[test]
+fn bad_waypoints() {
+    assert_err(
+        &format!("{GOOD}[robots.controller]\nkind = \"waypoints\"\npoints = [[1.0, 1.0], [20.0, 3.0]]\n"),
+        &["robots[0].controller.points[1]", "outside"],
+    );
+    assert_err(
+        &format!("{GOOD}[robots.controller]\nkind = \"explore\"\nmax_sped_mps = 1.0\n"),
+        &["max_sped_mps"],
+    );
+}
+
+#[test]
+fn bad_merge_and_expect_sections() {
+    assert_err(&format!("{GOOD}[merge]\nalgorithm = \"x\"\n"), &["algorithm"]);
+    assert_err(&format!("{GOOD}[expect]\nmax_translation_error_m = -1.0\n"), &["expect.max_translation_error_m"]);
+    let ok = format!("{GOOD}[merge]\nalgo = \"hill_climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n");
+    let s = Scenario::from_toml_str(&ok, "x", Path::new(".")).unwrap();
+    assert_eq!(s.merge.unwrap().algo.as_deref(), Some("hill_climb"));
+    assert_eq!(s.expect.unwrap().max_rotation_error_deg, Some(3.0));
+}
+
+#[test]
+fn bad_world_file_reports_world_key() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("w.toml"), "name = \"w\"\n[arena]\nwidth = -4.0\nheight = 4.0\n").unwrap();
+    let e = Scenario::from_toml_str(
+        "world = \"w.toml\"\n[[robots]]\nname = \"a\"\ntype = \"papa\"\nstart = { x = 1.0, y = 1.0 }\n",
+        "scenarios/x.toml",
+        dir.path(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("scenarios/x.toml") && e.contains("w.toml") && e.contains("arena.width"), "{e}");
+}
+
+// ---- the CLI ----
+
+#[test]
+fn simulate_cli_writes_maps_and_consistent_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("short.toml");
+    std::fs::write(
+        &scenario,
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml"))
+            .unwrap()
+            .replace("duration_s = 240.0", "duration_s = 8.0"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_mapmerge"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["simulate"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out)
+        .args(["--seed", "77", "--quiet"])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    for f in ["robot0.yaml", "robot0.png", "robot1.yaml", "robot1.png", "world.yaml", "world.png", "truth.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("truth.json")).unwrap()).unwrap();
+    assert_eq!(truth["seed"], 77);
+    assert_eq!(truth["resolution"], 0.05);
+    let pose = |v: &serde_json::Value| {
+        Pose2::new(
+            v["x"].as_f64().unwrap(),
+            v["y"].as_f64().unwrap(),
+            v["theta"].as_f64().unwrap(),
+        )
+    };
+    let maps = truth["maps"].as_array().unwrap();
+    assert_eq!(maps.len(), 2);
+    assert_eq!(maps[0]["file"], "robot0.yaml");
+    assert_eq!(maps[1]["name"], "mama");
+    let f0 = pose(&maps[0]["frame_in_world"]);
+    let f1 = pose(&maps[1]["frame_in_world"]);
+    // Compass offsets +12° and −20° (noise 2°): frames rotated by about −12° and +20°.
+    assert!((f0.theta.to_degrees() + 12.0).abs() < 8.0, "{f0:?}");
+    assert!((f1.theta.to_degrees() - 20.0).abs() < 8.0, "{f1:?}");
+    let rel = truth["relative"].as_array().unwrap();
+    let r0 = pose(&rel[0]);
+    assert!(r0.x.abs() < 1e-12 && r0.y.abs() < 1e-12 && r0.theta.abs() < 1e-12);
+    // relative[1] maps map-1 coordinates into map-0 coordinates: f0 ∘ rel1 = f1.
+    let composed = f0.compose(&pose(&rel[1]));
+    assert!(composed.translation_distance(&f1) < 1e-9 && composed.rotation_distance(&f1) < 1e-9);
+    let q = [0.7, -1.3];
+    let via_rel = f0.apply(pose(&rel[1]).apply(q));
+    let direct = f1.apply(q);
+    assert!((via_rel[0] - direct[0]).abs() < 1e-9 && (via_rel[1] - direct[1]).abs() < 1e-9);
+}
+
+#[test]
+fn simulate_cli_reports_bad_scenarios() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("bad.toml");
+    std::fs::write(&scenario, GOOD.replace("arena10", "atlantis")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mapmerge"))
+        .args(["simulate"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let msg = String::from_utf8_lossy(&out.stderr);
+    assert!(msg.contains("bad.toml") && msg.contains("world") && msg.contains("atlantis"), "{msg}");
+}
