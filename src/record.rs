@@ -305,6 +305,116 @@ impl SearchObserver for SearchRecorder<'_> {
     }
 }
 
+/// Records a simulation as it runs: an observer for [`crate::sim::simulate`]. Robots' poses
+/// and scans at laser rate, trajectories every `trajectory_period_s`, maps at the scenario's
+/// snapshot rate, all on the `sim_time` timeline.
+pub struct SimRecording<'a> {
+    recorder: &'a Recorder,
+    robots: Vec<RobotTrack>,
+    trajectory_period_s: f64,
+    failed: Option<RecordError>,
+}
+
+#[derive(Default)]
+struct RobotTrack {
+    name: String,
+    frame_in_world: Option<Pose2>,
+    true_path: Vec<[f64; 2]>,
+    odometry_path: Vec<[f64; 2]>,
+    last_logged: f64,
+}
+
+impl<'a> SimRecording<'a> {
+    /// An observer writing into `recorder`.
+    pub fn new(recorder: &'a Recorder) -> Self {
+        SimRecording {
+            recorder,
+            robots: Vec::new(),
+            trajectory_period_s: 1.0,
+            failed: None,
+        }
+    }
+
+    fn track(&mut self, robot: usize) -> &mut RobotTrack {
+        if self.robots.len() <= robot {
+            self.robots.resize_with(robot + 1, RobotTrack::default);
+        }
+        &mut self.robots[robot]
+    }
+
+    fn keep(&mut self, r: Result<(), RecordError>) {
+        if let (Err(e), None) = (r, &self.failed) {
+            self.failed = Some(e);
+        }
+    }
+
+    /// Logs the final trajectories and returns the first logging error, if any.
+    pub fn finish(mut self) -> Result<(), RecordError> {
+        for k in 0..self.robots.len() {
+            let t = &self.robots[k];
+            let r = self
+                .recorder
+                .log_trajectories(k, &t.name, &t.true_path, &t.odometry_path);
+            self.keep(r);
+        }
+        self.failed.map_or(Ok(()), Err)
+    }
+}
+
+impl crate::sim::SimObserver for SimRecording<'_> {
+    fn wants_scans(&self) -> bool {
+        true
+    }
+
+    fn on_scan(&mut self, scan: &crate::sim::ScanFrame) {
+        if self.failed.is_some() {
+            return;
+        }
+        let estimate_world = scan.map_in_world.compose(&scan.estimate);
+        let period = self.trajectory_period_s;
+        let track = self.track(scan.robot);
+        if track.name.is_empty() {
+            track.name = scan.name.to_string();
+        }
+        track.frame_in_world = Some(scan.map_in_world);
+        track.true_path.push([scan.truth.x, scan.truth.y]);
+        track
+            .odometry_path
+            .push([estimate_world.x, estimate_world.y]);
+        let due = scan.t - track.last_logged >= period;
+        if due {
+            track.last_logged = scan.t;
+        }
+        self.recorder.set_sim_time(scan.t);
+        let r = self.recorder.log_robot(
+            scan.robot,
+            scan.name,
+            &scan.truth,
+            &estimate_world,
+            scan.hits_world,
+        );
+        self.keep(r);
+        if due {
+            let t = &self.robots[scan.robot];
+            let r =
+                self.recorder
+                    .log_trajectories(scan.robot, &t.name, &t.true_path, &t.odometry_path);
+            self.keep(r);
+        }
+    }
+
+    fn on_map(&mut self, robot: usize, t: f64, map: &BeliefGrid) {
+        let track = self.track(robot);
+        let (Some(frame), false) = (track.frame_in_world, track.name.is_empty()) else {
+            return;
+        };
+        let entity = format!("maps/{}", track.name);
+        self.recorder.set_sim_time(t);
+        let r = self.recorder.log_grid(&entity, map, &frame);
+        self.keep(r);
+    }
+}
+
 /// The layout: world and maps side by side, the search's ψ below, the result and summary.
 fn blueprint() -> Blueprint {
     let views: Vec<ContainerLike> = vec![

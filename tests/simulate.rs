@@ -7,8 +7,12 @@ use mapmerge::sim::{NoObserver, ScanFrame, SimObserver, SimOutput, grid_hash, si
 use std::path::Path;
 
 fn load(name: &str) -> Scenario {
-    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name))
-        .unwrap_or_else(|e| panic!("{e}"))
+    Scenario::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn with_duration(mut s: Scenario, d: f64) -> Scenario {
@@ -62,7 +66,11 @@ fn assert_never_inside_walls(name: &str, seconds: f64) {
     let out = simulate(&s, &mut obs).unwrap();
     assert_eq!(obs.steps, (seconds * 60.0).round() as usize);
     // Rapier allows a few millimetres of contact overlap; passing through would be ≥ 5 cm.
-    assert!(obs.worst < 0.015, "{name}: a footprint went {} m into a wall", obs.worst);
+    assert!(
+        obs.worst < 0.015,
+        "{name}: a footprint went {} m into a wall",
+        obs.worst
+    );
     // And the robots did move around.
     for r in &out.robots {
         let driven: f64 = r
@@ -188,7 +196,11 @@ fn laser_sees_the_other_robot_but_not_itself() {
     let b = Pose2::new(3.0, 2.0, 20f64.to_radians());
     let to_b = ((b.x - sensor.x).powi(2) + (b.y - sensor.y).powi(2)).sqrt();
     let mid = ranges[45].unwrap();
-    assert!((mid - (to_b - 0.225)).abs() < 0.02, "hit {mid}, expected {}", to_b - 0.225);
+    assert!(
+        (mid - (to_b - 0.225)).abs() < 0.02,
+        "hit {mid}, expected {}",
+        to_b - 0.225
+    );
     // No beam returns a near-zero range (its own body is excluded).
     assert!(ranges.iter().flatten().all(|&r| r > 0.3));
 }
@@ -432,7 +444,13 @@ start = "left"
 "#;
 
 fn err(text: &str) -> String {
-    match Scenario::from_toml_str(text, "scenarios/x.toml", Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").as_path()) {
+    match Scenario::from_toml_str(
+        text,
+        "scenarios/x.toml",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .as_path(),
+    ) {
         Ok(_) => panic!("accepted:\n{text}"),
         Err(e) => e.to_string(),
     }
@@ -458,7 +476,10 @@ fn bad_unknown_world() {
 
 #[test]
 fn bad_unknown_world_file() {
-    assert_err(&GOOD.replace("\"arena10\"", "\"nowhere/w.toml\""), &["world", "does not exist"]);
+    assert_err(
+        &GOOD.replace("\"arena10\"", "\"nowhere/w.toml\""),
+        &["world", "does not exist"],
+    );
 }
 
 #[test]
@@ -497,7 +518,10 @@ fn bad_start_outside_the_arena() {
 
 #[test]
 fn bad_unknown_named_start() {
-    assert_err(&GOOD.replace("\"left\"", "\"middle\""), &["robots[0].start", "middle", "left"]);
+    assert_err(
+        &GOOD.replace("\"left\"", "\"middle\""),
+        &["robots[0].start", "middle", "left"],
+    );
 }
 
 #[test]
@@ -514,20 +538,32 @@ fn bad_negative_noise() {
 
 #[test]
 fn bad_zero_beams() {
-    assert_err(&format!("[sensors.laser]\nbeams = 0\n{GOOD}"), &["sensors.laser.beams"]);
+    assert_err(
+        &format!("[sensors.laser]\nbeams = 0\n{GOOD}"),
+        &["sensors.laser.beams"],
+    );
 }
 
 #[test]
 fn bad_rates() {
     assert_err(&format!("physics_hz = 0.0\n{GOOD}"), &["physics_hz"]);
     assert_err(&format!("laser_hz = -10.0\n{GOOD}"), &["laser_hz"]);
-    assert_err(&format!("laser_hz = 100.0\n{GOOD}"), &["laser_hz", "physics_hz"]);
-    assert_err(&GOOD.replace("duration_s = 10.0", "duration_s = 0.0"), &["duration_s"]);
+    assert_err(
+        &format!("laser_hz = 100.0\n{GOOD}"),
+        &["laser_hz", "physics_hz"],
+    );
+    assert_err(
+        &GOOD.replace("duration_s = 10.0", "duration_s = 0.0"),
+        &["duration_s"],
+    );
 }
 
 #[test]
 fn bad_probability() {
-    assert_err(&format!("[sensors.laser]\nspurious_prob = 1.5\n{GOOD}"), &["sensors.laser.spurious_prob"]);
+    assert_err(
+        &format!("[sensors.laser]\nspurious_prob = 1.5\n{GOOD}"),
+        &["sensors.laser.spurious_prob"],
+    );
 }
 
 #[test]
@@ -538,7 +574,9 @@ fn bad_duplicate_robot_names() {
 
 #[test]
 fn bad_robots_too_close() {
-    let two = format!("{GOOD}[[robots]]\nname = \"b\"\ntype = \"mama\"\nstart = {{ x = 2.6, y = 5.6 }}\n");
+    let two = format!(
+        "{GOOD}[[robots]]\nname = \"b\"\ntype = \"mama\"\nstart = {{ x = 2.6, y = 5.6 }}\n"
+    );
     assert_err(&two, &["robots[1].start", "too close"]);
 }
 
@@ -557,14 +595,22 @@ fn bad_region() {
 
 #[test]
 fn bad_mapping() {
-    assert_err(&format!("[mapping]\nresolution_m = 0.0\n{GOOD}"), &["mapping.resolution_m"]);
-    assert_err(&format!("[mapping]\nfree_delta = 300\n{GOOD}"), &["mapping.free_delta"]);
+    assert_err(
+        &format!("[mapping]\nresolution_m = 0.0\n{GOOD}"),
+        &["mapping.resolution_m"],
+    );
+    assert_err(
+        &format!("[mapping]\nfree_delta = 300\n{GOOD}"),
+        &["mapping.free_delta"],
+    );
 }
 
 #[test]
 fn bad_waypoints() {
     assert_err(
-        &format!("{GOOD}[robots.controller]\nkind = \"waypoints\"\npoints = [[1.0, 1.0], [20.0, 3.0]]\n"),
+        &format!(
+            "{GOOD}[robots.controller]\nkind = \"waypoints\"\npoints = [[1.0, 1.0], [20.0, 3.0]]\n"
+        ),
         &["robots[0].controller.points[1]", "outside"],
     );
     assert_err(
@@ -575,9 +621,17 @@ fn bad_waypoints() {
 
 #[test]
 fn bad_merge_and_expect_sections() {
-    assert_err(&format!("{GOOD}[merge]\nalgorithm = \"x\"\n"), &["algorithm"]);
-    assert_err(&format!("{GOOD}[expect]\nmax_translation_error_m = -1.0\n"), &["expect.max_translation_error_m"]);
-    let ok = format!("{GOOD}[merge]\nalgo = \"hill_climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n");
+    assert_err(
+        &format!("{GOOD}[merge]\nalgorithm = \"x\"\n"),
+        &["algorithm"],
+    );
+    assert_err(
+        &format!("{GOOD}[expect]\nmax_translation_error_m = -1.0\n"),
+        &["expect.max_translation_error_m"],
+    );
+    let ok = format!(
+        "{GOOD}[merge]\nalgo = \"hill_climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n"
+    );
     let s = Scenario::from_toml_str(&ok, "x", Path::new(".")).unwrap();
     assert_eq!(s.merge.unwrap().algo.as_deref(), Some("hill_climb"));
     assert_eq!(s.expect.unwrap().max_rotation_error_deg, Some(3.0));
@@ -586,7 +640,11 @@ fn bad_merge_and_expect_sections() {
 #[test]
 fn bad_world_file_reports_world_key() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("w.toml"), "name = \"w\"\n[arena]\nwidth = -4.0\nheight = 4.0\n").unwrap();
+    std::fs::write(
+        dir.path().join("w.toml"),
+        "name = \"w\"\n[arena]\nwidth = -4.0\nheight = 4.0\n",
+    )
+    .unwrap();
     let e = Scenario::from_toml_str(
         "world = \"w.toml\"\n[[robots]]\nname = \"a\"\ntype = \"papa\"\nstart = { x = 1.0, y = 1.0 }\n",
         "scenarios/x.toml",
@@ -594,7 +652,10 @@ fn bad_world_file_reports_world_key() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("scenarios/x.toml") && e.contains("w.toml") && e.contains("arena.width"), "{e}");
+    assert!(
+        e.contains("scenarios/x.toml") && e.contains("w.toml") && e.contains("arena.width"),
+        "{e}"
+    );
 }
 
 // ---- the CLI ----
@@ -605,9 +666,11 @@ fn simulate_cli_writes_maps_and_consistent_truth() {
     let scenario = dir.path().join("short.toml");
     std::fs::write(
         &scenario,
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml"))
-            .unwrap()
-            .replace("duration_s = 240.0", "duration_s = 8.0"),
+        std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml"),
+        )
+        .unwrap()
+        .replace("duration_s = 240.0", "duration_s = 8.0"),
     )
     .unwrap();
     let out = dir.path().join("out");
@@ -621,7 +684,15 @@ fn simulate_cli_writes_maps_and_consistent_truth() {
         .status()
         .unwrap();
     assert!(status.success());
-    for f in ["robot0.yaml", "robot0.png", "robot1.yaml", "robot1.png", "world.yaml", "world.png", "truth.json"] {
+    for f in [
+        "robot0.yaml",
+        "robot0.png",
+        "robot1.yaml",
+        "robot1.png",
+        "world.yaml",
+        "world.png",
+        "truth.json",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     let truth: serde_json::Value =
@@ -670,5 +741,8 @@ fn simulate_cli_reports_bad_scenarios() {
         .unwrap();
     assert!(!out.status.success());
     let msg = String::from_utf8_lossy(&out.stderr);
-    assert!(msg.contains("bad.toml") && msg.contains("world") && msg.contains("atlantis"), "{msg}");
+    assert!(
+        msg.contains("bad.toml") && msg.contains("world") && msg.contains("atlantis"),
+        "{msg}"
+    );
 }

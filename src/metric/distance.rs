@@ -36,6 +36,8 @@ pub struct DistanceMap {
     width: usize,
     height: usize,
     kind: DistanceKind,
+    /// Every value is at most this (infinity unless [`DistanceMap::truncated`]).
+    cap: f32,
     /// Row-major from the bottom row, like [`BeliefGrid::cells`].
     values: Vec<f32>,
 }
@@ -98,6 +100,7 @@ impl DistanceMap {
             width,
             height,
             kind: DistanceKind::Manhattan,
+            cap: f32::INFINITY,
             values,
         }
     }
@@ -146,6 +149,7 @@ impl DistanceMap {
             width,
             height,
             kind: DistanceKind::Euclidean,
+            cap: f32::INFINITY,
             values,
         }
     }
@@ -187,8 +191,23 @@ impl DistanceMap {
         if ci == i && cj == j {
             base
         } else {
-            base + self.kind.of((i - ci) as f32, (j - cj) as f32)
+            (base + self.kind.of((i - ci) as f32, (j - cj) as f32)).min(self.cap)
         }
+    }
+
+    /// The map with every distance capped at `cap` cells (a truncated distance transform):
+    /// beyond `cap` all mismatches cost the same. Also caps [`DistanceMap::get_extended`].
+    pub fn truncated(mut self, cap: f32) -> DistanceMap {
+        self.cap = self.cap.min(cap);
+        for v in &mut self.values {
+            *v = v.min(cap);
+        }
+        self
+    }
+
+    /// The cap of a truncated map (infinity if not truncated).
+    pub fn cap(&self) -> f32 {
+        self.cap
     }
 }
 
@@ -296,6 +315,17 @@ mod tests {
             }
             prop_assert_eq!(d.get_extended(i, j), best);
         }
+    }
+
+    #[test]
+    fn truncation_caps_values_and_extension() {
+        let mut t = vec![false; 25];
+        t[0] = true;
+        let d = DistanceMap::manhattan(5, 5, &t).truncated(3.0);
+        assert_eq!(d.get(4, 4), 3.0);
+        assert_eq!(d.get(1, 1), 2.0);
+        assert_eq!(d.get_extended(-1, 0), 1.0);
+        assert_eq!(d.get_extended(-9, 0), 3.0);
     }
 
     #[test]

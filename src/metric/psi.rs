@@ -9,6 +9,13 @@
 //! measure), and d(a, b, c) = `w + h` of map 1's grid (the largest Manhattan distance inside
 //! it) when a has cells of class c but b has none. ψ is therefore always finite.
 //!
+//! **Truncation (beyond the paper).** ψ of two *partial* maps is dominated by the cells one
+//! map has and the other does not: their distances to the other map's nearest cell are large
+//! and shrink when the maps are pushed onto each other, so plain ψ favours more overlap than
+//! the truth has. Truncated ψ caps every per-cell distance at `cap` cells: a cell further
+//! than that from any match costs `cap`, whatever the pose, so unexplained cells stop pulling.
+//! `cap = ∞` is the paper's ψ; the empty-class value is then `min(w + h, cap)`.
+//!
 //! **The two evaluators.** The reference moves m2 into m1's domain as in eq. 2 (nearest-cell
 //! resampling, what falls outside m1's grid is dropped), computes four distance maps and
 //! sums: O(N·M) per evaluation. The fast evaluator computes the distance maps of both maps
@@ -61,10 +68,21 @@ pub fn psi_reference(
     pose: &Pose2,
     kind: DistanceKind,
 ) -> Result<Evaluation, MetricError> {
+    psi_reference_truncated(m1, m2, pose, kind, f32::INFINITY)
+}
+
+/// [`psi_reference`] with every per-cell distance capped at `cap` cells (truncated ψ).
+pub fn psi_reference_truncated(
+    m1: &BeliefGrid,
+    m2: &BeliefGrid,
+    pose: &Pose2,
+    kind: DistanceKind,
+    cap: f32,
+) -> Result<Evaluation, MetricError> {
     super::check_pair(m1, m2)?;
     let moved = move_into_domain(m1, m2, pose);
     let (w, h) = (m1.width(), m1.height());
-    let penalty = empty_class_penalty(m1);
+    let penalty = empty_class_penalty(m1).min(cap as f64);
     let mut psi = 0.0;
     for class in CLASSES {
         let in1: Vec<bool> = m1
@@ -73,8 +91,8 @@ pub fn psi_reference(
             .map(|&v| CellClass::of(v) == class)
             .collect();
         let in2: Vec<bool> = moved.iter().map(|&v| CellClass::of(v) == class).collect();
-        let d1 = distance_map(w, h, &in1, kind);
-        let d2 = distance_map(w, h, &in2, kind);
+        let d1 = distance_map(w, h, &in1, kind).truncated(cap);
+        let d2 = distance_map(w, h, &in2, kind).truncated(cap);
         psi += mean_distance(&in1, &d2, penalty) + mean_distance(&in2, &d1, penalty);
     }
     let (mut agree, mut overlap) = (0usize, 0usize);
@@ -175,6 +193,11 @@ pub struct PreparedMap {
 impl PreparedMap {
     /// Prepares `grid` with distance maps of `kind`.
     pub fn new(grid: &BeliefGrid, kind: DistanceKind) -> PreparedMap {
+        Self::truncated(grid, kind, f32::INFINITY)
+    }
+
+    /// Prepares `grid` with distance maps of `kind` capped at `cap` cells.
+    pub fn truncated(grid: &BeliefGrid, kind: DistanceKind, cap: f32) -> PreparedMap {
         let prep = |class| {
             let mut runs = Vec::new();
             let mut count = 0;
@@ -201,7 +224,7 @@ impl PreparedMap {
                 class,
                 runs,
                 count,
-                distance: DistanceMap::of_grid(grid, class, kind),
+                distance: DistanceMap::of_grid(grid, class, kind).truncated(cap),
             }
         };
         PreparedMap {
@@ -285,11 +308,22 @@ impl FastPsi {
     /// Prepares the pair (distance maps of both, once). Fails if the resolutions differ or a
     /// map has no known cell.
     pub fn new(m1: &BeliefGrid, m2: &BeliefGrid, kind: DistanceKind) -> Result<Self, MetricError> {
+        Self::truncated(m1, m2, kind, f32::INFINITY)
+    }
+
+    /// The evaluator of truncated ψ: every per-cell distance capped at `cap` cells (see the
+    /// module docs). `cap = ∞` is the paper's ψ.
+    pub fn truncated(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+    ) -> Result<Self, MetricError> {
         super::check_pair(m1, m2)?;
         Ok(FastPsi {
-            m1: PreparedMap::new(m1, kind),
-            m2: PreparedMap::new(m2, kind),
-            penalty: empty_class_penalty(m1),
+            m1: PreparedMap::truncated(m1, kind, cap),
+            m2: PreparedMap::truncated(m2, kind, cap),
+            penalty: empty_class_penalty(m1).min(cap as f64),
         })
     }
 
@@ -375,23 +409,35 @@ pub struct ReferencePsi {
     m1: BeliefGrid,
     m2: BeliefGrid,
     kind: DistanceKind,
+    cap: f32,
 }
 
 impl ReferencePsi {
     /// Checks the pair once so that evaluations cannot fail.
     pub fn new(m1: &BeliefGrid, m2: &BeliefGrid, kind: DistanceKind) -> Result<Self, MetricError> {
+        Self::truncated(m1, m2, kind, f32::INFINITY)
+    }
+
+    /// The reference evaluator of truncated ψ (distances capped at `cap` cells).
+    pub fn truncated(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+    ) -> Result<Self, MetricError> {
         super::check_pair(m1, m2)?;
         Ok(ReferencePsi {
             m1: m1.clone(),
             m2: m2.clone(),
             kind,
+            cap,
         })
     }
 }
 
 impl Objective for ReferencePsi {
     fn evaluate(&self, pose: &Pose2) -> Evaluation {
-        psi_reference(&self.m1, &self.m2, pose, self.kind)
+        psi_reference_truncated(&self.m1, &self.m2, pose, self.kind, self.cap)
             .expect("the pair was checked when the evaluator was built")
     }
 }
@@ -417,6 +463,27 @@ mod tests {
             assert_eq!(f.psi, 0.0);
             assert_eq!((f.omega, f.overlap), (1.0, 60 * 50));
         }
+    }
+
+    #[test]
+    fn truncated_fast_equals_truncated_reference_for_whole_cell_shifts() {
+        let res = 0.1;
+        let m1 = rooms(50, 40, res, 11);
+        let m2 = keep_window(&m1, 10, 10, 40, 30).crop_to_known(0).unwrap();
+        let kind = DistanceKind::Manhattan;
+        let reference = ReferencePsi::truncated(&m1, &m2, kind, 4.0).unwrap();
+        let fast = FastPsi::truncated(&m1, &m2, kind, 4.0).unwrap();
+        let plain = FastPsi::new(&m1, &m2, kind).unwrap();
+        for (dx, dy) in [(0, 0), (3, -2), (-5, 4)] {
+            let p = Pose2::new(dx as f64 * res, dy as f64 * res, 0.0);
+            let (r, f) = (reference.evaluate(&p).psi, fast.evaluate(&p).psi);
+            assert!((r - f).abs() < 1e-9, "{dx},{dy}: {r} vs {f}");
+            assert!(f <= plain.evaluate(&p).psi + 1e-9);
+        }
+        // Far off, every cell costs at most the cap: ψ ≤ 4 terms × 4 cells.
+        let far = Pose2::new(30.0, 0.0, 1.0);
+        assert!(fast.evaluate(&far).psi <= 16.0 + 1e-9);
+        assert!(plain.evaluate(&far).psi > 100.0);
     }
 
     #[test]
