@@ -22,8 +22,26 @@ fn main() {
         let c = r.map.counts();
         let last = r.true_trajectory.last().unwrap().pose;
         let est = r.estimated_trajectory.last().unwrap().pose;
-        let dist: f64 = r.true_trajectory.windows(2).map(|w| w[0].pose.translation_distance(&w[1].pose)).sum();
-        println!("{}: map {}x{} free {} occ {}; driven {:.1} m; final true ({:.2},{:.2},{:.2}) est ({:.2},{:.2},{:.2}) frame {:?}",
-            r.name, r.map.width(), r.map.height(), c.free, c.occupied, dist, last.x, last.y, last.theta, est.x, est.y, est.theta, r.frame_in_world);
+        let dist: f64 = r
+            .true_trajectory
+            .windows(2)
+            .map(|w| w[0].pose.translation_distance(&w[1].pose))
+            .sum();
+        println!(
+            "{}: map {}x{} free {} occ {}; driven {:.1} m; final true ({:.2},{:.2},{:.2}) est ({:.2},{:.2},{:.2}) frame {:?}",
+            r.name,
+            r.map.width(),
+            r.map.height(),
+            c.free,
+            c.occupied,
+            dist,
+            last.x,
+            last.y,
+            last.theta,
+            est.x,
+            est.y,
+            est.theta,
+            r.frame_in_world
+        );
     }
 }

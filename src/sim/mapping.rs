@@ -13,8 +13,8 @@
 //! **Updates.** For every beam, the cells the beam crosses from the sensor to the measured
 //! point (a grid DDA, Amanatides & Woo) get `+free_delta` and the cell of the measured point
 //! `−occupied_delta`, clamped to [−255, 255]. A beam with no return clears free space up to
-//! the maximum range if `clear_on_no_return` (a dropout then wrongly clears cells behind a
-//! wall, as a real scanner's would) and marks no hit.
+//! the maximum range if `clear_on_no_return` (off by default: a dropout then wrongly clears
+//! cells behind a wall, even outside the arena) and marks no hit.
 //!
 //! **Size and cropping.** The internal grid is `width_cells × height_cells` cells centred on
 //! M's origin (default: twice the arena's larger side, so any start fits). The output map is
@@ -68,7 +68,7 @@ impl Default for MappingParams {
             height_cells: None,
             free_delta: 24,
             occupied_delta: 96,
-            clear_on_no_return: true,
+            clear_on_no_return: false,
             crop: true,
             crop_margin_cells: 5,
             frame: MapFrame::Compass,
@@ -257,7 +257,12 @@ mod tests {
         assert_eq!(g.counts().occupied, 1);
         assert!(g.counts().free >= 12);
         // No return, clearing: free all the way, no hit.
-        let mut m = mapper();
+        let p = MappingParams {
+            free_delta: 10,
+            clear_on_no_return: true,
+            ..MappingParams::default()
+        };
+        let mut m = Mapper::new(&p, 40, 40);
         m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[0.0, 1.0]], &[None], 0.5);
         assert_eq!(m.grid().counts().occupied, 0);
         assert_eq!(m.grid().counts().free, 11);
@@ -272,6 +277,6 @@ mod tests {
             &[Some(2.9)],
             3.0,
         );
-        assert_eq!(m.grid().counts().known(), 20);
+        assert_eq!(m.grid().counts().known(), 21, "cells 20 down to 0");
     }
 }

@@ -706,7 +706,8 @@ impl WaypointFollower {
         {
             self.next += 1;
             self.since = t;
-            return self.decide(input);
+            // Drive to the next waypoint from the next tick on.
+            return DriveCommand::default();
         }
         steer(
             &tp,

@@ -623,7 +623,7 @@ y = 1.0
             .to_string();
         assert!(e.contains("angel_deg"), "{e}");
         let e = World::from_toml_str(
-            &ROOM.replace("[3.2, 2.6]]", "[3.4, 2.1], [3.2, 2.6]]"),
+            &ROOM.replace("[3.2, 2.6]]", "[3.6, 2.2], [3.2, 2.6]]"),
             "r.toml",
         );
         assert!(e.is_ok(), "a convex quad is fine");
