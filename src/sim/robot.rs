@@ -221,7 +221,7 @@ pub enum Controller {
     /// Frontier explorer.
     Explore(Box<Explorer>),
     /// Waypoint follower.
-    Waypoints(WaypointFollower),
+    Waypoints(Box<WaypointFollower>),
     /// Stands still.
     Idle,
 }
@@ -239,7 +239,7 @@ impl Controller {
                 Controller::Explore(Box::new(Explorer::new(p.clone(), kind, region, rng)))
             }
             ControllerSpec::Waypoints(p) => {
-                Controller::Waypoints(WaypointFollower::new(p.clone(), rng))
+                Controller::Waypoints(Box::new(WaypointFollower::new(p.clone(), rng)))
             }
             ControllerSpec::Idle => Controller::Idle,
         }
