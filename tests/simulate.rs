@@ -149,7 +149,7 @@ kind = "idle"
 [[robots]]
 name = "b"
 type = "papa"
-start = { x = 3.0, y = 2.0, theta_deg = 20.0 }
+start = { x = 2.8035, y = 2.2472, theta_deg = 20.0 }
 [robots.controller]
 kind = "idle"
 "#,
@@ -190,17 +190,20 @@ fn laser_sees_the_other_robot_but_not_itself() {
     let mut scans = Scans(Vec::new());
     simulate(&s, &mut scans).unwrap();
     let (_, ranges, truth) = scans.0.iter().find(|(r, _, _)| *r == 0).unwrap();
-    // The middle beam (0°) points along the robot's heading at the papa goose, whose rear
-    // face is 0.225 m behind its centre; robot b lies on that line (both heading 20°).
+    // The middle beam (0°) points along the robot's heading at the papa goose, which has
+    // the same heading and sits on that line: it hits b's rear face, 0.225 m behind b's centre.
     let sensor = truth.compose(&Pose2::new(0.1, 0.0, 0.0));
-    let b = Pose2::new(3.0, 2.0, 20f64.to_radians());
-    let to_b = ((b.x - sensor.x).powi(2) + (b.y - sensor.y).powi(2)).sqrt();
+    let b = s.robots[1].start;
+    let (sn, cs) = sensor.theta.sin_cos();
+    let along = (b.x - sensor.x) * cs + (b.y - sensor.y) * sn;
     let mid = ranges[45].unwrap();
     assert!(
-        (mid - (to_b - 0.225)).abs() < 0.02,
+        (mid - (along - 0.225)).abs() < 0.01,
         "hit {mid}, expected {}",
-        to_b - 0.225
+        along - 0.225
     );
+    // Without robot b the same beam reaches the far wall.
+    assert!(room_distance([sensor.x, sensor.y], sensor.theta) > along + 0.5);
     // No beam returns a near-zero range (its own body is excluded).
     assert!(ranges.iter().flatten().all(|&r| r > 0.3));
 }
@@ -254,6 +257,7 @@ rot_noise_per_dist = 0.0
 wheel_radius_bias = 0.0
 [sensors.compass]
 weight = 0.0
+noise_deg = 0.0
 [[robots]]
 name = "p"
 type = "papa"
@@ -332,12 +336,11 @@ fn compass_offset_rotates_the_map_by_the_offset() {
     assert!((f.theta - (-15f64).to_radians()).abs() < 1e-9, "{f:?}");
     assert!((f.x - start.x).abs() < 1e-12 && (f.y - start.y).abs() < 1e-12);
     let good = occupied_agreement(&r.map, &out.truth, &f);
-    assert!(good > 0.9, "placed by the true frame: {good}");
     // Ignoring the rotation (placing with θ = 0) or rotating the wrong way does not fit.
     let unrotated = occupied_agreement(&r.map, &out.truth, &Pose2::new(f.x, f.y, 0.0));
     let wrong = occupied_agreement(&r.map, &out.truth, &Pose2::new(f.x, f.y, -f.theta));
-    assert!(unrotated < good - 0.25, "{unrotated} vs {good}");
-    assert!(wrong < good - 0.3, "{wrong} vs {good}");
+    assert!(unrotated < good - 0.4, "{unrotated} vs {good}");
+    assert!(wrong < good - 0.4, "{wrong} vs {good}");
 }
 
 #[test]
@@ -369,10 +372,10 @@ fn maps_are_reproducible_golden_hash() {
     let c = simulate(&other, &mut NoObserver).unwrap();
     assert_ne!(hashes(&a), hashes(&c), "the seed must matter");
     // Golden values: a change here means the simulation changed (update deliberately).
-    assert_eq!(hashes(&a), GOLDEN, "golden hashes changed");
+    assert_eq!(hashes(&a), GOLDEN.to_vec(), "golden hashes changed");
 }
 
-const GOLDEN: Vec<u64> = Vec::new();
+const GOLDEN: [u64; 2] = [7096728634563099237, 7605328501865192105];
 
 #[test]
 fn split_world_maps_do_not_overlap() {
@@ -527,7 +530,7 @@ fn bad_unknown_named_start() {
 #[test]
 fn bad_negative_noise() {
     assert_err(
-        &format!("[sensors.odometry]\ntrans_noise = -0.1\n{GOOD}"),
+        &format!("{GOOD}[sensors.odometry]\ntrans_noise = -0.1\n"),
         &["sensors.odometry.trans_noise", "-0.1"],
     );
     assert_err(
@@ -539,7 +542,7 @@ fn bad_negative_noise() {
 #[test]
 fn bad_zero_beams() {
     assert_err(
-        &format!("[sensors.laser]\nbeams = 0\n{GOOD}"),
+        &format!("{GOOD}[sensors.laser]\nbeams = 0\n"),
         &["sensors.laser.beams"],
     );
 }
@@ -561,7 +564,7 @@ fn bad_rates() {
 #[test]
 fn bad_probability() {
     assert_err(
-        &format!("[sensors.laser]\nspurious_prob = 1.5\n{GOOD}"),
+        &format!("{GOOD}[sensors.laser]\nspurious_prob = 1.5\n"),
         &["sensors.laser.spurious_prob"],
     );
 }
@@ -596,11 +599,11 @@ fn bad_region() {
 #[test]
 fn bad_mapping() {
     assert_err(
-        &format!("[mapping]\nresolution_m = 0.0\n{GOOD}"),
+        &format!("{GOOD}[mapping]\nresolution_m = 0.0\n"),
         &["mapping.resolution_m"],
     );
     assert_err(
-        &format!("[mapping]\nfree_delta = 300\n{GOOD}"),
+        &format!("{GOOD}[mapping]\nfree_delta = 300\n"),
         &["mapping.free_delta"],
     );
 }

@@ -221,7 +221,7 @@ pub enum Controller {
     /// Frontier explorer.
     Explore(Box<Explorer>),
     /// Waypoint follower.
-    Waypoints(WaypointFollower),
+    Waypoints(Box<WaypointFollower>),
     /// Stands still.
     Idle,
 }
@@ -239,7 +239,7 @@ impl Controller {
                 Controller::Explore(Box::new(Explorer::new(p.clone(), kind, region, rng)))
             }
             ControllerSpec::Waypoints(p) => {
-                Controller::Waypoints(WaypointFollower::new(p.clone(), rng))
+                Controller::Waypoints(Box::new(WaypointFollower::new(p.clone(), rng)))
             }
             ControllerSpec::Idle => Controller::Idle,
         }
@@ -706,7 +706,8 @@ impl WaypointFollower {
         {
             self.next += 1;
             self.since = t;
-            return self.decide(input);
+            // Drive to the next waypoint from the next tick on.
+            return DriveCommand::default();
         }
         steer(
             &tp,
