@@ -43,15 +43,17 @@ pub struct PsiAtTruth {
     pub omega_true: f64,
 }
 
-/// Evaluates ψ of `m2` in `m1` at the found and at the true pose.
+/// Evaluates ψ of `m2` in `m1` at the found and at the true pose, with distances capped at
+/// `cap` cells (`f32::INFINITY` for the paper's ψ).
 pub fn psi_at_truth(
     m1: &BeliefGrid,
     m2: &BeliefGrid,
     found: &Pose2,
     truth: &Pose2,
     distance: DistanceKind,
+    cap: f32,
 ) -> Result<PsiAtTruth, MetricError> {
-    let fast = FastPsi::new(m1, m2, distance)?;
+    let fast = FastPsi::truncated(m1, m2, distance, cap)?;
     let t = fast.evaluate(truth);
     Ok(PsiAtTruth {
         psi_found: fast.evaluate(found).psi,
@@ -81,7 +83,7 @@ mod tests {
         let truth = Pose2::new(0.2, 0.1, 0.3);
         let copy = crate::synthetic::moved_copy(&world, &truth);
         let off = Pose2::new(0.5, 0.1, 0.3);
-        let r = psi_at_truth(&world, &copy, &off, &truth, DistanceKind::Euclidean).unwrap();
+        let r = psi_at_truth(&world, &copy, &off, &truth, DistanceKind::Euclidean, 6.0).unwrap();
         assert!(r.psi_true < r.psi_found);
         assert!(r.omega_true > 0.95);
     }
