@@ -1,10 +1,12 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod geometry;
 pub mod grid;
 pub mod io;
 pub mod metric;
+pub mod plot;
 pub mod record;
 pub mod scenario;
 pub mod score;

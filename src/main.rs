@@ -1,10 +1,13 @@
 //! The `mapmerge` command line: parses arguments and calls the library.
 
 use clap::{Args, Parser, Subcommand};
+use mapmerge::bench;
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::ros;
 use mapmerge::metric::{self, DistanceKind};
+use mapmerge::search::Algorithm;
 use mapmerge::sim::{SimulateOptions, run_simulate};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -25,6 +28,55 @@ enum Command {
     Psi(PsiArgs),
     /// Run a simulated rescue-arena scenario; write the robots' maps and the ground truth.
     Simulate(SimulateArgs),
+    /// Reproduce the paper's Table 1 with ground truth: every strategy on every case at the
+    /// same budget; prints the table and writes table.md, table.csv and ψ plots.
+    Bench(BenchArgs),
+    /// Turn real maps into benchmark cases: each run against a moved copy of itself and of the
+    /// other runs, the move being the truth (one directory per case, read by `bench`).
+    Cases(CasesArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Cases: scenario .toml files (simulated), truth.json files in the `simulate` format, or
+    /// directories holding one (e.g. written by `mapmerge cases`). Default: the built-in
+    /// scenario.
+    cases: Vec<PathBuf>,
+    /// Strategies: `all` or a comma-separated list (adaptive-walk,random-walk,hill-climb,
+    /// annealing,brute-force,branch-and-bound).
+    #[arg(long, default_value = "all")]
+    algos: String,
+    /// Runs per stochastic strategy and case (the paper averaged 50).
+    #[arg(long, default_value_t = 50)]
+    runs: usize,
+    /// ψ evaluations per run (the paper's 2000).
+    #[arg(long, default_value_t = 2000)]
+    budget: usize,
+    /// Seed of the first run; run r uses seed + r.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Cap of the per-cell distances of ψ, cells; `inf` for the paper's untruncated ψ.
+    #[arg(long, default_value_t = metric::DEFAULT_TRUNCATION_CELLS)]
+    truncation: f32,
+    /// Write table.md, table.csv and psi_<case>.png here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct CasesArgs {
+    /// Directory of real runs robot0.yaml, robot1.yaml, … (e.g. ../shared/data/real/carpin).
+    #[arg(long)]
+    real: PathBuf,
+    /// Where to write one directory per case.
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the random moves.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Args)]
@@ -97,6 +149,8 @@ fn main() -> ExitCode {
         Command::Info(a) => info(a),
         Command::Psi(a) => psi(a),
         Command::Simulate(a) => simulate(a),
+        Command::Bench(a) => bench(a),
+        Command::Cases(a) => cases(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -181,6 +235,72 @@ fn simulate(args: SimulateArgs) -> CliResult {
             report.seed,
             report.written.len()
         );
+    }
+    Ok(())
+}
+
+fn parse_algorithms(list: &str) -> Result<Vec<Algorithm>, String> {
+    if list == "all" {
+        return Ok(Algorithm::ALL.to_vec());
+    }
+    list.split(',').map(|a| a.trim().parse()).collect()
+}
+
+fn bench(args: BenchArgs) -> CliResult {
+    let algorithms = parse_algorithms(&args.algos).map_err(|e| format!("--algos: {e}"))?;
+    let mut cases = Vec::new();
+    if args.cases.is_empty() {
+        cases.extend(bench::cases_of_simulation(
+            &mapmerge::scenario::Scenario::builtin_default(),
+            "default",
+        )?);
+    }
+    for c in &args.cases {
+        cases.extend(bench::cases_from_path(c)?);
+    }
+    let options = bench::BenchOptions {
+        algorithms,
+        runs: args.runs,
+        budget: args.budget,
+        seed: args.seed,
+        truncation: args.truncation,
+        ..bench::BenchOptions::default()
+    };
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    let result = bench::run_bench(&cases, &options, &|done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    println!("{}", result.markdown());
+    if let Some(dir) = &args.out {
+        for f in result.write(dir)? {
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
+
+fn cases(args: CasesArgs) -> CliResult {
+    for case in bench::real_cases(&args.real, args.seed)? {
+        let name: String = case
+            .name
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let dir = args.out.join(name);
+        bench::write_case(&case, &dir)?;
+        println!("{}", dir.display());
     }
     Ok(())
 }

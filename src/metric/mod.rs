@@ -76,3 +76,8 @@ pub fn compare(
         fast: FastPsi::new(a, b, distance)?.evaluate(pose),
     })
 }
+
+/// The truncation (cells) of the ψ that merges minimise by default: per-cell distances are
+/// capped here so that the cells one partial map has and the other lacks stop pulling the maps
+/// onto each other (see [`psi`]'s docs). The paper's ψ is `f32::INFINITY`.
+pub const DEFAULT_TRUNCATION_CELLS: f32 = 6.0;
