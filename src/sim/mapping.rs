@@ -3,12 +3,13 @@
 //!
 //! **The map frame.** A robot's map lives in its *map frame* M: origin at the robot's start
 //! position; with [`MapFrame::Compass`] (the default) its axes are those of the robot's
-//! (miscalibrated) compass, i.e. the robot's estimated heading at the start equals its first
-//! compass reading `c₀ = θ₀ + δ + noise`. The true pose of M in the world is therefore
-//! `(x₀, y₀, θ₀ − c₀)`, which is `(x₀, y₀, −δ)` with a noiseless compass: the map's content
-//! is the world rotated by the compass offset δ. With [`MapFrame::Start`] the x-axis of M is
-//! the robot's heading at the start (estimated heading 0), and M's true pose is
-//! `(x₀, y₀, θ₀)` up to compass noise in the heading estimate that follows.
+//! (miscalibrated) compass: a true heading θ reads `θ + δ` (δ the calibration offset), and
+//! the fused heading estimate converges to that, so the true pose of M in the world is
+//! `(x₀, y₀, −δ)` — the map's content is the world rotated by the compass offset. The robot
+//! starts its heading estimate at the mean of its first few compass readings (taken standing
+//! still), so the start transient is small. With [`MapFrame::Start`] the x-axis of M is the
+//! robot's estimated heading at the start `c̄₀` (estimated heading 0 in M), and M's true
+//! pose is `(x₀, y₀, c̄₀ − δ)`, i.e. the start heading up to the mean's compass noise.
 //!
 //! **Updates.** For every beam, the cells the beam crosses from the sensor to the measured
 //! point (a grid DDA, Amanatides & Woo) get `+free_delta` and the cell of the measured point

@@ -19,6 +19,7 @@
 //! physics uses rapier's `enhanced-determinism` and our own trigonometry is `libm`'s, so a
 //! scenario and seed give bit-identical maps on every machine.
 
+pub mod audit;
 pub mod mapping;
 pub mod output;
 pub mod robot;
@@ -171,6 +172,9 @@ pub(crate) fn apply(a: &Pose2, p: [f64; 2]) -> [f64; 2] {
 pub(crate) fn norm(x: f64, y: f64) -> f64 {
     (x * x + y * y).sqrt()
 }
+
+/// Compass readings a robot averages, standing still, for its initial heading estimate.
+pub const START_COMPASS_READINGS: usize = 10;
 
 struct SimRobot {
     name: String,
@@ -332,10 +336,13 @@ pub fn simulate(
             &spec.sensors.compass,
             sensor_rng(scenario.seed, k, Stream::Compass),
         );
-        // The robot's estimate starts at its first compass reading: the estimation frame has
-        // the compass's axes and its origin at the start position.
-        let c0 = compass.read(s.theta);
-        let est_in_world = Pose2::new(s.x, s.y, wrap_angle(s.theta - c0));
+        // The estimation frame has the compass's axes and its origin at the start: a true
+        // heading θ reads θ + offset there, which is what the fused heading converges to.
+        // The robot, standing still at the start, takes the mean of its first
+        // `START_COMPASS_READINGS` readings as its initial heading, so the start transient
+        // (the initial error decaying under the compass fusion) is σ/√N, not σ.
+        let c0 = compass.read_mean(s.theta, START_COMPASS_READINGS);
+        let est_in_world = Pose2::new(s.x, s.y, wrap_angle(-compass.offset));
         let map_in_est = match mapping.frame {
             MapFrame::Compass => Pose2::IDENTITY,
             MapFrame::Start => Pose2::new(0.0, 0.0, c0),

@@ -150,7 +150,7 @@ impl Default for ExploreParams {
             min_frontier_distance_m: 0.3,
             lookahead_m: 0.35,
             stuck_time_s: 3.0,
-            contact_time_s: 1.0,
+            contact_time_s: 0.3,
             backoff_time_s: 1.2,
             give_up_s: 40.0,
         }
@@ -336,6 +336,7 @@ fn steer(from: &Pose2, to: [f64; 2], max_v: f64, max_w: f64, slow_within: f64) -
 pub struct Explorer {
     params: ExploreParams,
     half_width: f64,
+    half_length: f64,
     region: Option<Region>,
     rng: ChaCha8Rng,
     monitor: StuckMonitor,
@@ -365,6 +366,7 @@ impl Explorer {
         Explorer {
             params,
             half_width: kind.footprint_m()[1] / 2.0,
+            half_length: kind.footprint_m()[0] / 2.0,
             region,
             rng,
             monitor: StuckMonitor::default(),
@@ -390,15 +392,18 @@ impl Explorer {
 
     fn command(&mut self, input: &ControlInput) -> DriveCommand {
         let cmd = self.decide(input);
+        // The stuck monitor judges the wish: a robot held still by its guard in front of
+        // an obstacle is as stuck as one pushing against it.
         self.last = cmd;
-        cmd
+        let guarded = self.guard(input, cmd);
+        if cmd.v > 0.0 { guarded } else { cmd }
     }
 
     fn decide(&mut self, input: &ControlInput) -> DriveCommand {
         let t = input.t;
         let p = self.params.clone();
         if let Some(c) = self.monitor.backing_off(t) {
-            return c;
+            return self.guard(input, c);
         }
         if self.done {
             return DriveCommand::default();
@@ -414,7 +419,8 @@ impl Explorer {
             self.monitor
                 .start_backoff(t, p.backoff_time_s, &mut self.rng);
             self.next_plan = t + p.backoff_time_s;
-            return self.monitor.backing_off(t).unwrap_or_default();
+            let c = self.monitor.backing_off(t).unwrap_or_default();
+            return self.guard(input, c);
         }
         let est = input.estimate;
         // Drop path points already reached.
@@ -473,8 +479,72 @@ impl Explorer {
         }
     }
 
-    /// Breadth-first search for the nearest admissible frontier; the path in map metres.
+    /// Radius of the circle the footprint sweeps when turning in place, metres.
+    fn swept_radius(&self) -> f64 {
+        norm(self.half_length, self.half_width)
+    }
+
+    /// Limits a command by what the robot's own map shows around its estimated pose: the
+    /// forward (or, reversing, the backward) speed falls linearly from 0.4 m to 0.08 m of
+    /// free corridor ahead of the footprint and is 0 below it, so the robot slows near
+    /// obstacles and stops short of them instead of touching them (contacts make the body
+    /// slide sideways, which no wheel encoder sees). The turn rate is kept.
+    fn guard(&self, input: &ControlInput, cmd: DriveCommand) -> DriveCommand {
+        if cmd.v == 0.0 {
+            return cmd;
+        }
+        let g = input.map;
+        let res = g.resolution();
+        let est = input.estimate;
+        let (hl, hw) = (self.half_length, self.half_width);
+        const SLOW_M: f64 = 0.4;
+        const STOP_M: f64 = 0.08;
+        let reach = self.swept_radius() + SLOW_M + res;
+        let (s, c) = (libm::sin(est.theta), libm::cos(est.theta));
+        let lo = g.cell_at([est.x - reach, est.y - reach]);
+        let hi = g.cell_at([est.x + reach, est.y + reach]);
+        let (i0, j0) = lo.unwrap_or((0, 0));
+        let (i1, j1) = hi.unwrap_or((g.width() - 1, g.height() - 1));
+        let forward = cmd.v > 0.0;
+        let mut gap = f64::INFINITY;
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                if g.get(i, j) >= 0 {
+                    continue;
+                }
+                let q = g.cell_center(i, j);
+                let (dx, dy) = (q[0] - est.x, q[1] - est.y);
+                let lx = c * dx + s * dy;
+                let ly = -s * dx + c * dy;
+                if ly.abs() > hw + 0.05 + res / 2.0 {
+                    continue;
+                }
+                let ahead = if forward { lx } else { -lx };
+                if ahead > 0.0 {
+                    gap = gap.min(ahead - hl - res / 2.0);
+                }
+            }
+        }
+        let limit = cmd.v.abs() * ((gap - STOP_M) / (SLOW_M - STOP_M)).clamp(0.0, 1.0);
+        DriveCommand {
+            v: cmd.v.signum() * cmd.v.abs().min(limit),
+            omega: cmd.omega,
+        }
+    }
+
+    /// The path to the next frontier, map metres: the nearest frontier reachable through
+    /// cells that leave room to turn in place (swept radius + clearance + 5 cm from every
+    /// occupied cell), else the nearest reachable at all (half width + clearance).
     fn plan(&mut self, input: &ControlInput) -> Option<Vec<[f64; 2]>> {
+        let roomy = self.swept_radius() + self.params.clearance_m + 0.05;
+        let tight = self.half_width + self.params.clearance_m;
+        self.plan_with(input, roomy)
+            .or_else(|| self.plan_with(input, tight))
+    }
+
+    /// Breadth-first search for the nearest admissible frontier through cells at least
+    /// `keep_m` from every occupied cell; the path in map metres.
+    fn plan_with(&mut self, input: &ControlInput, keep_m: f64) -> Option<Vec<[f64; 2]>> {
         let g = input.map;
         let res = g.resolution();
         let (w, h) = (g.width(), g.height());
@@ -491,7 +561,7 @@ impl Explorer {
         let cells = g.cells();
         let at = |i: usize, j: usize| cells[(j + j0) * w + (i + i0)];
         // Chamfer distance (in 1/10 cell) to the nearest occupied cell, capped.
-        let radius = ((self.half_width + self.params.clearance_m) / res * 10.0).ceil() as u16;
+        let radius = (keep_m / res * 10.0).ceil() as u16;
         let cap = radius.saturating_add(20);
         self.clear.clear();
         self.clear.resize(n, cap);

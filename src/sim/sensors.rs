@@ -249,6 +249,17 @@ impl Compass {
         }
     }
 
+    /// The circular mean of `n` ≥ 1 readings at a constant true heading (radians).
+    pub fn read_mean(&mut self, true_heading: f64, n: usize) -> f64 {
+        let (mut s, mut c) = (0.0, 0.0);
+        for _ in 0..n.max(1) {
+            let r = self.read(true_heading);
+            s += libm::sin(r);
+            c += libm::cos(r);
+        }
+        libm::atan2(s, c)
+    }
+
     /// A reading for a true heading (radians): `wrap(θ + offset + noise)`.
     pub fn read(&mut self, true_heading: f64) -> f64 {
         wrap_angle(true_heading + self.offset + normal(&mut self.rng, self.sigma))
