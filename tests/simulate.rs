@@ -30,6 +30,7 @@ fn perfect(mut s: Scenario) -> Scenario {
         o.rot_noise_per_rot = 0.0;
         o.rot_noise_per_dist = 0.0;
         o.wheel_radius_bias = 0.0;
+        o.contact_slip_factor = 1.0;
         let c = &mut r.sensors.compass;
         c.noise_deg = 0.0;
         let l = &mut r.sensors.laser;
@@ -375,7 +376,7 @@ fn maps_are_reproducible_golden_hash() {
     assert_eq!(hashes(&a), GOLDEN.to_vec(), "golden hashes changed");
 }
 
-const GOLDEN: [u64; 2] = [7096728634563099237, 7605328501865192105];
+const GOLDEN: [u64; 2] = [12174288054973911733, 11702887706581880890];
 
 #[test]
 fn split_world_maps_do_not_overlap() {
@@ -748,4 +749,49 @@ fn simulate_cli_reports_bad_scenarios() {
         msg.contains("bad.toml") && msg.contains("world") && msg.contains("atlantis"),
         "{msg}"
     );
+}
+
+/// With perfect sensors a map must sit exactly where its frame truth says: the truncated-ψ
+/// optimum against the world truth within 1 cell and 0.5° of `frame_in_world`. (Before the
+/// explorer kept clear of walls, contact pushes the odometry could not sense put mama's map
+/// 8 cells off; before the compass frame was taken as −offset, the first reading's noise
+/// rotated the maps.)
+#[test]
+fn perfect_sensors_give_maps_consistent_with_their_frame_truth() {
+    use mapmerge::sim::audit::{Lattice, alignment_to_truth};
+    let s = perfect(with_duration(Scenario::builtin_default(), 120.0));
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    for (k, r) in out.robots.iter().enumerate() {
+        let a = alignment_to_truth(&out, k, &Lattice::default()).unwrap();
+        assert!(
+            a.max_offset_cells() <= 1 && a.offset_angle.abs() <= 0.5f64.to_radians() + 1e-9,
+            "{}: best alignment {:?} cells {:.2}° off frame_in_world",
+            r.name,
+            a.offset_cells,
+            a.offset_angle.to_degrees()
+        );
+        let (e, _) = mapmerge::sim::audit::final_odometry_error(r).unwrap();
+        assert!(e < 0.03, "{}: perfect odometry drifted {e} m", r.name);
+    }
+}
+
+/// In the default scenario each explorer maps most of its region: the fraction of the
+/// region's true free cells its map knows as free (measured in the world by the frame
+/// truth) is at least 70 % for papa and 50 % for mama (measured 77 % / 57 % at seed
+/// 2006; mama's region includes the strip west of the central wall it rarely visits and
+/// gaps behind furniture no laser reaches).
+#[test]
+fn default_explorers_cover_their_regions() {
+    use mapmerge::sim::audit::region_coverage;
+    let s = Scenario::builtin_default();
+    let out = simulate(&s, &mut NoObserver).unwrap();
+    for (r, (spec, min)) in out.robots.iter().zip(s.robots.iter().zip([0.70, 0.50])) {
+        let c = region_coverage(&out.truth, r, spec.region.as_ref());
+        assert!(
+            c >= min,
+            "{} covers {:.0} % of its region",
+            r.name,
+            100.0 * c
+        );
+    }
 }

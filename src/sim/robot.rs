@@ -19,7 +19,18 @@
 //! **Getting stuck.** A robot commanded forward whose estimate moved less than 5 cm in
 //! `stuck_time_s`, or touching something for `contact_time_s`, backs off (reverses while
 //! turning) for `backoff_time_s`, blacklists its target and replans. A target not reached in
-//! `give_up_s` is blacklisted too; after three plans in a row find nothing the explorer stops.
+//! `give_up_s` is blacklisted too. A plan that finds nothing is followed by a 2 s turn in
+//! place (new frontiers may appear); after three such plans in a row the blacklist is
+//! forgiven (the map has grown, a target given up may be reachable now), and only when
+//! three plans find nothing with an empty blacklist does the explorer stop.
+//!
+//! **Keeping clear.** Contacts make the body slide sideways, which no wheel encoder sees,
+//! so the explorer avoids them: it plans through cells that leave room to turn in place
+//! (the footprint's swept radius + `clearance_m` + 5 cm) and falls back to the tight
+//! corridor (half width + `clearance_m`) only when no frontier is reachable otherwise; it
+//! slows down when its own map shows an obstacle less than 0.4 m ahead of (or, reversing,
+//! behind) the footprint and stops 8 cm short; touching anything for `contact_time_s`
+//! (0.3 s) makes it back off.
 
 use crate::geometry::{Pose2, wrap_angle};
 use crate::grid::BeliefGrid;
@@ -346,6 +357,7 @@ pub struct Explorer {
     target_since: f64,
     next_plan: f64,
     blacklist: Vec<[f64; 2]>,
+    /// Plans in a row that found no frontier (each followed by a turn in place).
     failures: u32,
     done: bool,
     spin_until: f64,
@@ -442,7 +454,8 @@ impl Explorer {
             self.blacklist.push(*target);
             self.path.clear();
         }
-        if reached || self.path.is_empty() || t >= self.next_plan {
+        let spinning = self.path.is_empty() && t < self.spin_until;
+        if !spinning && (reached || self.path.is_empty() || t >= self.next_plan) {
             self.next_plan = t + p.replan_period_s;
             let old_target = self.path.last().copied();
             match self.plan(input) {
@@ -462,8 +475,14 @@ impl Explorer {
                     self.path.clear();
                     self.failures += 1;
                     if self.failures >= 3 {
-                        self.done = true;
-                        return DriveCommand::default();
+                        if self.blacklist.is_empty() {
+                            self.done = true;
+                            return DriveCommand::default();
+                        }
+                        // The map has grown since: blacklisted targets may be reachable.
+                        self.blacklist.clear();
+                        self.failures = 0;
+                        self.next_plan = t;
                     }
                     // Look around: a turn in place may reveal new frontiers.
                     self.spin_until = t + 2.0;
@@ -516,7 +535,7 @@ impl Explorer {
                 let (dx, dy) = (q[0] - est.x, q[1] - est.y);
                 let lx = c * dx + s * dy;
                 let ly = -s * dx + c * dy;
-                if ly.abs() > hw + 0.05 + res / 2.0 {
+                if ly.abs() - res / 2.0 > hw + 0.02 {
                     continue;
                 }
                 let ahead = if forward { lx } else { -lx };
@@ -574,7 +593,7 @@ impl Explorer {
         }
         chamfer(&mut self.clear, ww, wh);
         let start = (sj - j0) * ww + (si - i0);
-        let free_start_r = ((0.3 / res).ceil() as i64).pow(2);
+        let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
         self.dist.clear();
         self.dist.resize(n, u32::MAX);

@@ -92,9 +92,9 @@ pub struct OdometryParams {
 impl Default for OdometryParams {
     fn default() -> Self {
         OdometryParams {
-            trans_noise: 0.02,
-            rot_noise_per_rot: 0.03,
-            rot_noise_per_dist: 0.02,
+            trans_noise: 0.01,
+            rot_noise_per_rot: 0.01,
+            rot_noise_per_dist: 0.01,
             wheel_radius_bias: 0.003,
             contact_slip_factor: 4.0,
         }
@@ -120,7 +120,7 @@ impl Default for CompassParams {
         CompassParams {
             offset_deg: 0.0,
             noise_deg: 2.0,
-            weight: 0.05,
+            weight: 0.1,
         }
     }
 }

@@ -1,0 +1,89 @@
+//! The scenario library (`scenarios/*.toml`, issue 5 item 3): every scenario parses, states
+//! its expectations, and — simulated — produces maps for which those expectations are
+//! achievable: the truncated-ψ best alignment of each map k against map 0, searched on a
+//! lattice around `relative_truth(k)`, lies within the stated bounds, and each map overlaps
+//! map 0 (or, for `declined = true`, does not).
+
+use mapmerge::scenario::Scenario;
+use mapmerge::sim::audit::{Lattice, alignment_to_map0, overlap_fraction};
+use mapmerge::sim::{NoObserver, simulate};
+use std::path::Path;
+
+/// (file, translation bound m, rotation bound °); `None` = the merge must be declined.
+const LIBRARY: &[(&str, Option<(f64, f64)>)] = &[
+    ("default.toml", Some((0.15, 2.0))),
+    ("halves.toml", Some((0.15, 2.0))),
+    ("compass.toml", Some((0.15, 2.0))),
+    ("three_robots.toml", Some((0.15, 2.0))),
+    ("four_robots.toml", Some((0.15, 2.0))),
+    ("small_overlap.toml", Some((0.15, 2.0))),
+    ("spurious.toml", Some((0.15, 2.0))),
+    ("drift.toml", Some((0.3, 3.0))),
+    ("red_clutter.toml", Some((0.15, 2.0))),
+    ("split_pair.toml", None),
+];
+
+fn load(name: &str) -> Scenario {
+    Scenario::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn library_states_its_expectations() {
+    for (file, bounds) in LIBRARY {
+        let s = load(file);
+        let expect = s
+            .expect
+            .clone()
+            .unwrap_or_else(|| panic!("{file}: no [expect]"));
+        let merge = s
+            .merge
+            .clone()
+            .unwrap_or_else(|| panic!("{file}: no [merge]"));
+        match bounds {
+            Some((t, r)) => {
+                assert_eq!(expect.max_translation_error_m, Some(*t), "{file}");
+                assert_eq!(expect.max_rotation_error_deg, Some(*r), "{file}");
+                assert_ne!(expect.declined, Some(true), "{file}");
+            }
+            None => assert_eq!(expect.declined, Some(true), "{file}"),
+        }
+        if let Some(algo) = &merge.algo {
+            assert!(
+                algo.chars().all(|c| c.is_ascii_lowercase() || c == '-'),
+                "{file}: algo {algo:?} is not a kebab-case CLI name"
+            );
+        }
+        assert!(s.end_s() <= 240.0, "{file}: keep the library fast");
+    }
+}
+
+#[test]
+fn library_bounds_are_achievable() {
+    let lattice = Lattice::default();
+    for (file, bounds) in LIBRARY {
+        let s = load(file);
+        let out = simulate(&s, &mut NoObserver).unwrap();
+        for k in 1..out.robots.len() {
+            let rel = out.relative_truth(k);
+            let ov = overlap_fraction(&out.robots[0].map, &out.robots[k].map, &rel);
+            match bounds {
+                None => assert!(ov < 0.02, "{file}: map {k} overlaps map 0 by {ov}"),
+                Some((t, r)) => {
+                    assert!(ov > 0.15, "{file}: map {k} overlaps map 0 by only {ov}");
+                    let a = alignment_to_map0(&out, k, &lattice).unwrap();
+                    let te = a.translation_error_m(out.resolution);
+                    let re = a.offset_angle.abs().to_degrees();
+                    assert!(
+                        te <= *t + 1e-9 && re <= *r + 1e-9,
+                        "{file}: map {k}'s best alignment is {te:.3} m / {re:.2}° from the truth"
+                    );
+                }
+            }
+        }
+    }
+}
