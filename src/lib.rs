@@ -9,6 +9,7 @@ pub mod merge;
 pub mod metric;
 pub mod plot;
 pub mod record;
+pub mod run;
 pub mod scenario;
 pub mod score;
 pub mod search;

@@ -28,12 +28,42 @@ enum Command {
     Psi(PsiArgs),
     /// Run a simulated rescue-arena scenario; write the robots' maps and the ground truth.
     Simulate(SimulateArgs),
+    /// The main job: simulate a scenario (default: the built-in Fig. 6 case), merge the
+    /// partial maps, score every recovered pose against the truth.
+    Run(RunArgs),
     /// Reproduce the paper's Table 1 with ground truth: every strategy on every case at the
     /// same budget; prints the table and writes table.md, table.csv and ψ plots.
     Bench(BenchArgs),
     /// Turn real maps into benchmark cases: each run against a moved copy of itself and of the
     /// other runs, the move being the truth (one directory per case, read by `bench`).
     Cases(CasesArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Scenario file (schema in scenarios/README.md); default: the built-in scenario.
+    scenario: Option<PathBuf>,
+    /// Search strategy (default: the scenario's [merge] algo, else branch-and-bound).
+    #[arg(long, value_enum)]
+    algo: Option<Algorithm>,
+    /// Override the scenario's seed (simulation and search).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write a rerun recording here (view it with `rerun FILE`).
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Write the maps, pictures and report.json into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Exit with status 3 when the scenario's [expect] bounds are not met.
+    #[arg(long)]
+    check: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -149,6 +179,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info(a),
         Command::Psi(a) => psi(a),
         Command::Simulate(a) => simulate(a),
+        Command::Run(a) => return run(a),
         Command::Bench(a) => bench(a),
         Command::Cases(a) => cases(a),
     };
@@ -303,4 +334,54 @@ fn cases(args: CasesArgs) -> CliResult {
         println!("{}", dir.display());
     }
     Ok(())
+}
+
+struct Progress(indicatif::ProgressBar);
+
+impl mapmerge::sim::SimObserver for Progress {
+    fn on_progress(&mut self, t: f64, total: f64) {
+        self.0.set_length(total as u64);
+        self.0.set_position(t as u64);
+    }
+}
+
+fn run(args: RunArgs) -> ExitCode {
+    let options = mapmerge::run::RunOptions {
+        scenario: args.scenario,
+        algorithm: args.algo,
+        seed: args.seed,
+        rrd: args.rrd,
+        out: args.out,
+    };
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    let mut progress = Progress(bar);
+    let report = match mapmerge::run::run(&options, &mut progress) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("mapmerge: error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    progress.0.finish_and_clear();
+    if args.json {
+        match serde_json::to_string(&report) {
+            Ok(s) => println!("{s}"),
+            Err(e) => {
+                eprintln!("mapmerge: error: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    } else {
+        println!("{}", mapmerge::run::summary_markdown(&report));
+    }
+    let met = report.expectation.as_ref().is_none_or(|e| e.met);
+    if args.check && !met {
+        ExitCode::from(3)
+    } else {
+        ExitCode::SUCCESS
+    }
 }

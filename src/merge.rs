@@ -133,6 +133,10 @@ pub struct MergeOptions {
     pub acceptance: AcceptanceOptions,
     /// Distance of ψ (default Euclidean).
     pub distance: DistanceKind,
+    /// Per-cell distances of ψ are capped at this many cells (default
+    /// [`crate::metric::DEFAULT_TRUNCATION_CELLS`]; `f32::INFINITY` is the paper's ψ). Plain ψ
+    /// of partial maps favours more overlap than the truth has; the cap removes that pull.
+    pub truncation: f32,
     /// Polish every pairwise pose by maximising ω nearby (default true; see the module docs).
     pub polish: bool,
     /// How far the polish may move the candidate centre, cells (default 4).
@@ -157,6 +161,7 @@ impl Default for MergeOptions {
             seed: 0,
             acceptance: AcceptanceOptions::default(),
             distance: DistanceKind::Euclidean,
+            truncation: crate::metric::DEFAULT_TRUNCATION_CELLS,
             polish: true,
             polish_cells: 4.0,
             polish_degrees: 2.0,
@@ -303,7 +308,7 @@ pub fn match_pair(
         })
     };
     let (m1, m2) = (crop(i)?, crop(j)?);
-    let fast = FastPsi::new(&m1, &m2, options.distance)
+    let fast = FastPsi::truncated(&m1, &m2, options.distance, options.truncation)
         .map_err(|source| MergeError::Map { index: j, source })?;
     let space = SearchSpace::for_maps(&m1, &m2);
     let problem = Problem {

@@ -243,6 +243,11 @@ impl Recorder {
         }
     }
 
+    /// A merge observer recording each pairwise search under `search/map<i>-map<j>`.
+    pub fn merge_observer(&self) -> MergeRecorder<'_> {
+        MergeRecorder { recorder: self }
+    }
+
     /// Flushes and closes the recording, then moves it to its final path.
     pub fn finish(self) -> Result<PathBuf, RecordError> {
         self.rec.flush_blocking().map_err(|e| self.err(e))?;
@@ -253,6 +258,19 @@ impl Recorder {
             message: e.to_string(),
         })?;
         Ok(path)
+    }
+}
+
+/// Records the pairwise searches of a merge: see [`Recorder::merge_observer`].
+pub struct MergeRecorder<'a> {
+    recorder: &'a Recorder,
+}
+
+impl crate::merge::MergeObserver for MergeRecorder<'_> {
+    fn pair(&mut self, i: usize, j: usize) -> Option<Box<dyn SearchObserver + '_>> {
+        Some(Box::new(
+            self.recorder.search_observer(&format!("map{i}-map{j}")),
+        ))
     }
 }
 

@@ -51,6 +51,12 @@ pub struct Evaluation {
 pub trait Objective: Sync {
     /// ψ, ω and overlap at `pose` (the pose of map 2's frame in map 1's frame).
     fn evaluate(&self, pose: &Pose2) -> Evaluation;
+
+    /// The objective as a [`FastPsi`], if it is one: branch-and-bound then bounds exactly
+    /// this function (same distance, same truncation).
+    fn as_fast_psi(&self) -> Option<&FastPsi> {
+        None
+    }
 }
 
 const CLASSES: [CellClass; 2] = [CellClass::Free, CellClass::Occupied];
@@ -302,6 +308,8 @@ pub struct FastPsi {
     m1: PreparedMap,
     m2: PreparedMap,
     penalty: f64,
+    kind: DistanceKind,
+    cap: f32,
 }
 
 impl FastPsi {
@@ -324,7 +332,19 @@ impl FastPsi {
             m1: PreparedMap::truncated(m1, kind, cap),
             m2: PreparedMap::truncated(m2, kind, cap),
             penalty: empty_class_penalty(m1).min(cap as f64),
+            kind,
+            cap,
         })
+    }
+
+    /// The distance of the distance maps.
+    pub fn kind(&self) -> DistanceKind {
+        self.kind
+    }
+
+    /// The truncation of per-cell distances, cells (infinity for the paper's ψ).
+    pub fn cap(&self) -> f32 {
+        self.cap
     }
 
     /// Map 1, prepared.
@@ -354,6 +374,10 @@ impl FastPsi {
 }
 
 impl Objective for FastPsi {
+    fn as_fast_psi(&self) -> Option<&FastPsi> {
+        Some(self)
+    }
+
     fn evaluate(&self, pose: &Pose2) -> Evaluation {
         let (m1, m2) = (&self.m1, &self.m2);
         let mut psi = 0.0;

@@ -281,13 +281,13 @@ pub fn search_with(
         return coarse_to_fine(problem, request, options, observer);
     }
     let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
-    let ctx = BoundContext::new(
-        problem.m1,
-        problem.m2,
-        options.distance,
-        request.space.pivot,
-    )
-    .expect("the pair was checked by the caller");
+    // Bound exactly the objective when it is a fast ψ (its distance and truncation).
+    let (kind, cap) = problem
+        .objective
+        .as_fast_psi()
+        .map_or((options.distance, f32::INFINITY), |f| (f.kind(), f.cap()));
+    let ctx = BoundContext::truncated(problem.m1, problem.m2, kind, cap, request.space.pivot)
+        .expect("the pair was checked by the caller");
     let budget = if options.honour_budget {
         request.budget.max(1)
     } else {
@@ -755,6 +755,8 @@ pub struct BoundContext {
     half_diag1: [Vec<Vec<f32>>; 2],
     /// The pivot in m2's cell coordinates.
     pivot2: [f64; 2],
+    /// The truncation of per-cell distances, cells.
+    cap: f32,
 }
 
 /// Block levels kept (blocks of up to 2^MAX_BLOCK cells a side).
@@ -769,7 +771,19 @@ impl BoundContext {
         kind: DistanceKind,
         pivot: [f64; 2],
     ) -> Result<BoundContext, crate::metric::MetricError> {
-        let fast = FastPsi::new(m1, m2, kind)?;
+        Self::truncated(m1, m2, kind, f32::INFINITY, pivot)
+    }
+
+    /// [`BoundContext::new`] for the truncated fast ψ (per-cell distances capped at `cap`
+    /// cells): every per-cell bound is capped too, which keeps it below the capped value.
+    pub fn truncated(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+        pivot: [f64; 2],
+    ) -> Result<BoundContext, crate::metric::MetricError> {
+        let fast = FastPsi::truncated(m1, m2, kind, cap)?;
         let (p1, p2) = (fast.map1().clone(), fast.map2().clone());
         let pyr = |p: &PreparedMap| {
             [
@@ -821,6 +835,7 @@ impl BoundContext {
             pivot2,
             penalty: fast.empty_class_penalty(),
             kind,
+            cap,
             m1: p1,
             m2: p2,
         })
@@ -1024,7 +1039,7 @@ impl BoundContext {
                 let gapx = (-x1).max(x0 - (w2 - 1)).max(0);
                 let gapy = (-y1).max(y0 - (h2 - 1)).max(0);
                 if gapx > 0 || gapy > 0 {
-                    l += self.kind.of(gapx as f32, gapy as f32);
+                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.cap);
                 }
                 sum += l as f64 * counts[i] as f64;
             }
