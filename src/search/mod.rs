@@ -60,6 +60,25 @@ impl SearchSpace {
         [c[0], c[1], pose.theta]
     }
 
+    /// How far `found` is from `truth` as this space measures it: the distance, in cells,
+    /// between the places where map 2's pivot (the centre of its known cells) lands, and the
+    /// rotation difference in radians (in [0, π]). "Within 2 cells and 1°" in the tests and
+    /// benchmarks means `cells <= 2 && radians <= 1°` here.
+    pub fn pose_error(&self, found: &Pose2, truth: &Pose2) -> (f64, f64) {
+        let (a, b) = (found.apply(self.pivot), truth.apply(self.pivot));
+        (
+            (a[0] - b[0]).hypot(a[1] - b[1]) / self.resolution,
+            found.rotation_distance(truth),
+        )
+    }
+
+    /// Whether `found` is within `cells` cells and `degrees` degrees of `truth`
+    /// (see [`SearchSpace::pose_error`]).
+    pub fn is_near(&self, found: &Pose2, truth: &Pose2, cells: f64, degrees: f64) -> bool {
+        let (d, r) = self.pose_error(found, truth);
+        d <= cells && r <= degrees.to_radians()
+    }
+
     /// Whether `(cx, cy)` lies in the translation box (θ wraps, so any θ is inside).
     pub fn contains(&self, cx: f64, cy: f64) -> bool {
         (self.x[0]..=self.x[1]).contains(&cx) && (self.y[0]..=self.y[1]).contains(&cy)
@@ -210,8 +229,14 @@ pub mod adaptive_walk;
 pub mod annealing;
 pub mod branch_and_bound;
 pub mod brute_force;
+pub mod cases;
 pub mod hill_climb;
 pub mod random_walk;
+pub mod scaled;
+#[cfg(test)]
+mod testing;
+
+pub use scaled::Scaled;
 
 /// One merging problem: the two maps, the objective to minimise and where to search.
 #[derive(Clone, Copy)]

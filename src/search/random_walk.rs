@@ -1,15 +1,116 @@
-//! PLACEHOLDER for the random_walk strategy (being written): evaluates the centre of the space only.
+//! `random-walk`: the Gaussian random walk of definition 7 (eq. 4) *without* adaptive
+//! components — "a random walk algorithm without adaptive components" of section 4.2.
+//!
+//! `T₀ = s_start`, drawn uniformly in S; `T_k = A(T_{k−1}, T_{k−1} + v_k)` with
+//! `v_k ~ N(μ, Σ)`, fixed `μ = 0` and fixed `Σ = σ²·I` in the scaled coordinates of
+//! [`Scaled`] (cells for x and y, rotation units for θ). The acceptance function `A` of
+//! definition 6 takes the candidate when it lowers ψ and otherwise asks the random selector
+//! of definition 5, here a fixed Bernoulli mass distribution: the worse candidate is taken
+//! with probability `accept_worse`, whatever its ψ. Every candidate costs one evaluation;
+//! the best pose ever evaluated is the result (section 2: "store the best transformation
+//! generated so far").
+//!
+//! **Where the paper is silent.** It says only that its random walk had "an appropriate
+//! selection of the parameters" and that good values "are very much instance dependent". We
+//! chose σ = 2 units and `accept_worse` = 0.1, the best of the grid σ ∈ {2, 4, 8, 16, 32} ×
+//! p ∈ {0, 0.02, 0.1} on the standard test cases ([`super::cases::STANDARD`], 100 runs at
+//! budget 2000): 0.33 at σ = 2, falling to 0.21 at σ = 8 and 0.02 at σ = 32, with p mattering
+//! little. A narrow walk refines but explores little of S; a wide one explores but cannot
+//! refine to the 2-cell, 1° tolerance — the dilemma the adaptive walk addresses. Tuned like
+//! the paper's, this is an optimistic baseline.
+//!
+//! Candidates leaving the box are reflected into it and θ wraps ([`Scaled::fold`]).
 
-use super::{Evaluator, Problem, SearchObserver, SearchRequest, SearchResult};
+use super::{Evaluator, Problem, Scaled, SearchObserver, SearchRequest, SearchResult};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
-/// Runs the strategy (placeholder: one evaluation at the centre of the space).
+/// Parameters of the fixed random walk; see the module docs for the choices.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Options {
+    /// Standard deviation of each component of the step `v_k`, scaled units (Σ = σ²·I;
+    /// default 2).
+    pub sigma: f64,
+    /// The random selector's fixed probability of taking a worse candidate (default 0.1).
+    pub accept_worse: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            sigma: 2.0,
+            accept_worse: 0.1,
+        }
+    }
+}
+
+/// A draw of `N(μ, σ²·I)` in three dimensions.
+pub(crate) fn gaussian<R: RngExt + ?Sized>(rng: &mut R, mu: [f64; 3], sigma: f64) -> [f64; 3] {
+    let mut v = mu;
+    for x in &mut v {
+        let z: f64 = rng.sample(StandardNormal);
+        *x += sigma * z;
+    }
+    v
+}
+
+/// Runs the fixed Gaussian random walk with [`Options::default`].
 pub fn search(
     problem: &Problem,
     request: &SearchRequest,
     observer: Option<&mut dyn SearchObserver>,
 ) -> SearchResult {
-    let s = &request.space;
-    let mut e = Evaluator::new(problem.objective, request.budget.max(1), observer);
-    e.evaluate(s.pose((s.x[0] + s.x[1]) / 2.0, (s.y[0] + s.y[1]) / 2.0, 0.0));
-    e.finish(None).expect("one evaluation was made")
+    search_with(problem, request, &Options::default(), observer)
+}
+
+/// Runs the fixed Gaussian random walk with `options` until `request.budget` ψ evaluations
+/// are spent.
+pub fn search_with(
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &Options,
+    observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    let scaled = Scaled::new(problem, &request.space);
+    let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
+    let mut eval = Evaluator::new(problem.objective, request.budget.max(1), observer);
+    let p_worse = options.accept_worse.clamp(0.0, 1.0);
+    let sigma = options.sigma.max(0.0);
+    let mut t = scaled.uniform(&mut rng);
+    let mut c = match eval.evaluate(scaled.pose(t)) {
+        Some(e) => e.psi,
+        None => unreachable!("the budget allows one evaluation"),
+    };
+    while eval.remaining() > 0 {
+        let v = gaussian(&mut rng, [0.0; 3], sigma);
+        let s = scaled.fold([t[0] + v[0], t[1] + v[1], t[2] + v[2]]);
+        let Some(e) = eval.evaluate(scaled.pose(s)) else {
+            break;
+        };
+        if e.psi < c || rng.random_bool(p_worse) {
+            (t, c) = (s, e.psi);
+        }
+    }
+    eval.finish(None).expect("the budget allows one evaluation")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::search::testing;
+
+    #[test]
+    fn budget_determinism_and_seeds() {
+        testing::check_budget_and_determinism(search);
+    }
+
+    #[test]
+    fn success_rate_at_the_papers_budget() {
+        // Measured 0.30 on these 20 runs (0.28 on 200 other seeds).
+        let rates = testing::success_rates("random-walk", search);
+        rates.assert_at_least(0.25);
+    }
 }

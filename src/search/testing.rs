@@ -1,0 +1,144 @@
+//! Shared checks of the strategies' unit tests: budget, observer, determinism and measured
+//! success rates on the standard cases of [`super::cases`].
+
+use super::cases::{self, Case};
+use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use crate::geometry::Pose2;
+use crate::metric::Evaluation;
+
+/// The standard case `i`.
+pub fn case(i: usize) -> Case {
+    cases::standard(i)
+}
+
+/// Runs `run` on `case` in `space` with `seed` and `budget`.
+pub fn run_in<F>(case: &Case, space: SearchSpace, seed: u64, budget: usize, run: F) -> SearchResult
+where
+    F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult,
+{
+    let objective = case.objective();
+    let problem = Problem {
+        m1: &case.m1,
+        m2: &case.m2,
+        objective: &objective,
+    };
+    run(
+        &problem,
+        &SearchRequest {
+            space,
+            budget,
+            seed,
+        },
+        None,
+    )
+}
+
+/// Records what the observer sees.
+#[derive(Default)]
+pub struct Log(pub Vec<(usize, Pose2, Evaluation)>);
+
+impl SearchObserver for Log {
+    fn candidate(&mut self, k: usize, pose: &Pose2, e: &Evaluation, _best: &Scored) {
+        self.0.push((k, *pose, *e));
+    }
+}
+
+/// Checks, for a stochastic strategy: the budget is used exactly (the strategies stop only
+/// when it is spent), the observer sees each evaluation once in order and its best is the
+/// result, the same seed gives the same run (pose, ψ, trace, observed sequence) and other
+/// seeds give other runs, and every evaluated candidate lies in the search box.
+pub fn check_budget_and_determinism<F>(run: F)
+where
+    F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult,
+{
+    let case = case(1);
+    let objective = case.objective();
+    let problem = Problem {
+        m1: &case.m1,
+        m2: &case.m2,
+        objective: &objective,
+    };
+    let space = case.space();
+    for budget in [1, 7, 300] {
+        let req = |seed| SearchRequest {
+            space,
+            budget,
+            seed,
+        };
+        let mut log_a = Log::default();
+        let a = run(&problem, &req(5), Some(&mut log_a));
+        assert_eq!(a.evaluations, budget, "the whole budget is used");
+        assert_eq!(log_a.0.len(), budget, "one observer call per evaluation");
+        assert!(log_a.0.iter().enumerate().all(|(i, e)| e.0 == i));
+        let best = log_a
+            .0
+            .iter()
+            .map(|e| e.2.psi)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(a.best.evaluation.psi, best);
+        assert_eq!(a.trace.last().map(|t| t.1), Some(best));
+        assert!(
+            a.trace
+                .windows(2)
+                .all(|w| w[0].0 < w[1].0 && w[0].1 > w[1].1)
+        );
+        for (_, pose, _) in &log_a.0 {
+            let c = space.candidate(pose);
+            let inside = |v: f64, r: [f64; 2]| v >= r[0] - 1e-9 && v <= r[1] + 1e-9;
+            assert!(
+                inside(c[0], space.x) && inside(c[1], space.y),
+                "{c:?} outside the box"
+            );
+        }
+        let mut log_b = Log::default();
+        let b = run(&problem, &req(5), Some(&mut log_b));
+        assert_eq!(a, b, "same seed, same result");
+        assert_eq!(log_a.0, log_b.0, "same seed, same candidates");
+        if budget > 1 {
+            let c = run(&problem, &req(6), None);
+            assert_ne!(a.best.pose, c.best.pose, "another seed, another run");
+        }
+    }
+}
+
+/// The success rate of a strategy over 20 seeds on the standard cases (seed k on case
+/// k mod 4, so five runs per case) at the paper's budget of 2000 evaluations.
+pub struct Rates {
+    /// The strategy's name.
+    pub name: &'static str,
+    /// Successes over all runs.
+    pub overall: f64,
+    /// Successes per standard case (of 5 runs each).
+    pub per_case: Vec<usize>,
+}
+
+impl Rates {
+    /// Asserts the overall rate is at least `min`.
+    pub fn assert_at_least(&self, min: f64) {
+        assert!(
+            self.overall >= min,
+            "{}: success rate {:.2} below {min} (per case {:?} of 5)",
+            self.name,
+            self.overall,
+            self.per_case
+        );
+    }
+}
+
+/// Measures (and prints) the success rate of `run`; see [`Rates`].
+pub fn success_rates<F>(name: &'static str, run: F) -> Rates
+where
+    F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult + Sync,
+{
+    let cases: Vec<Case> = (0..cases::STANDARD.len()).map(case).collect();
+    let (overall, per_case) = cases::success_rate(&cases, 0..20, 2000, |p, q| run(p, q, None));
+    eprintln!(
+        "{name}: success rate {overall:.2} over 20 seeds on the 4 standard cases at budget 2000 \
+         (successes per case of 5: {per_case:?})"
+    );
+    Rates {
+        name,
+        overall,
+        per_case,
+    }
+}
