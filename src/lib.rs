@@ -1,9 +1,16 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod geometry;
 pub mod grid;
 pub mod io;
+pub mod merge;
 pub mod metric;
+pub mod plot;
+pub mod record;
+pub mod scenario;
+pub mod score;
 pub mod search;
+pub mod sim;
 pub mod synthetic;
