@@ -33,9 +33,16 @@ impl Case {
         SearchSpace::for_maps(&self.m1, &self.m2)
     }
 
-    /// The fast ψ evaluator of the pair (Euclidean distances, the crate's default).
+    /// The fast evaluator of the paper's ψ for the pair (Euclidean distances, the crate's
+    /// default).
     pub fn objective(&self) -> FastPsi {
-        FastPsi::new(&self.m1, &self.m2, DistanceKind::Euclidean)
+        self.truncated_objective(f32::INFINITY)
+    }
+
+    /// The fast evaluator of truncated ψ, per-cell distances capped at `cap` cells
+    /// ([`crate::metric::DEFAULT_TRUNCATION_CELLS`] is what `mapmerge bench` minimises).
+    pub fn truncated_objective(&self, cap: f32) -> FastPsi {
+        FastPsi::truncated(&self.m1, &self.m2, DistanceKind::Euclidean, cap)
             .expect("cases are built from valid, non-empty maps of one resolution")
     }
 
@@ -216,6 +223,55 @@ pub fn standard(i: usize) -> Case {
     STANDARD[i % STANDARD.len()].build()
 }
 
+/// The 200 × 200-cell pair of the benchmarks (the paper's map size, 5 cm cells): map 1 a
+/// whole [`crate::synthetic::rooms`] world, map 2 a view of 110 × 140 cells inside it (38 % of
+/// the union shared), rotated by 143° and shifted by (12, −7) cells.
+pub fn paper_size_pair() -> Case {
+    let world = crate::synthetic::rooms(200, 200, 0.05, 42);
+    views(
+        &world,
+        [0, 0, 200, 200],
+        [40, 30, 150, 170],
+        143f64.to_radians(),
+        [12.0, -7.0],
+    )
+}
+
+/// How the four real runs `robot0` … `robot3` of `../shared/data/real/carpin` sit in their
+/// "common" frame: run k's pose in run 0's frame is a rotation by `degrees` about `pivot`
+/// (metres, the centre of the pair's known cells) followed by a shift of `shift` metres.
+/// Measured by maximising ω (agreement) over a 0.5-cell × 0.25° grid around the identity;
+/// truncated ψ (cap 6 cells) has its optimum at the same place, the paper's ψ within 1 cell
+/// and 0.75°. The runs are 2.5–9 cells and 0.75–2° apart, more than the success tolerance,
+/// so real-map truths must include this.
+pub const REAL_ALIGNMENT: [([f64; 2], [f64; 2], f64); 4] = [
+    ([0.0, 0.0], [0.0, 0.0], 0.0),
+    ([22.0, 14.3], [0.0, 0.25], 1.5),
+    ([22.4, 13.7], [-0.45, 0.8], 2.0),
+    ([22.05, 15.5], [0.25, -0.75], -0.75),
+];
+
+/// The pose of real run `k` (0–3) in run 0's frame ([`REAL_ALIGNMENT`]).
+pub fn real_alignment(k: usize) -> Pose2 {
+    let (pivot, shift, degrees) = REAL_ALIGNMENT[k.min(3)];
+    rotation_about(pivot, degrees.to_radians(), shift)
+}
+
+/// A real case: run `a` of `runs` (the grids of `robot0` … `robot3`) against a copy of run
+/// `b` moved by a rotation of `theta` about the centre of its known cells and a shift of
+/// `shift` metres. The truth is that move composed with the runs' alignment
+/// ([`real_alignment`]).
+pub fn real_case(runs: &[BeliefGrid], a: usize, b: usize, theta: f64, shift: [f64; 2]) -> Case {
+    let src = &runs[b];
+    let moved = rotation_about(known_centre(src), theta, shift);
+    let b_in_a = real_alignment(a).inverse().compose(&real_alignment(b));
+    Case {
+        m1: runs[a].clone(),
+        m2: moved_view(src, &moved),
+        truth: b_in_a.compose(&moved),
+    }
+}
+
 /// A success is a result within this many cells of the truth (issue 3: 2 cells and 1°) ...
 pub const SUCCESS_CELLS: f64 = 2.0;
 /// ... and within this many degrees.
@@ -234,8 +290,23 @@ pub fn success_rate<F>(
 where
     F: Fn(&Problem, &SearchRequest) -> SearchResult + Sync,
 {
+    success_rate_with(cases, f32::INFINITY, seeds, budget, run)
+}
+
+/// [`success_rate`] minimising truncated ψ (per-cell distances capped at `cap` cells;
+/// `f32::INFINITY` is the paper's ψ).
+pub fn success_rate_with<F>(
+    cases: &[Case],
+    cap: f32,
+    seeds: Range<u64>,
+    budget: usize,
+    run: F,
+) -> (f64, Vec<usize>)
+where
+    F: Fn(&Problem, &SearchRequest) -> SearchResult + Sync,
+{
     use rayon::prelude::*;
-    let objectives: Vec<FastPsi> = cases.iter().map(Case::objective).collect();
+    let objectives: Vec<FastPsi> = cases.iter().map(|c| c.truncated_objective(cap)).collect();
     let n = seeds.end.saturating_sub(seeds.start);
     let hits: Vec<usize> = seeds
         .into_par_iter()

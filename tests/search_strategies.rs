@@ -1,0 +1,200 @@
+//! The five strategies of the paper's Table 1 on the real maps of `../shared/data/real/carpin`
+//! and on the 200 × 200 pair of the benchmarks: recovery of known poses (within 2 cells and
+//! 1°) and success rates at the paper's budget of 2000 ψ evaluations.
+//!
+//! The real cases are a run against a moved copy of itself (robot0) and of another run
+//! (robot1 against a moved robot0). The runs are stored only roughly in one frame, 2.5–9
+//! cells and up to 2° apart; the truths include that measured alignment
+//! ([`cases::REAL_ALIGNMENT`]). The real cases minimise truncated ψ (distances capped at
+//! [`DEFAULT_TRUNCATION_CELLS`], what `mapmerge bench` minimises): with the paper's ψ the
+//! optimum of robot1 against moved robot0 lies 2.5 cells and 1.75° from the truth, outside the
+//! tolerance, so no strategy could pass there.
+//!
+//! The real-map tests skip when `../shared` is absent (`MAPMERGE_REAL_MAPS` may name the
+//! directory instead, e.g. from a git worktree). Each default test runs a few seeds; the
+//! 20-seed measurements are `#[ignore]`d (minutes in the dev profile):
+//! `cargo test --test search_strategies -- --ignored --nocapture`.
+
+use mapmerge::grid::{BeliefGrid, ros};
+use mapmerge::metric::DEFAULT_TRUNCATION_CELLS;
+use mapmerge::search::cases::{self, Case};
+use mapmerge::search::{
+    Problem, SearchObserver, SearchRequest, SearchResult, adaptive_walk, annealing, brute_force,
+    hill_climb, random_walk,
+};
+use std::path::PathBuf;
+
+type Strategy = fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult;
+
+const STOCHASTIC: [(&str, Strategy); 4] = [
+    ("hill-climb", hill_climb::search),
+    ("annealing", annealing::search),
+    ("random-walk", random_walk::search),
+    ("adaptive-walk", adaptive_walk::search),
+];
+
+fn real_dir() -> Option<PathBuf> {
+    let d = std::env::var_os("MAPMERGE_REAL_MAPS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../shared/data/real/carpin"
+            ))
+        });
+    if d.join("robot0.yaml").is_file() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} is absent", d.display());
+        None
+    }
+}
+
+/// robot0 against a moved copy of itself, robot1 against a moved copy of robot0.
+fn real_cases() -> Option<Vec<(&'static str, Case)>> {
+    let d = real_dir()?;
+    let runs: Vec<BeliefGrid> = (0..2)
+        .map(|k| ros::load_map(&d.join(format!("robot{k}.yaml"))).expect("a readable real map"))
+        .collect();
+    Some(vec![
+        (
+            "robot0 vs moved robot0",
+            cases::real_case(&runs, 0, 0, 251f64.to_radians(), [1.5, -2.0]),
+        ),
+        (
+            "robot1 vs moved robot0",
+            cases::real_case(&runs, 1, 0, 143f64.to_radians(), [-2.0, 1.0]),
+        ),
+    ])
+}
+
+/// The success rate of `run` on `case` over `seeds` at budget 2000, printed.
+fn rate(label: &str, name: &str, case: &Case, cap: f32, seeds: u64, run: Strategy) -> f64 {
+    let (r, _) =
+        cases::success_rate_with(std::slice::from_ref(case), cap, 0..seeds, 2000, |p, q| {
+            run(p, q, None)
+        });
+    eprintln!("{label}: {name}: success rate {r:.2} over {seeds} seeds at budget 2000");
+    r
+}
+
+#[test]
+fn brute_force_recovers_the_real_poses() {
+    // The paper's 1 cell × 4° lattice in a box of ±10 cells and ±8° around the truth (the
+    // whole 450 × 300 space is ~40 M poses), the truth's rotation on the lattice.
+    let Some(cases) = real_cases() else { return };
+    for (name, case) in &cases {
+        let objective = case.truncated_objective(DEFAULT_TRUNCATION_CELLS);
+        let problem = Problem {
+            m1: &case.m1,
+            m2: &case.m2,
+            objective: &objective,
+        };
+        let mut space = case.space();
+        let c = space.candidate(&case.truth);
+        let (d, a) = (10.0 * space.resolution, 8f64.to_radians());
+        space.x = [c[0] - d, c[0] + d];
+        space.y = [c[1] - d, c[1] + d];
+        space.theta = [c[2] - a, c[2] + a];
+        let request = SearchRequest {
+            space,
+            budget: 0,
+            seed: 0,
+        };
+        let r = brute_force::search(&problem, &request, None);
+        assert_eq!(r.evaluations, 21 * 21 * 5);
+        assert!(
+            case.is_recovered(&r.best.pose, 2.0, 1.0),
+            "{name}: {:?} vs {:?}",
+            r.best.pose,
+            case.truth
+        );
+    }
+}
+
+#[test]
+fn adaptive_walk_recovers_the_real_poses() {
+    // Four seeds per case (each run is ~1 s in the dev profile): 3 of 4 recover robot0
+    // against its moved copy, 1 of 4 robot1 against moved robot0 (20 seeds: 0.65 and 0.30,
+    // see `success_rates_on_the_real_maps`).
+    let Some(cases) = real_cases() else { return };
+    for ((name, case), min) in cases.iter().zip([0.5, 0.25]) {
+        let r = rate(
+            "adaptive-walk",
+            name,
+            case,
+            DEFAULT_TRUNCATION_CELLS,
+            4,
+            adaptive_walk::search,
+        );
+        assert!(r >= min, "adaptive-walk on {name}: {r} < {min}");
+    }
+}
+
+#[test]
+#[ignore = "20 seeds × 4 strategies × 2 real cases: about 3 minutes; run with --ignored"]
+fn success_rates_on_the_real_maps() {
+    // Measured (truncated ψ, budget 2000, seeds 0..20):
+    //
+    // | case | hill-climb | annealing | random-walk | adaptive-walk |
+    // | --- | --- | --- | --- | --- |
+    // | robot0 vs moved robot0 | 0.00 | 0.00 | 0.00 | 0.65 |
+    // | robot1 vs moved robot0 | 0.00 | 0.05 | 0.05 | 0.30 |
+    //
+    // The real search space is large (about 980 × 780 cells × 1700 rotation units) and
+    // truncated ψ's basin narrow (a few cells): at the paper's budget only the adaptive walk
+    // finds it. Hill climbing's one-cell steps do not even finish one climb.
+    let Some(cases) = real_cases() else { return };
+    let minimum = [[0.0, 0.0, 0.0, 0.55], [0.0, 0.0, 0.0, 0.2]];
+    for ((name, case), mins) in cases.iter().zip(minimum) {
+        for ((label, run), min) in STOCHASTIC.into_iter().zip(mins) {
+            let r = rate(label, name, case, DEFAULT_TRUNCATION_CELLS, 20, run);
+            assert!(r >= min, "{label} on {name}: {r} < {min}");
+        }
+    }
+}
+
+#[test]
+fn adaptive_walk_on_the_paper_size_pair() {
+    // The 200 × 200 pair of the benchmarks with the paper's ψ, eight seeds: measured 5 of 8
+    // (0.85 over 20 seeds, see `success_rates_on_the_paper_size_pair`).
+    let case = cases::paper_size_pair();
+    let r = rate(
+        "adaptive-walk",
+        "200 × 200 pair",
+        &case,
+        f32::INFINITY,
+        8,
+        adaptive_walk::search,
+    );
+    assert!(r >= 0.5, "{r}");
+}
+
+#[test]
+#[ignore = "20 seeds × 4 strategies × 2 objectives on the 200 × 200 pair: about 2 minutes"]
+fn success_rates_on_the_paper_size_pair() {
+    // Measured (budget 2000, seeds 0..20):
+    //
+    // | ψ | hill-climb | annealing | random-walk | adaptive-walk |
+    // | --- | --- | --- | --- | --- |
+    // | the paper's | 0.20 | 0.70 | 0.40 | 0.85 |
+    // | truncated at 6 cells | 0.15 | 0.15 | 0.00 | 0.55 |
+    let case = cases::paper_size_pair();
+    let minimum = [
+        (f32::INFINITY, [0.1, 0.6, 0.3, 0.75]),
+        (DEFAULT_TRUNCATION_CELLS, [0.05, 0.05, 0.0, 0.45]),
+    ];
+    for (cap, mins) in minimum {
+        for ((label, run), min) in STOCHASTIC.into_iter().zip(mins) {
+            let r = rate(
+                label,
+                &format!("200 × 200 pair, cap {cap}"),
+                &case,
+                cap,
+                20,
+                run,
+            );
+            assert!(r >= min, "{label}, cap {cap}: {r} < {min}");
+        }
+    }
+}
