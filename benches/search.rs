@@ -1,0 +1,100 @@
+//! The five strategies of the paper's Table 1 at its budget of 2000 ψ evaluations, on the
+//! 200 × 200 pair of the tests ([`cases::paper_size_pair`], the paper's ψ) and on robot0
+//! against a moved robot1 from the real maps (truncated ψ, when `../shared` is present).
+//! `cargo bench --bench search`.
+//!
+//! Brute force appears twice: with its lattice coarsened to fit the budget (comparable with
+//! the others), and the paper's 1 cell × 4° lattice on a 40 × 40-cell, one-rotation slice of
+//! the space, whose time per pose extrapolates to the full lattice (14.4 M poses for the
+//! paper's maps). Success rates at this budget are measured by the `#[ignore]`d tests of
+//! `tests/search_strategies.rs`.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mapmerge::grid::{BeliefGrid, ros};
+use mapmerge::metric::{DEFAULT_TRUNCATION_CELLS, FastPsi};
+use mapmerge::search::cases::{self, Case};
+use mapmerge::search::{
+    Problem, SearchRequest, adaptive_walk, annealing, brute_force, hill_climb, random_walk,
+};
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn real_pair() -> Option<Case> {
+    let dir = std::env::var_os("MAPMERGE_REAL_MAPS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../shared/data/real/carpin"
+            ))
+        });
+    let runs: Vec<BeliefGrid> = (0..2)
+        .map(|k| ros::load_map(&dir.join(format!("robot{k}.yaml"))).ok())
+        .collect::<Option<_>>()?;
+    Some(cases::real_case(
+        &runs,
+        0,
+        1,
+        37f64.to_radians(),
+        [2.5, 0.5],
+    ))
+}
+
+fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
+    let problem = Problem {
+        m1: &case.m1,
+        m2: &case.m2,
+        objective,
+    };
+    let request = SearchRequest {
+        space: case.space(),
+        budget: 2000,
+        seed: 0,
+    };
+    let mut g = c.benchmark_group(name);
+    g.sample_size(10);
+    g.bench_function("hill-climb", |b| {
+        b.iter(|| hill_climb::search(&problem, black_box(&request), None))
+    });
+    g.bench_function("annealing", |b| {
+        b.iter(|| annealing::search(&problem, black_box(&request), None))
+    });
+    g.bench_function("random-walk", |b| {
+        b.iter(|| random_walk::search(&problem, black_box(&request), None))
+    });
+    g.bench_function("adaptive-walk", |b| {
+        b.iter(|| adaptive_walk::search(&problem, black_box(&request), None))
+    });
+    let fitted = brute_force::Options {
+        fit_budget: true,
+        ..brute_force::Options::default()
+    };
+    g.bench_function("brute-force/lattice-fitted-to-2000", |b| {
+        b.iter(|| brute_force::search_with(&problem, black_box(&request), &fitted, None))
+    });
+    let mut slice = request;
+    let centre = slice.space.candidate(&case.truth);
+    let half = 19.5 * slice.space.resolution;
+    slice.space.x = [centre[0] - half, centre[0] + half];
+    slice.space.y = [centre[1] - half, centre[1] + half];
+    slice.space.theta = [centre[2], centre[2]];
+    g.bench_function("brute-force/paper-lattice-1600-pose-slice", |b| {
+        b.iter(|| brute_force::search(&problem, black_box(&slice), None))
+    });
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    let pair = cases::paper_size_pair();
+    bench_case(c, "search_200x200", &pair, &pair.objective());
+    match real_pair() {
+        Some(case) => {
+            let objective = case.truncated_objective(DEFAULT_TRUNCATION_CELLS);
+            bench_case(c, "search_real_robot0_robot1", &case, &objective)
+        }
+        None => eprintln!("skipping the real-map benchmarks: ../shared/data/real/carpin is absent"),
+    }
+}
+
+criterion_group!(search, benches);
+criterion_main!(search);
