@@ -8,6 +8,17 @@
 //! map 1's known cells grown by the radius of map 2's known cells, so every placement in which
 //! the two maps' known cells can touch is inside; for two 200 × 200 maps at 1 cell × 1 cell ×
 //! 4° this is the paper's 14.4 M-pose lattice.
+//!
+//! **The strategies.** The five of the paper's Table 1 — [`brute_force`], [`hill_climb`]
+//! (Algorithm 2), [`annealing`] (Algorithm 3), [`random_walk`] and [`adaptive_walk`]
+//! (Algorithm 1, definitions 5–7) — and [`branch_and_bound`]. Each has an `Options` struct
+//! whose `Default` is documented there, `search` (defaults) and `search_with` (options);
+//! [`search`] and [`search_with`] dispatch on an [`Algorithm`]. Every strategy evaluates
+//! through an [`Evaluator`], so a budget counts ψ evaluations everywhere, and seeds a
+//! `ChaCha8Rng` from `request.seed`, so a seed reproduces a run on any machine. The stochastic
+//! ones work in the scaled coordinates of [`Scaled`] (cells, and rotation units that move map
+//! 2's farthest known cell by one cell). [`cases`] builds problems with a known answer and
+//! measures success rates on them.
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -332,5 +343,106 @@ pub fn search(
         Algorithm::Annealing => annealing::search(problem, request, observer),
         Algorithm::BruteForce => brute_force::search(problem, request, observer),
         Algorithm::BranchAndBound => branch_and_bound::search(problem, request, observer),
+    }
+}
+
+/// The options of every strategy, e.g. from a TOML table with one sub-table per strategy
+/// (`[hill-climb]`, `[adaptive-walk]`, …); `Default` gives each strategy's documented defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct StrategyOptions {
+    /// [`brute_force::Options`].
+    pub brute_force: brute_force::Options,
+    /// [`hill_climb::Options`].
+    pub hill_climb: hill_climb::Options,
+    /// [`annealing::Options`].
+    pub annealing: annealing::Options,
+    /// [`random_walk::Options`].
+    pub random_walk: random_walk::Options,
+    /// [`adaptive_walk::Options`].
+    pub adaptive_walk: adaptive_walk::Options,
+    /// [`branch_and_bound::BnbOptions`].
+    pub branch_and_bound: branch_and_bound::BnbOptions,
+}
+
+/// Runs `algorithm` on `problem` with its options from `options` ([`search`] with
+/// [`StrategyOptions::default`] is the same run).
+pub fn search_with(
+    algorithm: Algorithm,
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &StrategyOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    match algorithm {
+        Algorithm::AdaptiveWalk => {
+            adaptive_walk::search_with(problem, request, &options.adaptive_walk, observer)
+        }
+        Algorithm::RandomWalk => {
+            random_walk::search_with(problem, request, &options.random_walk, observer)
+        }
+        Algorithm::HillClimb => {
+            hill_climb::search_with(problem, request, &options.hill_climb, observer)
+        }
+        Algorithm::Annealing => {
+            annealing::search_with(problem, request, &options.annealing, observer)
+        }
+        Algorithm::BruteForce => {
+            brute_force::search_with(problem, request, &options.brute_force, observer)
+        }
+        Algorithm::BranchAndBound => {
+            branch_and_bound::search_with(problem, request, &options.branch_and_bound, observer).0
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strategy_options_read_from_toml_and_default_to_search() {
+        let o: StrategyOptions =
+            toml::from_str("[adaptive-walk]\nwindow = 5\n[hill-climb]\nnum_best_samples = 3\n")
+                .unwrap();
+        assert_eq!(o.adaptive_walk.window, 5);
+        assert_eq!(o.hill_climb.num_best_samples, 3);
+        assert_eq!(o.annealing, annealing::Options::default());
+        assert!(toml::from_str::<StrategyOptions>("[random-walk]\nsigmaa = 1.0\n").is_err());
+        let case = cases::standard(0);
+        let objective = case.objective();
+        let problem = Problem {
+            m1: &case.m1,
+            m2: &case.m2,
+            objective: &objective,
+        };
+        let request = SearchRequest {
+            space: case.space(),
+            budget: 50,
+            seed: 3,
+        };
+        for a in [Algorithm::AdaptiveWalk, Algorithm::Annealing] {
+            assert_eq!(
+                search(a, &problem, &request, None),
+                search_with(a, &problem, &request, &StrategyOptions::default(), None)
+            );
+        }
+    }
+
+    #[test]
+    fn pose_error_is_measured_at_the_pivot() {
+        let space = SearchSpace {
+            pivot: [2.0, 1.0],
+            x: [0.0, 4.0],
+            y: [0.0, 2.0],
+            theta: [0.0, 2.0 * PI],
+            resolution: 0.1,
+        };
+        let truth = space.pose(1.0, 1.5, 0.3);
+        let found = space.pose(1.3, 1.1, 0.3 + 1f64.to_radians());
+        let (cells, rad) = space.pose_error(&found, &truth);
+        assert!((cells - 5.0).abs() < 1e-9 && (rad - 1f64.to_radians()).abs() < 1e-12);
+        assert!(space.is_near(&found, &truth, 5.0 + 1e-9, 1.0 + 1e-9));
+        assert!(!space.is_near(&found, &truth, 4.9, 1.0 + 1e-9));
     }
 }
