@@ -4,10 +4,11 @@
 //!
 //! [`views`] cuts two windows out of a synthetic world ([`crate::synthetic::rooms`]) and moves
 //! the second; [`moved_view`] moves any grid (a window, or a whole real map) into a frame whose
-//! pose is known, keeping every known cell. [`STANDARD`] lists the cases the strategies' unit
-//! tests share and [`success_rate`] measures a strategy on them. Rotations are taken about the centre of the moved
-//! grid's known cells ([`rotation_about`]) so that a rotation anywhere on the circle keeps
-//! the copy on a grid of about the same size.
+//! pose is known, keeping every known cell; rotations are taken about a centre
+//! ([`rotation_about`]) so that a rotation anywhere on the circle keeps the copy on a grid of
+//! about the same size. [`STANDARD`] lists the cases the strategies' unit tests share,
+//! [`paper_size_pair`] the 200 × 200 pair of the benchmarks, [`real_case`] the real ones, and
+//! [`success_rate`] measures a strategy on them.
 
 use super::{Problem, SearchRequest, SearchResult, SearchSpace};
 use crate::geometry::Pose2;
@@ -224,7 +225,7 @@ pub fn standard(i: usize) -> Case {
 }
 
 /// The 200 × 200-cell pair of the benchmarks (the paper's map size, 5 cm cells): map 1 a
-/// whole [`crate::synthetic::rooms`] world, map 2 a view of 110 × 140 cells inside it (38 % of
+/// whole [`crate::synthetic::rooms`] world, map 2 a view of 110 × 140 cells inside it (39 % of
 /// the union shared), rotated by 143° and shifted by (12, −7) cells.
 pub fn paper_size_pair() -> Case {
     let world = crate::synthetic::rooms(200, 200, 0.05, 42);
@@ -240,9 +241,9 @@ pub fn paper_size_pair() -> Case {
 /// How the four real runs `robot0` … `robot3` of `../shared/data/real/carpin` sit in their
 /// "common" frame: run k's pose in run 0's frame is a rotation by `degrees` about `pivot`
 /// (metres, the centre of the pair's known cells) followed by a shift of `shift` metres.
-/// Measured by maximising ω (agreement) over a 0.5-cell × 0.25° grid around the identity;
-/// truncated ψ (cap 6 cells) has its optimum at the same place, the paper's ψ within 1 cell
-/// and 0.75°. The runs are 2.5–9 cells and 0.75–2° apart, more than the success tolerance,
+/// Measured by maximising ω (agreement) over a 0.5-cell × 0.25° grid around the identity
+/// (good to about a cell and 0.25°); truncated ψ (cap 6 cells) has its optimum at the same
+/// place, the paper's ψ within 1 cell and 0.75°. The runs are 2.5–9 cells and 0.75–2° apart, more than the success tolerance,
 /// so real-map truths must include this.
 pub const REAL_ALIGNMENT: [([f64; 2], [f64; 2], f64); 4] = [
     ([0.0, 0.0], [0.0, 0.0], 0.0),
@@ -272,9 +273,10 @@ pub fn real_case(runs: &[BeliefGrid], a: usize, b: usize, theta: f64, shift: [f6
     }
 }
 
-/// A success is a result within this many cells of the truth (issue 3: 2 cells and 1°) ...
+/// A success is a result within this many cells of the truth, measured where map 2's pivot
+/// lands ([`SearchSpace::pose_error`]; issue 3 asks for 2 cells and 1°).
 pub const SUCCESS_CELLS: f64 = 2.0;
-/// ... and within this many degrees.
+/// A success is also within this many degrees of the truth.
 pub const SUCCESS_DEGREES: f64 = 1.0;
 
 /// The fraction of the runs of `run` on `cases` that recover the truth within
@@ -306,6 +308,9 @@ where
     F: Fn(&Problem, &SearchRequest) -> SearchResult + Sync,
 {
     use rayon::prelude::*;
+    if cases.is_empty() {
+        return (0.0, Vec::new());
+    }
     let objectives: Vec<FastPsi> = cases.iter().map(|c| c.truncated_objective(cap)).collect();
     let n = seeds.end.saturating_sub(seeds.start);
     let hits: Vec<usize> = seeds

@@ -149,8 +149,9 @@ mod tests {
 
     #[test]
     fn one_climb_descends_to_the_truth_from_nearby() {
-        // From a start two cells and a few units off, the climb reaches the optimum: check
-        // the descent itself with a space shrunk around the truth.
+        // The descent itself: in a box of ±6 cells and ±5.7° around the truth (standard case
+        // 0, 37°), where every start lies in the truth's basin, 400 evaluations of climbs
+        // from uniform starts end within the tolerance.
         let case = testing::case(0);
         let mut space = case.space();
         let c = space.candidate(&case.truth);
