@@ -122,7 +122,7 @@ impl AcceptanceOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MergeOptions {
-    /// The search strategy (default branch-and-bound: see [`DEFAULT_ALGORITHM`]).
+    /// The search strategy (default adaptive-walk: see [`DEFAULT_ALGORITHM`]).
     pub algorithm: Algorithm,
     /// ψ evaluations per pairwise search for the budgeted strategies (default 2000, the
     /// paper's); branch-and-bound ignores it (an exact search is not cut short).
@@ -145,13 +145,13 @@ pub struct MergeOptions {
     pub polish_degrees: f64,
 }
 
-/// The default strategy of [`MergeOptions`] and `mapmerge merge`: branch-and-bound. It is the
-/// only strategy that is reliable by construction: it returns the optimum of ψ over the
-/// whole pose lattice (every rotation on the circle, every placement in which the maps
-/// touch) and measures how ambiguous that optimum is (the runner-up margin), where the
-/// paper's stochastic strategies at their 2000-evaluation budget return the best pose they
-/// happened to visit, so they can miss the optimum and cannot tell.
-pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::BranchAndBound;
+/// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`: the
+/// paper's adaptive random walk. Measured (closing note of this change): it is the only
+/// strategy that recovers real and simulated poses at interactive speed (2000 evaluations,
+/// about 2 s on the built-in scenario), where hill climbing, annealing and the plain random
+/// walk almost never do; branch-and-bound is exact but, with the truncated ψ the merge
+/// minimises, its bounds prune too little and it takes minutes on 400-cell maps.
+pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::AdaptiveWalk;
 
 impl Default for MergeOptions {
     fn default() -> Self {

@@ -121,8 +121,7 @@ mod tests {
         let img = image::open(&p).unwrap().to_rgb8();
         assert_eq!(img.dimensions(), (900, 560));
         // Both strategies' colours appear.
-        for k in 0..2 {
-            let [r, g, b] = PALETTE[k];
+        for (k, &[r, g, b]) in PALETTE.iter().enumerate().take(2) {
             assert!(
                 img.pixels().any(|px| px.0 == [r, g, b]),
                 "colour {k} missing"

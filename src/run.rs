@@ -3,15 +3,15 @@
 //! a rerun recording.
 
 use crate::geometry::Pose2;
-use crate::grid::png::{save_overlay_png, save_png, PngError};
 use crate::grid::BeliefGrid;
-use crate::io::{write_atomically, OutputError};
-use crate::merge::{merge_maps, MergeError, MergeOptions, MergeOutcome};
+use crate::grid::png::{PngError, save_overlay_png, save_png};
+use crate::io::{OutputError, write_atomically};
+use crate::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
 use crate::record::{RecordError, Recorder, SimRecording};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::score::{psi_at_truth, PoseError};
+use crate::score::{PoseError, psi_at_truth};
 use crate::search::Algorithm;
-use crate::sim::{simulate, write_outputs, SimError, SimObserver, SimOutput, SimulateError};
+use crate::sim::{SimError, SimObserver, SimOutput, SimulateError, simulate, write_outputs};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -303,7 +303,10 @@ fn check_expectation(scenario: &Scenario, scores: &[MapScore]) -> Option<Expecta
     for s in scores.iter().skip(1) {
         if declined {
             if s.accepted {
-                failures.push(format!("{}: accepted, but the scenario must be declined", s.name));
+                failures.push(format!(
+                    "{}: accepted, but the scenario must be declined",
+                    s.name
+                ));
             }
             continue;
         }
@@ -314,21 +317,21 @@ fn check_expectation(scenario: &Scenario, scores: &[MapScore]) -> Option<Expecta
                 s.reason.as_deref().unwrap_or("no reason given")
             ));
         }
-        if let Some(m) = spec.max_translation_error_m {
-            if s.error.translation_m > m {
-                failures.push(format!(
-                    "{}: translation error {:.3} m > {m} m",
-                    s.name, s.error.translation_m
-                ));
-            }
+        if let Some(m) = spec.max_translation_error_m
+            && s.error.translation_m > m
+        {
+            failures.push(format!(
+                "{}: translation error {:.3} m > {m} m",
+                s.name, s.error.translation_m
+            ));
         }
-        if let Some(m) = spec.max_rotation_error_deg {
-            if s.error.rotation_deg > m {
-                failures.push(format!(
-                    "{}: rotation error {:.2}° > {m}°",
-                    s.name, s.error.rotation_deg
-                ));
-            }
+        if let Some(m) = spec.max_rotation_error_deg
+            && s.error.rotation_deg > m
+        {
+            failures.push(format!(
+                "{}: rotation error {:.2}° > {m}°",
+                s.name, s.error.rotation_deg
+            ));
         }
     }
     Some(ExpectationCheck {
