@@ -13,7 +13,9 @@
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, ros};
 use crate::io::{OutputError, write_atomically};
-use crate::metric::{DEFAULT_TRUNCATION_CELLS, DistanceKind, FastPsi, MetricError};
+use crate::metric::{
+    DEFAULT_TRUNCATION_CELLS, DEFAULT_UNKNOWN_CAP_CELLS, DistanceKind, FastPsi, MetricError,
+};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::PoseError;
 use crate::search::{self, Algorithm, Problem, SearchRequest, SearchSpace};
@@ -277,6 +279,9 @@ pub struct BenchOptions {
     pub distance: DistanceKind,
     /// Truncation of ψ, cells (`f32::INFINITY` = the paper's ψ).
     pub truncation: f32,
+    /// Overlap-aware ψ's cap on cells landing where the other map knows nothing
+    /// (`None`: truncated ψ with eq. 2's dropping; see [`crate::metric::psi`]).
+    pub unknown_cap: Option<f32>,
     /// A run succeeds within this many cells of the true translation …
     pub success_cells: f64,
     /// … and this many degrees of the true rotation.
@@ -292,6 +297,7 @@ impl Default for BenchOptions {
             seed: 0,
             distance: DistanceKind::Euclidean,
             truncation: DEFAULT_TRUNCATION_CELLS,
+            unknown_cap: Some(DEFAULT_UNKNOWN_CAP_CELLS),
             success_cells: 3.0,
             success_degrees: 2.0,
         }
@@ -372,12 +378,17 @@ pub fn run_bench(
     let objectives: Vec<FastPsi> = cases
         .iter()
         .map(|c| {
-            FastPsi::truncated(&c.m1, &c.m2, options.distance, options.truncation).map_err(
-                |source| BenchError::Metric {
-                    case: c.name.clone(),
-                    source,
-                },
+            FastPsi::build(
+                &c.m1,
+                &c.m2,
+                options.distance,
+                options.truncation,
+                options.unknown_cap,
             )
+            .map_err(|source| BenchError::Metric {
+                case: c.name.clone(),
+                source,
+            })
         })
         .collect::<Result<_, _>>()?;
     let mut jobs = Vec::new();
@@ -482,11 +493,14 @@ impl BenchResult {
     /// Table 1 (mean ψ per case and strategy) and the ground-truth columns, as Markdown.
     pub fn markdown(&self) -> String {
         let o = &self.options;
-        let cap = if o.truncation.is_finite() {
+        let mut cap = if o.truncation.is_finite() {
             format!("distances capped at {} cells", o.truncation)
         } else {
             "untruncated (the paper's ψ)".into()
         };
+        if let Some(u) = o.unknown_cap {
+            cap += &format!(", overlap-aware (at most {u} cells where the other map is unknown)");
+        }
         let mut s = format!(
             "ψ: {:?} distance, {cap}; budget {} evaluations; {} runs per stochastic strategy; \
              success = within {} cells and {}° of the truth.\n\n\

@@ -88,6 +88,10 @@ struct BenchArgs {
     /// Cap of the per-cell distances of ψ, cells; `inf` for the paper's untruncated ψ.
     #[arg(long, default_value_t = metric::DEFAULT_TRUNCATION_CELLS)]
     truncation: f32,
+    /// Overlap-aware ψ: cap, cells, on cells landing where the other map knows nothing;
+    /// `none` for the truncated ψ that drops cells off map 1 (eq. 2).
+    #[arg(long, default_value = "3", value_parser = parse_unknown_cap)]
+    unknown_cap: UnknownCap,
     /// Write table.md, table.csv and psi_<case>.png here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -270,6 +274,22 @@ fn simulate(args: SimulateArgs) -> CliResult {
     Ok(())
 }
 
+/// `--unknown-cap`: a number of cells, or `none`.
+#[derive(Clone, Copy)]
+struct UnknownCap(Option<f32>);
+
+fn parse_unknown_cap(s: &str) -> Result<UnknownCap, String> {
+    if s == "none" {
+        return Ok(UnknownCap(None));
+    }
+    match s.parse::<f32>() {
+        Ok(v) if v >= 0.0 => Ok(UnknownCap(Some(v))),
+        _ => Err(format!(
+            "expected a number of cells ≥ 0 or `none`, got `{s}`"
+        )),
+    }
+}
+
 fn parse_algorithms(list: &str) -> Result<Vec<Algorithm>, String> {
     if list == "all" {
         return Ok(Algorithm::ALL.to_vec());
@@ -295,6 +315,7 @@ fn bench(args: BenchArgs) -> CliResult {
         budget: args.budget,
         seed: args.seed,
         truncation: args.truncation,
+        unknown_cap: args.unknown_cap.0,
         ..bench::BenchOptions::default()
     };
     let bar = if args.quiet || !std::io::stderr().is_terminal() {

@@ -122,7 +122,7 @@ impl AcceptanceOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MergeOptions {
-    /// The search strategy (default adaptive-walk: see [`DEFAULT_ALGORITHM`]).
+    /// The search strategy (default coarse-to-fine: see [`DEFAULT_ALGORITHM`]).
     pub algorithm: Algorithm,
     /// ψ evaluations per pairwise search for the budgeted strategies (default 2000, the
     /// paper's); branch-and-bound ignores it (an exact search is not cut short).
@@ -137,6 +137,14 @@ pub struct MergeOptions {
     /// [`crate::metric::DEFAULT_TRUNCATION_CELLS`]; `f32::INFINITY` is the paper's ψ). Plain ψ
     /// of partial maps favours more overlap than the truth has; the cap removes that pull.
     pub truncation: f32,
+    /// Overlap-aware ψ (default `Some(`[`crate::metric::DEFAULT_UNKNOWN_CAP_CELLS`]`)`): a
+    /// cell landing where the other map knows nothing costs at most this many cells, and
+    /// every known cell counts (see [`crate::metric::psi`]); `None` is the truncated ψ with
+    /// eq. 2's dropping of cells off map 1.
+    pub unknown_cap: Option<f32>,
+    /// Weight of ψ's free-space terms, the occupied terms weighing 1 (default
+    /// [`crate::metric::DEFAULT_FREE_WEIGHT`]; the paper's ψ is 1).
+    pub free_weight: f64,
     /// Polish every pairwise pose by maximising ω nearby (default true; see the module docs).
     pub polish: bool,
     /// How far the polish may move the candidate centre, cells (default 4).
@@ -145,13 +153,14 @@ pub struct MergeOptions {
     pub polish_degrees: f64,
 }
 
-/// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`: the
-/// paper's adaptive random walk. Measured (closing note of this change): it is the only
-/// strategy that recovers real and simulated poses at interactive speed (2000 evaluations,
-/// about 2 s on the built-in scenario), where hill climbing, annealing and the plain random
-/// walk almost never do; branch-and-bound is exact but, with the truncated ψ the merge
-/// minimises, its bounds prune too little and it takes minutes on 400-cell maps.
-pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::AdaptiveWalk;
+/// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
+/// coarse-to-fine ([`crate::search::coarse_to_fine`]). Measured on the scenario library
+/// (closing note of this change, `mapmerge run --algo …`): it is deterministic, takes about
+/// 1 s per pair of 200 × 200 maps, and recovers the poses the adaptive walk recovers at the
+/// paper's budget of 2000 evaluations and more (the walk misses the narrow basin of the
+/// overlap-aware ψ on most scenario maps); exact branch-and-bound finds the same optimum on
+/// the built-in scenario but takes minutes.
+pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::CoarseToFine;
 
 impl Default for MergeOptions {
     fn default() -> Self {
@@ -162,10 +171,22 @@ impl Default for MergeOptions {
             acceptance: AcceptanceOptions::default(),
             distance: DistanceKind::Euclidean,
             truncation: crate::metric::DEFAULT_TRUNCATION_CELLS,
+            unknown_cap: Some(crate::metric::DEFAULT_UNKNOWN_CAP_CELLS),
+            free_weight: crate::metric::DEFAULT_FREE_WEIGHT,
             polish: true,
             polish_cells: 4.0,
             polish_degrees: 2.0,
         }
+    }
+}
+
+impl MergeOptions {
+    /// The objective the pairwise searches minimise: the fast ψ of these options.
+    pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
+        Ok(
+            FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
+                .with_class_weights([self.free_weight, 1.0]),
+        )
     }
 }
 
@@ -308,7 +329,8 @@ pub fn match_pair(
         })
     };
     let (m1, m2) = (crop(i)?, crop(j)?);
-    let fast = FastPsi::truncated(&m1, &m2, options.distance, options.truncation)
+    let fast = options
+        .objective(&m1, &m2)
         .map_err(|source| MergeError::Map { index: j, source })?;
     let space = SearchSpace::for_maps(&m1, &m2);
     let problem = Problem {

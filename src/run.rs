@@ -270,14 +270,7 @@ fn score_maps(
         let (psi_found, psi_true) = if k == 0 {
             (0.0, 0.0)
         } else {
-            let p = psi_at_truth(
-                m0,
-                &robot.map,
-                &m.transform,
-                &truth,
-                options.distance,
-                options.truncation,
-            )?;
+            let p = psi_at_truth(&options.objective(m0, &robot.map)?, &m.transform, &truth);
             (p.psi_found, p.psi_true)
         };
         out.push(MapScore {

@@ -2,8 +2,7 @@
 //! ψ's optimum sits at the truth (ψ at the found pose against ψ at the true pose).
 
 use crate::geometry::Pose2;
-use crate::grid::BeliefGrid;
-use crate::metric::{DistanceKind, FastPsi, MetricError, Objective};
+use crate::metric::{FastPsi, Objective};
 use serde::{Deserialize, Serialize};
 
 /// How far one recovered pose is from the truth.
@@ -43,28 +42,21 @@ pub struct PsiAtTruth {
     pub omega_true: f64,
 }
 
-/// Evaluates ψ of `m2` in `m1` at the found and at the true pose, with distances capped at
-/// `cap` cells (`f32::INFINITY` for the paper's ψ).
-pub fn psi_at_truth(
-    m1: &BeliefGrid,
-    m2: &BeliefGrid,
-    found: &Pose2,
-    truth: &Pose2,
-    distance: DistanceKind,
-    cap: f32,
-) -> Result<PsiAtTruth, MetricError> {
-    let fast = FastPsi::truncated(m1, m2, distance, cap)?;
+/// Evaluates `objective` (ψ of some `m2` in some `m1`) at the found and at the true pose.
+pub fn psi_at_truth(objective: &FastPsi, found: &Pose2, truth: &Pose2) -> PsiAtTruth {
+    let fast = objective;
     let t = fast.evaluate(truth);
-    Ok(PsiAtTruth {
+    PsiAtTruth {
         psi_found: fast.evaluate(found).psi,
         psi_true: t.psi,
         omega_true: t.omega,
-    })
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metric::DistanceKind;
 
     #[test]
     fn errors_wrap_and_measure() {
@@ -83,7 +75,9 @@ mod tests {
         let truth = Pose2::new(0.2, 0.1, 0.3);
         let copy = crate::synthetic::moved_copy(&world, &truth);
         let off = Pose2::new(0.5, 0.1, 0.3);
-        let r = psi_at_truth(&world, &copy, &off, &truth, DistanceKind::Euclidean, 6.0).unwrap();
+        let fast =
+            FastPsi::overlap_aware(&world, &copy, DistanceKind::Euclidean, 6.0, 3.0).unwrap();
+        let r = psi_at_truth(&fast, &off, &truth);
         assert!(r.psi_true < r.psi_found);
         assert!(r.omega_true > 0.95);
     }

@@ -38,6 +38,9 @@ pub struct DistanceMap {
     kind: DistanceKind,
     /// Every value is at most this (infinity unless [`DistanceMap::truncated`]).
     cap: f32,
+    /// [`DistanceMap::get_extended`] off the grid is at most this (≤ `cap`; see
+    /// [`DistanceMap::capped_where_unknown`]).
+    outside_cap: f32,
     /// Row-major from the bottom row, like [`BeliefGrid::cells`].
     values: Vec<f32>,
 }
@@ -101,6 +104,7 @@ impl DistanceMap {
             height,
             kind: DistanceKind::Manhattan,
             cap: f32::INFINITY,
+            outside_cap: f32::INFINITY,
             values,
         }
     }
@@ -150,6 +154,7 @@ impl DistanceMap {
             height,
             kind: DistanceKind::Euclidean,
             cap: f32::INFINITY,
+            outside_cap: f32::INFINITY,
             values,
         }
     }
@@ -191,7 +196,7 @@ impl DistanceMap {
         if ci == i && cj == j {
             base
         } else {
-            (base + self.kind.of((i - ci) as f32, (j - cj) as f32)).min(self.cap)
+            (base + self.kind.of((i - ci) as f32, (j - cj) as f32)).min(self.outside_cap)
         }
     }
 
@@ -199,6 +204,7 @@ impl DistanceMap {
     /// beyond `cap` all mismatches cost the same. Also caps [`DistanceMap::get_extended`].
     pub fn truncated(mut self, cap: f32) -> DistanceMap {
         self.cap = self.cap.min(cap);
+        self.outside_cap = self.outside_cap.min(cap);
         for v in &mut self.values {
             *v = v.min(cap);
         }
@@ -208,6 +214,26 @@ impl DistanceMap {
     /// The cap of a truncated map (infinity if not truncated).
     pub fn cap(&self) -> f32 {
         self.cap
+    }
+
+    /// The map with the distance capped at `unknown_cap` on every cell where `unknown` is
+    /// true and everywhere off the grid ([`DistanceMap::get_extended`]): the overlap-aware
+    /// truncation of [`crate::metric::psi`], where a cell landing where the other map knows
+    /// nothing costs at most `unknown_cap`, less than a contradiction.
+    pub fn capped_where_unknown(mut self, unknown: &[bool], unknown_cap: f32) -> DistanceMap {
+        assert_eq!(unknown.len(), self.values.len(), "one flag per cell");
+        for (v, &u) in self.values.iter_mut().zip(unknown) {
+            if u {
+                *v = v.min(unknown_cap);
+            }
+        }
+        self.outside_cap = self.outside_cap.min(unknown_cap);
+        self
+    }
+
+    /// The largest value [`DistanceMap::get_extended`] takes off the grid.
+    pub fn outside_cap(&self) -> f32 {
+        self.outside_cap
     }
 }
 

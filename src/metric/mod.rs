@@ -81,3 +81,12 @@ pub fn compare(
 /// capped here so that the cells one partial map has and the other lacks stop pulling the maps
 /// onto each other (see [`psi`]'s docs). The paper's ψ is `f32::INFINITY`.
 pub const DEFAULT_TRUNCATION_CELLS: f32 = 6.0;
+
+/// The cap (cells) of overlap-aware ψ on cells that land where the other map knows nothing
+/// (see [`psi`]'s docs): half of [`DEFAULT_TRUNCATION_CELLS`], so that a contradiction costs
+/// twice as much as an unexplained cell.
+pub const DEFAULT_UNKNOWN_CAP_CELLS: f32 = 3.0;
+
+/// The weight of ψ's free-space terms in merges (the occupied terms weigh 1; see [`psi`]'s
+/// docs).
+pub const DEFAULT_FREE_WEIGHT: f64 = 0.0;

@@ -16,6 +16,19 @@
 //! than that from any match costs `cap`, whatever the pose, so unexplained cells stop pulling.
 //! `cap = ∞` is the paper's ψ; the empty-class value is then `min(w + h, cap)`.
 //!
+//! **Overlap-aware truncation (beyond the paper; what merges minimise).** Truncated ψ still
+//! cannot tell "this wall of m2 lies where m1 saw nothing" (no evidence either way) from
+//! "this wall of m2 lies in m1's open free space" (a contradiction): both cost `cap`. And
+//! eq. 2 drops the m2 cells that land off m1's grid, so a pose where a small corner of m2
+//! overlaps m1 well gets a small mean: on partial maps of rectilinear arenas the optimum of
+//! truncated ψ is often a 90° turn or a sliver of overlap. [`FastPsi::overlap_aware`] fixes
+//! both: every known cell of either map counts (fixed denominators, so leaving the overlap
+//! is not free), and a cell that lands on an *unknown* cell of the other map, or off its
+//! grid, costs at most `unknown_cap` (< `cap`), while a cell that lands on *known* cells
+//! of the other class costs up to `cap`. At the truth, shared cells cost about their noise
+//! and the rest at most `unknown_cap`; a wrong pose pays `cap` for every contradiction,
+//! and a pose with less overlap pays `unknown_cap` for cells that would have matched.
+//!
 //! **The two evaluators.** The reference moves m2 into m1's domain as in eq. 2 (nearest-cell
 //! resampling, what falls outside m1's grid is dropped), computes four distance maps and
 //! sums: O(N·M) per evaluation. The fast evaluator computes the distance maps of both maps
@@ -204,6 +217,18 @@ impl PreparedMap {
 
     /// Prepares `grid` with distance maps of `kind` capped at `cap` cells.
     pub fn truncated(grid: &BeliefGrid, kind: DistanceKind, cap: f32) -> PreparedMap {
+        Self::overlap_aware(grid, kind, cap, None)
+    }
+
+    /// Prepares `grid` with distance maps of `kind` capped at `cap` cells, and, with
+    /// `unknown_cap`, at `unknown_cap` on unknown cells and off the grid (see the module docs).
+    pub fn overlap_aware(
+        grid: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+        unknown_cap: Option<f32>,
+    ) -> PreparedMap {
+        let unknown: Vec<bool> = grid.cells().iter().map(|&v| v == 0).collect();
         let prep = |class| {
             let mut runs = Vec::new();
             let mut count = 0;
@@ -226,11 +251,15 @@ impl PreparedMap {
                     }
                 }
             }
+            let mut distance = DistanceMap::of_grid(grid, class, kind).truncated(cap);
+            if let Some(u) = unknown_cap {
+                distance = distance.capped_where_unknown(&unknown, u);
+            }
             ClassCells {
                 class,
                 runs,
                 count,
-                distance: DistanceMap::of_grid(grid, class, kind).truncated(cap),
+                distance,
             }
         };
         PreparedMap {
@@ -310,6 +339,8 @@ pub struct FastPsi {
     penalty: f64,
     kind: DistanceKind,
     cap: f32,
+    unknown_cap: Option<f32>,
+    weights: [f64; 2],
 }
 
 impl FastPsi {
@@ -327,14 +358,59 @@ impl FastPsi {
         kind: DistanceKind,
         cap: f32,
     ) -> Result<Self, MetricError> {
+        Self::build(m1, m2, kind, cap, None)
+    }
+
+    /// The evaluator of overlap-aware truncated ψ (see the module docs): distances capped
+    /// at `cap` cells where the other map knows the cell, at `unknown_cap` where it does
+    /// not or off its grid, every known cell of both maps counted. Needs
+    /// `unknown_cap ≤ cap`.
+    pub fn overlap_aware(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+        unknown_cap: f32,
+    ) -> Result<Self, MetricError> {
+        Self::build(m1, m2, kind, cap, Some(unknown_cap.min(cap)))
+    }
+
+    /// [`FastPsi::truncated`] when `unknown_cap` is `None`, else [`FastPsi::overlap_aware`].
+    pub fn build(
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        kind: DistanceKind,
+        cap: f32,
+        unknown_cap: Option<f32>,
+    ) -> Result<Self, MetricError> {
         super::check_pair(m1, m2)?;
+        let unknown_cap = unknown_cap.map(|u| u.min(cap));
         Ok(FastPsi {
-            m1: PreparedMap::truncated(m1, kind, cap),
-            m2: PreparedMap::truncated(m2, kind, cap),
+            m1: PreparedMap::overlap_aware(m1, kind, cap, unknown_cap),
+            m2: PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
             penalty: empty_class_penalty(m1).min(cap as f64),
             kind,
             cap,
+            unknown_cap,
+            weights: [1.0, 1.0],
         })
+    }
+
+    /// The evaluator with the free and the occupied terms weighted by `weights` (the paper's
+    /// ψ is `[1, 1]`; see the module docs on why merges weight free space less). Weights
+    /// must be finite and ≥ 0.
+    pub fn with_class_weights(mut self, weights: [f64; 2]) -> FastPsi {
+        assert!(
+            weights.iter().all(|w| w.is_finite() && *w >= 0.0),
+            "class weights must be finite and ≥ 0, got {weights:?}"
+        );
+        self.weights = weights;
+        self
+    }
+
+    /// The weights of the free and the occupied terms (1 and 1 in the paper's ψ).
+    pub fn class_weights(&self) -> [f64; 2] {
+        self.weights
     }
 
     /// The distance of the distance maps.
@@ -345,6 +421,11 @@ impl FastPsi {
     /// The truncation of per-cell distances, cells (infinity for the paper's ψ).
     pub fn cap(&self) -> f32 {
         self.cap
+    }
+
+    /// The cap on cells landing where the other map knows nothing, if overlap-aware.
+    pub fn unknown_cap(&self) -> Option<f32> {
+        self.unknown_cap
     }
 
     /// Map 1, prepared.
@@ -379,15 +460,34 @@ impl Objective for FastPsi {
     }
 
     fn evaluate(&self, pose: &Pose2) -> Evaluation {
+        self.terms(pose, true)
+    }
+}
+
+impl FastPsi {
+    /// ψ alone at `pose`: what [`Objective::evaluate`] gives, without ω and overlap
+    /// (returned as 0), skipping the terms of weight 0 (see [`FastPsi::with_class_weights`]).
+    pub fn psi_only(&self, pose: &Pose2) -> f64 {
+        self.terms(pose, false).psi
+    }
+
+    /// ψ (and with `with_omega`, ω and overlap) at `pose`.
+    fn terms(&self, pose: &Pose2, with_omega: bool) -> Evaluation {
         let (m1, m2) = (&self.m1, &self.m2);
         let mut psi = 0.0;
-        // m2 → m1: cells off m1's grid are dropped (eq. 2); ω from the same walk.
+        // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
+        // with the extended distance (capped at `unknown_cap`); ω from the same walk.
         let t21 = CellTransform::new(m2, m1, pose);
         let (w1, h1) = (m1.width as u64, m1.height as u64);
+        let count_outside = self.unknown_cap.is_some();
         let (mut agree, mut overlap) = (0usize, 0usize);
         for (c, (from, to)) in m2.classes.iter().zip(&m1.classes).enumerate() {
+            if self.weights[c] == 0.0 && !with_omega {
+                continue;
+            }
             let sign: i8 = if c == 0 { 1 } else { -1 };
-            let dist = to.distance.values();
+            let dmap = &to.distance;
+            let dist = dmap.values();
             let (mut sum, mut n) = (0.0f64, 0usize);
             walk_runs(&from.runs, &t21, |i, j| {
                 if (i as u64) < w1 && (j as u64) < h1 {
@@ -399,14 +499,20 @@ impl Objective for FastPsi {
                         overlap += 1;
                         agree += usize::from(s == sign);
                     }
+                } else if count_outside {
+                    sum += dmap.get_extended(i, j) as f64;
+                    n += 1;
                 }
             });
-            psi += self.mean_or_penalty(sum, n, to.count);
+            psi += self.weights[c] * self.mean_or_penalty(sum, n, to.count);
         }
         // m1 → m2: every cell counts, off m2's grid by the extended distance.
         let t12 = CellTransform::new(m1, m2, &pose.inverse());
         let (w2, h2) = (m2.width as u64, m2.height as u64);
-        for (from, to) in m1.classes.iter().zip(&m2.classes) {
+        for (c, (from, to)) in m1.classes.iter().zip(&m2.classes).enumerate() {
+            if self.weights[c] == 0.0 {
+                continue;
+            }
             let dmap = &to.distance;
             let dist = dmap.values();
             let mut sum = 0.0f64;
@@ -417,7 +523,7 @@ impl Objective for FastPsi {
                     dmap.get_extended(i, j)
                 } as f64;
             });
-            psi += self.mean_or_penalty(sum, from.count, to.count);
+            psi += self.weights[c] * self.mean_or_penalty(sum, from.count, to.count);
         }
         Evaluation {
             psi,
@@ -674,5 +780,118 @@ mod tests {
             let half_turn = Pose2::new(0.0, 0.0, PI);
             assert!(fast.evaluate(&half_turn).psi > fast.evaluate(&Pose2::IDENTITY).psi);
         }
+    }
+
+    #[test]
+    fn overlap_aware_psi_counts_every_cell_and_caps_unknown_landings() {
+        let res = 0.1;
+        let m1 = rooms(50, 40, res, 11);
+        let m2 = keep_window(&m1, 10, 10, 40, 30).crop_to_known(0).unwrap();
+        let kind = DistanceKind::Manhattan;
+        let aware = FastPsi::overlap_aware(&m1, &m2, kind, 4.0, 2.0).unwrap();
+        let truncated = FastPsi::truncated(&m1, &m2, kind, 4.0).unwrap();
+        // The definition, by brute force: every known cell of each map, moved into the
+        // other's grid, costs its L1 distance to the nearest cell of its class there, capped
+        // at 4 where the other map knows the landing cell and at 2 where it does not or off
+        // the grid; means per class and direction, summed.
+        let oracle = |pose: &Pose2| {
+            let mut psi = 0.0;
+            for (from, to, p) in [(&m2, &m1, *pose), (&m1, &m2, pose.inverse())] {
+                let t = CellTransform::new(
+                    &PreparedMap::new(from, kind),
+                    &PreparedMap::new(to, kind),
+                    &p,
+                );
+                for class in CLASSES {
+                    let targets: Vec<(i64, i64)> = (0..to.height())
+                        .flat_map(|j| (0..to.width()).map(move |i| (i, j)))
+                        .filter(|&(i, j)| to.class(i, j) == class)
+                        .map(|(i, j)| (i as i64, j as i64))
+                        .collect();
+                    let (mut sum, mut n) = (0.0, 0);
+                    for j in 0..from.height() {
+                        for i in 0..from.width() {
+                            if from.class(i, j) != class {
+                                continue;
+                            }
+                            let u = t.apply(i as f64, j as f64);
+                            let (a, b) = (u[0].floor() as i64, u[1].floor() as i64);
+                            let inside = a >= 0
+                                && b >= 0
+                                && (a as usize) < to.width()
+                                && (b as usize) < to.height();
+                            let known = inside && to.get(a as usize, b as usize) != 0;
+                            let d = targets
+                                .iter()
+                                .map(|&(x, y)| ((x - a).abs() + (y - b).abs()) as f64)
+                                .fold(f64::INFINITY, f64::min);
+                            sum += d.min(if known { 4.0 } else { 2.0 });
+                            n += 1;
+                        }
+                    }
+                    psi += sum / n as f64;
+                }
+            }
+            psi
+        };
+        for p in [
+            Pose2::IDENTITY,
+            Pose2::new(0.3, -0.2, 0.0),
+            Pose2::new(-0.5, 0.4, 0.3),
+            Pose2::new(2.0, 1.0, -2.0),
+        ] {
+            let (a, o) = (aware.evaluate(&p).psi, oracle(&p));
+            assert!((a - o).abs() < 1e-6, "{p:?}: fast {a} vs definition {o}");
+        }
+        // Far off, every cell lands nowhere: each term is the unknown cap (truncated ψ
+        // drops m2's cells instead, and counts m1's at the cap).
+        let far = Pose2::new(30.0, 0.0, 1.0);
+        assert!((aware.evaluate(&far).psi - 4.0 * 2.0).abs() < 1e-9);
+        assert!((truncated.evaluate(&far).psi - 2.0 * 4.0).abs() < 1e-9);
+        // m2 half off m1's grid: its cells off the grid count, at most the unknown cap.
+        let half_off = Pose2::new(-2.5, 0.0, 0.0);
+        let (a, t) = (aware.evaluate(&half_off), truncated.evaluate(&half_off));
+        assert!(a.psi > 0.0 && a.psi <= 8.0 + 1e-9, "{}", a.psi);
+        assert!((a.psi - oracle(&half_off)).abs() < 1e-6);
+        assert_ne!(a.psi, t.psi);
+    }
+
+    #[test]
+    fn overlap_aware_psi_prefers_the_truth_to_slivers_and_turns() {
+        let res = 0.05;
+        let world = rooms(120, 100, res, 7);
+        let truth = Pose2::new(0.35, -0.2, 25f64.to_radians());
+        // Two views sharing about half of each: m1 the left 80 columns, m2 the right 80.
+        let m1 = keep_window(&world, 0, 0, 80, 100).crop_to_known(0).unwrap();
+        let m2 = keep_window(&moved_copy(&world, &truth), 40, 0, 120, 100)
+            .crop_to_known(0)
+            .unwrap();
+        let kind = DistanceKind::Euclidean;
+        let aware = FastPsi::overlap_aware(&m1, &m2, kind, 6.0, 3.0).unwrap();
+        let at_truth = aware.evaluate(&truth).psi;
+        // Slide m2 off to a sliver of overlap, or turn it by quarter turns about the truth.
+        let mut wrong = Vec::new();
+        for dx in [-2.0, 1.0, 2.0, 3.0] {
+            wrong.push(Pose2::new(truth.x + dx, truth.y, truth.theta));
+        }
+        let c = m2.cell_center(m2.width() / 2, m2.height() / 2);
+        for q in 1..4 {
+            let turn = Pose2::new(0.0, 0.0, q as f64 * PI / 2.0);
+            let about = Pose2::new(c[0], c[1], 0.0)
+                .compose(&turn)
+                .compose(&Pose2::new(-c[0], -c[1], 0.0));
+            wrong.push(truth.compose(&about));
+        }
+        for p in &wrong {
+            let v = aware.evaluate(p).psi;
+            assert!(
+                v > at_truth + 0.5,
+                "ψ {v} at {p:?} vs {at_truth} at the truth"
+            );
+        }
+        let poses = lattice(&truth, res, 3, 3, 2f64.to_radians());
+        let (best, _) = argmin(&aware, &poses);
+        assert!(best.translation_distance(&truth) <= res + 1e-9, "{best:?}");
+        assert!(best.rotation_distance(&truth) < 1e-9, "{best:?}");
     }
 }

@@ -282,12 +282,16 @@ pub fn search_with(
     }
     let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
     // Bound exactly the objective when it is a fast ψ (its distance and truncation).
-    let (kind, cap) = problem
-        .objective
-        .as_fast_psi()
-        .map_or((options.distance, f32::INFINITY), |f| (f.kind(), f.cap()));
-    let ctx = BoundContext::truncated(problem.m1, problem.m2, kind, cap, request.space.pivot)
-        .expect("the pair was checked by the caller");
+    let ctx = match problem.objective.as_fast_psi() {
+        Some(f) => BoundContext::of(f, request.space.pivot),
+        None => BoundContext::new(
+            problem.m1,
+            problem.m2,
+            options.distance,
+            request.space.pivot,
+        )
+        .expect("the pair was checked by the caller"),
+    };
     let budget = if options.honour_budget {
         request.budget.max(1)
     } else {
@@ -408,7 +412,20 @@ fn coarse_to_fine(
     // Coarsest to the second finest: their own fast ψ; the finest uses the caller's objective.
     for level in (1..pyramid.len()).rev() {
         let (a, b) = &pyramid[level];
-        let fast = FastPsi::new(a, b, options.distance).expect("the pair was checked");
+        // The caller's ψ, its caps (in cells) scaled to the coarser cells.
+        let scale = 0.5f32.powi(level as i32);
+        let fast = match problem.objective.as_fast_psi() {
+            Some(f) => FastPsi::build(
+                a,
+                b,
+                f.kind(),
+                f.cap() * scale,
+                f.unknown_cap().map(|u| u * scale),
+            )
+            .map(|p| p.with_class_weights(f.class_weights())),
+            None => FastPsi::new(a, b, options.distance),
+        }
+        .expect("the pair was checked");
         let sub = Problem {
             m1: a,
             m2: b,
@@ -455,7 +472,11 @@ fn coarse_to_fine(
 
 /// `space` at cell size `resolution`, narrowed to the window around the coarser level's
 /// winner (and its rotation step) if there is one.
-fn window(mut space: SearchSpace, resolution: f64, winner: Option<(Pose2, f64)>) -> SearchSpace {
+pub fn window(
+    mut space: SearchSpace,
+    resolution: f64,
+    winner: Option<(Pose2, f64)>,
+) -> SearchSpace {
     space.resolution = resolution;
     let Some((pose, coarse_step)) = winner else {
         return space;
@@ -755,8 +776,13 @@ pub struct BoundContext {
     half_diag1: [Vec<Vec<f32>>; 2],
     /// The pivot in m2's cell coordinates.
     pivot2: [f64; 2],
-    /// The truncation of per-cell distances, cells.
-    cap: f32,
+    /// The cap of per-cell distances off the other map's grid, cells: the truncation, or
+    /// the unknown cap of an overlap-aware ψ.
+    outside_cap: f32,
+    /// Overlap-aware ψ: m2 cells off m1's grid count (fixed denominators both ways).
+    count_outside: bool,
+    /// The weights of the free and occupied terms ([`FastPsi::class_weights`]).
+    weights: [f64; 2],
 }
 
 /// Block levels kept (blocks of up to 2^MAX_BLOCK cells a side).
@@ -774,6 +800,11 @@ impl BoundContext {
         Self::truncated(m1, m2, kind, f32::INFINITY, pivot)
     }
 
+    /// The bounds of `fast` (truncated or overlap-aware, see [`crate::metric::psi`]).
+    pub fn of(fast: &FastPsi, pivot: [f64; 2]) -> BoundContext {
+        Self::prepare(fast.clone(), pivot)
+    }
+
     /// [`BoundContext::new`] for the truncated fast ψ (per-cell distances capped at `cap`
     /// cells): every per-cell bound is capped too, which keeps it below the capped value.
     pub fn truncated(
@@ -783,7 +814,10 @@ impl BoundContext {
         cap: f32,
         pivot: [f64; 2],
     ) -> Result<BoundContext, crate::metric::MetricError> {
-        let fast = FastPsi::truncated(m1, m2, kind, cap)?;
+        Ok(Self::prepare(FastPsi::truncated(m1, m2, kind, cap)?, pivot))
+    }
+
+    fn prepare(fast: FastPsi, pivot: [f64; 2]) -> BoundContext {
         let (p1, p2) = (fast.map1().clone(), fast.map2().clone());
         let pyr = |p: &PreparedMap| {
             [
@@ -825,7 +859,7 @@ impl BoundContext {
                 .map(|bl: &Blocks| bl.boxes.iter().map(|b| half_diag(b) as f32).collect())
                 .collect()
         });
-        Ok(BoundContext {
+        BoundContext {
             pyr1: pyr(&p1),
             pyr2: pyr(&p2),
             blocks1,
@@ -834,11 +868,13 @@ impl BoundContext {
             half_diag1,
             pivot2,
             penalty: fast.empty_class_penalty(),
-            kind,
-            cap,
+            kind: fast.kind(),
+            outside_cap: fast.unknown_cap().unwrap_or(fast.cap()),
+            count_outside: fast.unknown_cap().is_some(),
+            weights: fast.class_weights(),
             m1: p1,
             m2: p2,
-        })
+        }
     }
 
     /// The landing windows of every block of level `b` at lattice rotation `k`.
@@ -901,19 +937,27 @@ impl BoundContext {
         // Early stops compare with a relative margin far above rounding, so that a stop
         // proves the exact bound reaches the threshold.
         let stop = threshold + threshold.abs() * 1e-9;
+        let w = self.weights;
         let mut t12 = [0.0f64; 2];
         for c in 0..2 {
-            let (v, done) = self.term12(c, lv[c], bl[c], span, bx, stop - t12[0], terms);
+            if w[c] == 0.0 {
+                continue;
+            }
+            // The term must reach (stop − the other) / w for the weighted sum to stop.
+            let need = (stop - w[0] * t12[0]) / w[c];
+            let (v, done) = self.term12(c, lv[c], bl[c], span, bx, need, terms);
             t12[c] = v;
-            if done || t12[0] + t12[1] >= stop {
-                return t12[0] + t12[1];
+            if done || w[0] * t12[0] + w[1] * t12[1] >= stop {
+                return w[0] * t12[0] + w[1] * t12[1];
             }
         }
         let mut t21 = [0.0f64; 2];
         for c in 0..2 {
-            t21[c] = self.term21(c, lv[c], bl[c], span.delta, bx, scratch, terms);
+            if w[c] != 0.0 {
+                t21[c] = self.term21(c, lv[c], bl[c], span.delta, bx, scratch, terms);
+            }
         }
-        t21[0] + t21[1] + t12[0] + t12[1]
+        w[0] * t21[0] + w[1] * t21[1] + w[0] * t12[0] + w[1] * t12[1]
     }
 
     /// Lower bound of the m2 → m1 term of class `c` (see the type docs, item 1).
@@ -952,12 +996,34 @@ impl BoundContext {
                     && w[2] as i64 + b0 - e >= 0
                     && w[3] as i64 + b1 + e < h1
             });
-            if any_inside {
+            if any_inside || self.count_outside {
                 total += self.penalty;
             }
             return total;
         }
         let pyr = &self.pyr1[c];
+        if self.count_outside {
+            // Every m2 cell counts: a fixed denominator, off-grid cells by the extended
+            // distance (as in item 2).
+            let mut sum = 0.0f64;
+            for (i, (w, &n)) in windows.iter().zip(counts).enumerate() {
+                let e = grow(i);
+                let (x0, x1) = (w[0] as i64 + a0 - e, w[1] as i64 + a1 + e);
+                let (y0, y1) = (w[2] as i64 + b0 - e, w[3] as i64 + b1 + e);
+                let (cx0, cx1) = (x0.clamp(0, w1 - 1), x1.clamp(0, w1 - 1));
+                let (cy0, cy1) = (y0.clamp(0, h1 - 1), y1.clamp(0, h1 - 1));
+                let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
+                if x0 < 0 || y0 < 0 || x1 >= w1 || y1 >= h1 {
+                    // Some cell may land off the grid: it costs at least the gap, and at
+                    // most the outside cap, which may be below the cap inside.
+                    let gapx = (-x1).max(x0 - (w1 - 1)).max(0);
+                    let gapy = (-y1).max(y0 - (h1 - 1)).max(0);
+                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap);
+                }
+                sum += l as f64 * n as f64;
+            }
+            return sum / self.m2.classes[c].count as f64;
+        }
         let (mut sum_a, mut n_a) = (0.0f64, 0u64);
         scratch.clear();
         for (i, (w, &n)) in windows.iter().zip(counts).enumerate() {
@@ -1036,10 +1102,10 @@ impl BoundContext {
                 let (cx0, cx1) = (x0.clamp(0, w2 - 1), x1.clamp(0, w2 - 1));
                 let (cy0, cy1) = (y0.clamp(0, h2 - 1), y1.clamp(0, h2 - 1));
                 let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
-                let gapx = (-x1).max(x0 - (w2 - 1)).max(0);
-                let gapy = (-y1).max(y0 - (h2 - 1)).max(0);
-                if gapx > 0 || gapy > 0 {
-                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.cap);
+                if x0 < 0 || y0 < 0 || x1 >= w2 || y1 >= h2 {
+                    let gapx = (-x1).max(x0 - (w2 - 1)).max(0);
+                    let gapy = (-y1).max(y0 - (h2 - 1)).max(0);
+                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap);
                 }
                 sum += l as f64 * counts[i] as f64;
             }
@@ -1660,52 +1726,59 @@ mod tests {
         for (a, b) in &cases {
             let space = SearchSpace::for_maps(a, b);
             let lat = Lattice::new(&space, a, b);
-            let fast = FastPsi::new(a, b, DistanceKind::Euclidean).unwrap();
-            let ctx = BoundContext::new(a, b, DistanceKind::Euclidean, space.pivot).unwrap();
-            let mut scratch = Vec::new();
-            let mut terms = 0;
-            for _ in 0..60 {
-                let k0 = rng.random_range(0..lat.ntheta);
-                let g = rng.random_range(0..4u32);
-                let k1 = (k0 + (1 << g) - 1).min(lat.ntheta - 1);
-                let kr = k0 + (k1 - k0).div_ceil(2);
-                let delta = (kr - k0).max(k1 - kr) as f64 * lat.dtheta;
-                let (sin, cos) = lat.theta(kr).sin_cos();
-                let s = 1usize << rng.random_range(0..(5 - g.min(2)));
-                let a0 = rng.random_range(0..lat.nx);
-                let b0 = rng.random_range(0..lat.ny);
-                let a1 = (a0 + s - 1).min(lat.nx - 1);
-                let b1 = (b0 + s - 1).min(lat.ny - 1);
-                let mut exact = f64::INFINITY;
-                for k in k0..=k1 {
-                    for ai in a0..=a1 {
-                        for bi in b0..=b1 {
-                            exact = exact.min(fast.evaluate(&lat.pose(k, ai, bi)).psi);
+            for (cap, unknown) in VARIANTS {
+                let fast = FastPsi::build(a, b, DistanceKind::Euclidean, cap, unknown).unwrap();
+                let ctx = BoundContext::of(&fast, space.pivot);
+                let mut scratch = Vec::new();
+                let mut terms = 0;
+                for _ in 0..60 {
+                    let k0 = rng.random_range(0..lat.ntheta);
+                    let g = rng.random_range(0..4u32);
+                    let k1 = (k0 + (1 << g) - 1).min(lat.ntheta - 1);
+                    let kr = k0 + (k1 - k0).div_ceil(2);
+                    let delta = (kr - k0).max(k1 - kr) as f64 * lat.dtheta;
+                    let (sin, cos) = lat.theta(kr).sin_cos();
+                    let s = 1usize << rng.random_range(0..(5 - g.min(2)));
+                    let a0 = rng.random_range(0..lat.nx);
+                    let b0 = rng.random_range(0..lat.ny);
+                    let a1 = (a0 + s - 1).min(lat.nx - 1);
+                    let b1 = (b0 + s - 1).min(lat.ny - 1);
+                    let mut exact = f64::INFINITY;
+                    for k in k0..=k1 {
+                        for ai in a0..=a1 {
+                            for bi in b0..=b1 {
+                                exact = exact.min(fast.evaluate(&lat.pose(k, ai, bi)).psi);
+                            }
                         }
                     }
-                }
-                for bl in [[0, 0], [1, 0], [0, 2], [3, 1]] {
-                    let l0 = ctx.rot_level(&lat, kr, bl[0]);
-                    let l1 = ctx.rot_level(&lat, kr, bl[1]);
-                    let bound = ctx.bound(
-                        [&l0, &l1],
-                        bl,
-                        RotSpan { cos, sin, delta },
-                        [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
-                        f64::INFINITY,
-                        &mut scratch,
-                        &mut terms,
-                    );
-                    assert!(
-                        bound <= exact,
-                        "bound {bound} > ψ {exact}: rotations {k0}..={k1}, box {a0}..={a1} × {b0}..={b1}, blocks {bl:?}"
-                    );
-                    checked += 1;
+                    for bl in [[0, 0], [1, 0], [0, 2], [3, 1]] {
+                        let l0 = ctx.rot_level(&lat, kr, bl[0]);
+                        let l1 = ctx.rot_level(&lat, kr, bl[1]);
+                        let bound = ctx.bound(
+                            [&l0, &l1],
+                            bl,
+                            RotSpan { cos, sin, delta },
+                            [a0 as i64, a1 as i64, b0 as i64, b1 as i64],
+                            f64::INFINITY,
+                            &mut scratch,
+                            &mut terms,
+                        );
+                        assert!(
+                            bound <= exact,
+                            "bound {bound} > ψ {exact}: rotations {k0}..={k1}, box {a0}..={a1} × {b0}..={b1}, blocks {bl:?}"
+                        );
+                        checked += 1;
+                    }
                 }
             }
         }
-        assert_eq!(checked, 5 * 60 * 4);
+        assert_eq!(checked, 5 * VARIANTS.len() * 60 * 4);
     }
+
+    /// ψ variants the bounds must hold for: (cap, unknown cap) — the paper's, truncated,
+    /// overlap-aware.
+    const VARIANTS: [(f32, Option<f32>); 3] =
+        [(f32::INFINITY, None), (4.0, None), (4.0, Some(2.0))];
 
     /// The lattice minimum by a serial scan, for comparison.
     fn brute_force(lat: &Lattice, o: &dyn Objective) -> (f64, (usize, usize, usize)) {
@@ -1741,46 +1814,48 @@ mod tests {
             (23, [0.4, -0.2], -1.2, Some(0.5)),
         ] {
             let (m1, m2, truth) = pair(30, seed, shift, theta);
-            let fast = FastPsi::new(&m1, &m2, DistanceKind::Euclidean).unwrap();
-            let mut space = SearchSpace::for_maps(&m1, &m2);
-            if let Some(r) = theta_range {
-                space.theta = [truth.theta - r, truth.theta + r];
+            for (cap, unknown) in VARIANTS {
+                let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, cap, unknown).unwrap();
+                let mut space = SearchSpace::for_maps(&m1, &m2);
+                if let Some(r) = theta_range {
+                    space.theta = [truth.theta - r, truth.theta + r];
+                }
+                let problem = Problem {
+                    m1: &m1,
+                    m2: &m2,
+                    objective: &fast,
+                };
+                let request = SearchRequest {
+                    space,
+                    budget: 2000,
+                    seed: 0,
+                };
+                let options = BnbOptions {
+                    refine: false,
+                    runner_up: false,
+                    ..BnbOptions::default()
+                };
+                let (r, stats) = search_with(&problem, &request, &options, None);
+                let lat = Lattice::new(&space, &m1, &m2);
+                let (psi, (k, a, b)) = brute_force(&lat, &fast);
+                assert_eq!(r.best.evaluation.psi, psi, "seed {seed}");
+                eprintln!(
+                    "psi found {} psi truth {} {:?}",
+                    psi,
+                    fast.evaluate(&truth).psi,
+                    truth
+                );
+                let bf = lat.pose(k, a, b);
+                eprintln!(
+                    "seed {seed}: lattice {} poses, {} leaves, {} bounds; bb {:?} bf {:?}",
+                    stats.lattice_size,
+                    stats.leaf_evaluations,
+                    stats.bound_evaluations,
+                    r.best.pose,
+                    bf
+                );
+                assert!(stats.leaf_evaluations as u64 * 10 < stats.lattice_size);
             }
-            let problem = Problem {
-                m1: &m1,
-                m2: &m2,
-                objective: &fast,
-            };
-            let request = SearchRequest {
-                space,
-                budget: 2000,
-                seed: 0,
-            };
-            let options = BnbOptions {
-                refine: false,
-                runner_up: false,
-                ..BnbOptions::default()
-            };
-            let (r, stats) = search_with(&problem, &request, &options, None);
-            let lat = Lattice::new(&space, &m1, &m2);
-            let (psi, (k, a, b)) = brute_force(&lat, &fast);
-            assert_eq!(r.best.evaluation.psi, psi, "seed {seed}");
-            eprintln!(
-                "psi found {} psi truth {} {:?}",
-                psi,
-                fast.evaluate(&truth).psi,
-                truth
-            );
-            let bf = lat.pose(k, a, b);
-            eprintln!(
-                "seed {seed}: lattice {} poses, {} leaves, {} bounds; bb {:?} bf {:?}",
-                stats.lattice_size,
-                stats.leaf_evaluations,
-                stats.bound_evaluations,
-                r.best.pose,
-                bf
-            );
-            assert!(stats.leaf_evaluations as u64 * 10 < stats.lattice_size);
         }
     }
 }

@@ -241,6 +241,7 @@ pub mod annealing;
 pub mod branch_and_bound;
 pub mod brute_force;
 pub mod cases;
+pub mod coarse_to_fine;
 pub mod hill_climb;
 pub mod random_walk;
 pub mod scaled;
@@ -276,17 +277,20 @@ pub enum Algorithm {
     BruteForce,
     /// Exact branch-and-bound over a pose lattice, refined below it.
     BranchAndBound,
+    /// Exhaustive on coarsened maps, several candidates refined by windowed branch-and-bound.
+    CoarseToFine,
 }
 
 impl Algorithm {
     /// Every strategy, in the order of the paper's Table 1, then branch-and-bound.
-    pub const ALL: [Algorithm; 6] = [
+    pub const ALL: [Algorithm; 7] = [
         Algorithm::BruteForce,
         Algorithm::HillClimb,
         Algorithm::Annealing,
         Algorithm::RandomWalk,
         Algorithm::AdaptiveWalk,
         Algorithm::BranchAndBound,
+        Algorithm::CoarseToFine,
     ];
 
     /// The command-line name (`adaptive-walk`, …).
@@ -298,12 +302,16 @@ impl Algorithm {
             Algorithm::Annealing => "annealing",
             Algorithm::BruteForce => "brute-force",
             Algorithm::BranchAndBound => "branch-and-bound",
+            Algorithm::CoarseToFine => "coarse-to-fine",
         }
     }
 
     /// Whether runs with different seeds can differ.
     pub fn is_stochastic(self) -> bool {
-        !matches!(self, Algorithm::BruteForce | Algorithm::BranchAndBound)
+        !matches!(
+            self,
+            Algorithm::BruteForce | Algorithm::BranchAndBound | Algorithm::CoarseToFine
+        )
     }
 }
 
@@ -343,6 +351,7 @@ pub fn search(
         Algorithm::Annealing => annealing::search(problem, request, observer),
         Algorithm::BruteForce => brute_force::search(problem, request, observer),
         Algorithm::BranchAndBound => branch_and_bound::search(problem, request, observer),
+        Algorithm::CoarseToFine => coarse_to_fine::search(problem, request, observer),
     }
 }
 
@@ -363,6 +372,8 @@ pub struct StrategyOptions {
     pub adaptive_walk: adaptive_walk::Options,
     /// [`branch_and_bound::BnbOptions`].
     pub branch_and_bound: branch_and_bound::BnbOptions,
+    /// [`coarse_to_fine::Options`].
+    pub coarse_to_fine: coarse_to_fine::Options,
 }
 
 /// Runs `algorithm` on `problem` with its options from `options` ([`search`] with
@@ -392,6 +403,9 @@ pub fn search_with(
         }
         Algorithm::BranchAndBound => {
             branch_and_bound::search_with(problem, request, &options.branch_and_bound, observer).0
+        }
+        Algorithm::CoarseToFine => {
+            coarse_to_fine::search_with(problem, request, &options.coarse_to_fine, observer)
         }
     }
 }

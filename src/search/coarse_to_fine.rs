@@ -1,0 +1,240 @@
+//! Coarse-to-fine search (beyond the paper): exhaustive on coarsened maps, then exact
+//! branch-and-bound in small windows at every finer level, for several candidates at once.
+//!
+//! 1. Both maps are halved ([`branch_and_bound::halved`]: a coarse cell is occupied if any of
+//!    its fine cells is) until each has at most [`Options::coarse_known_cells`] known cells.
+//!    Each level has its own fast ψ: the objective's distance, with its caps (in cells)
+//!    halved with the cells.
+//! 2. At the coarsest level every pose of the branch-and-bound [`Lattice`] (1 coarse cell,
+//!    the rotation step that moves the farthest known cell by at most one coarse cell) is
+//!    evaluated, in parallel: this is brute force on maps small enough for it to be cheap.
+//! 3. The [`Options::candidates`] best poses that are pairwise *far* apart
+//!    ([`Options::far_cells`] coarse cells or [`Options::far_degrees`]) are kept: coarse ψ
+//!    can rank the true mode below a wrong one, but rarely below the tenth.
+//! 4. Level by level, each candidate is refined by exact branch-and-bound over a window
+//!    around it (± [`branch_and_bound::COARSE_WINDOW_CELLS`] coarse cells, ±
+//!    [`branch_and_bound::COARSE_WINDOW_STEPS`] coarse rotation steps); after each level only
+//!    the better half (at least [`Options::finalists`]) goes on. At the finest level the
+//!    caller's objective is used and the winner is refined below the lattice.
+//!
+//! The result is the exact optimum within the final windows, not over the whole space (that
+//! is [`branch_and_bound`]); the runner-up margin is the finest ψ of the best finalist far
+//! from the winner minus the winner's, capped at [`Options::margin_cap`] (reported at the cap
+//! when every finalist converged to the winner). Deterministic: no random choice is made,
+//! and parallel results are collected in lattice order.
+
+use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
+use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use crate::grid::BeliefGrid;
+use crate::metric::{FastPsi, Objective};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Options of the coarse-to-fine search; `Default` gives the documented values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Options {
+    /// Halve the maps until each has at most this many known cells (default 600).
+    pub coarse_known_cells: usize,
+    /// Distinct coarse poses refined (default 16).
+    pub candidates: usize,
+    /// Candidates kept to the finest level, at least (default 3).
+    pub finalists: usize,
+    /// "Far apart" at the coarsest level: candidate centres more than this many coarse cells
+    /// apart … (default 3).
+    pub far_cells: f64,
+    /// … or rotations more than this many degrees apart (default 10).
+    pub far_degrees: f64,
+    /// Margins above this (ψ cells) are reported as this (default 2).
+    pub margin_cap: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            coarse_known_cells: 600,
+            candidates: 16,
+            finalists: 3,
+            far_cells: 3.0,
+            far_degrees: 10.0,
+            margin_cap: 2.0,
+        }
+    }
+}
+
+/// The strategy with its default options. Ignores `request.budget` (the work is set by the
+/// map sizes and the options).
+pub fn search(
+    problem: &Problem,
+    request: &SearchRequest,
+    observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    search_with(problem, request, &Options::default(), observer)
+}
+
+/// The fast ψ of level `level` (maps halved `level` times), from the caller's objective.
+fn level_objective(
+    objective: &dyn Objective,
+    a: &BeliefGrid,
+    b: &BeliefGrid,
+    level: u8,
+) -> FastPsi {
+    let scale = 0.5f32.powi(level as i32);
+    match objective.as_fast_psi() {
+        Some(f) => FastPsi::build(
+            a,
+            b,
+            f.kind(),
+            f.cap() * scale,
+            f.unknown_cap().map(|u| u * scale),
+        )
+        .map(|p| p.with_class_weights(f.class_weights())),
+        None => FastPsi::new(a, b, crate::metric::DistanceKind::Euclidean),
+    }
+    .expect("the pair was checked by the caller")
+}
+
+/// A candidate on its way down the levels: its pose, the rotation step it was found at,
+/// and its ψ at that level.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    best: Scored,
+    step: f64,
+}
+
+/// The strategy with explicit options.
+///
+/// # Panics
+/// If the maps cannot be compared (callers check the pair first, as every objective does).
+pub fn search_with(
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &Options,
+    mut observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    let levels = levels_for(problem.m1, problem.m2, options.coarse_known_cells);
+    if levels == 0 {
+        return branch_and_bound::search(problem, request, observer);
+    }
+    let mut pyramid = vec![(problem.m1.clone(), problem.m2.clone())];
+    for _ in 0..levels {
+        let (a, b) = pyramid.last().expect("non-empty");
+        let next = (halved(a), halved(b));
+        pyramid.push(next);
+    }
+    // Step 2: every coarse lattice pose.
+    let (a, b) = &pyramid[levels as usize];
+    let coarse = level_objective(problem.objective, a, b, levels);
+    let space = SearchSpace {
+        resolution: a.resolution(),
+        ..request.space
+    };
+    let lattice = Lattice::new(&space, a, b);
+    let mut scored: Vec<(f64, usize, usize, usize)> = (0..lattice.ntheta)
+        .into_par_iter()
+        .flat_map_iter(|k| {
+            let (lattice, coarse) = (&lattice, &coarse);
+            (0..lattice.nx).flat_map(move |i| {
+                (0..lattice.ny).map(move |j| (coarse.psi_only(&lattice.pose(k, i, j)), k, i, j))
+            })
+        })
+        .collect();
+    let mut used = scored.len();
+    scored.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // Step 3: the best distinct modes.
+    let far = |p: &super::Pose2, q: &super::Pose2| {
+        let (cp, cq) = (space.candidate(p), space.candidate(q));
+        (cp[0] - cq[0]).hypot(cp[1] - cq[1]) > options.far_cells * space.resolution
+            || p.rotation_distance(q) > options.far_degrees.to_radians()
+    };
+    let mut candidates: Vec<Candidate> = Vec::new();
+    for &(_, k, i, j) in &scored {
+        let pose = lattice.pose(k, i, j);
+        if candidates.iter().all(|c| far(&c.best.pose, &pose)) {
+            candidates.push(Candidate {
+                best: Scored {
+                    pose,
+                    evaluation: coarse.evaluate(&pose),
+                },
+                step: lattice.dtheta,
+            });
+            if candidates.len() >= options.candidates.max(1) {
+                break;
+            }
+        }
+    }
+    drop(scored);
+    // Step 4: down the levels.
+    let window_options = BnbOptions {
+        refine: false,
+        runner_up: false,
+        ..BnbOptions::default()
+    };
+    let mut trace = Vec::new();
+    let mut found_at = used;
+    for level in (0..levels as usize).rev() {
+        let (a, b) = &pyramid[level];
+        let own;
+        let objective: &dyn Objective = if level == 0 {
+            problem.objective
+        } else {
+            own = level_objective(problem.objective, a, b, level as u8);
+            &own
+        };
+        let sub = Problem {
+            m1: a,
+            m2: b,
+            objective,
+        };
+        let o = BnbOptions {
+            refine: level == 0,
+            ..window_options
+        };
+        let mut next = Vec::with_capacity(candidates.len());
+        for c in &candidates {
+            let space = branch_and_bound::window(
+                request.space,
+                a.resolution(),
+                Some((c.best.pose, c.step)),
+            );
+            let obs: Option<&mut dyn SearchObserver> = match observer {
+                Some(ref mut o) if level == 0 => Some(&mut **o),
+                _ => None,
+            };
+            let (r, st) =
+                branch_and_bound::search_with(&sub, &SearchRequest { space, ..*request }, &o, obs);
+            if level == 0 {
+                let best_so_far = trace.last().map_or(f64::INFINITY, |t: &(usize, f64)| t.1);
+                if r.best.evaluation.psi < best_so_far {
+                    found_at = used + r.found_at;
+                    trace.push((found_at, r.best.evaluation.psi));
+                }
+            }
+            used += r.evaluations;
+            next.push(Candidate {
+                best: r.best,
+                step: st.rotation_step,
+            });
+        }
+        next.sort_by(|x, y| x.best.evaluation.psi.total_cmp(&y.best.evaluation.psi));
+        if level > 0 {
+            let keep = (next.len() / 2).max(options.finalists).min(next.len());
+            next.truncate(keep);
+        }
+        candidates = next;
+    }
+    let win = candidates[0].best;
+    let margin = candidates[1..]
+        .iter()
+        .filter(|c| far(&c.best.pose, &win.pose))
+        .map(|c| c.best.evaluation.psi - win.evaluation.psi)
+        .fold(options.margin_cap, f64::min)
+        .max(0.0);
+    SearchResult {
+        best: win,
+        evaluations: used,
+        found_at,
+        trace,
+        runner_up_margin: Some(margin),
+    }
+}
