@@ -43,7 +43,7 @@ enum Command {
 struct RunArgs {
     /// Scenario file (schema in scenarios/README.md); default: the built-in scenario.
     scenario: Option<PathBuf>,
-    /// Search strategy (default: the scenario's [merge] algo, else branch-and-bound).
+    /// Search strategy (default: the scenario's [merge] algo, else adaptive-walk).
     #[arg(long, value_enum)]
     algo: Option<Algorithm>,
     /// Override the scenario's seed (simulation and search).
