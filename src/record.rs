@@ -248,6 +248,15 @@ impl Recorder {
         MergeRecorder { recorder: self }
     }
 
+    /// Abandons the recording (e.g. when the job it records failed): closes it and removes
+    /// its temporary file, so that nothing is left at the final path or beside it.
+    pub fn discard(self) {
+        let _ = self.rec.flush_blocking();
+        let Recorder { rec, tmp, .. } = self;
+        drop(rec);
+        let _ = std::fs::remove_file(&tmp);
+    }
+
     /// Flushes and closes the recording, then moves it to its final path.
     pub fn finish(self) -> Result<PathBuf, RecordError> {
         self.rec.flush_blocking().map_err(|e| self.err(e))?;
