@@ -1,14 +1,18 @@
 //! The `mapmerge` command line: parses arguments and calls the library.
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 use mapmerge::bench;
 use mapmerge::geometry::Pose2;
-use mapmerge::grid::ros;
+use mapmerge::grid::png::{PALETTE, overlay_image, save_overlay_png, save_png};
+use mapmerge::grid::{BeliefGrid, ros};
+use mapmerge::io::ensure_not_input;
+use mapmerge::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
 use mapmerge::metric::{self, DistanceKind};
+use mapmerge::record::{RecordError, Recorder};
 use mapmerge::search::Algorithm;
 use mapmerge::sim::{SimulateOptions, run_simulate};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Merge partial occupancy-grid maps whose relative pose is unknown (Birk & Carpin,
@@ -28,6 +32,9 @@ enum Command {
     Psi(PsiArgs),
     /// Run a simulated rescue-arena scenario; write the robots' maps and the ground truth.
     Simulate(SimulateArgs),
+    /// Merge ROS maps whose relative poses are unknown into the first map's frame: find each
+    /// map's pose, accept or decline it, write the merged map.
+    Merge(MergeArgs),
     /// The main job: simulate a scenario (default: the built-in Fig. 6 case), merge the
     /// partial maps, score every recovered pose against the truth.
     Run(RunArgs),
@@ -37,6 +44,39 @@ enum Command {
     /// Turn real maps into benchmark cases: each run against a moved copy of itself and of the
     /// other runs, the move being the truth (one directory per case, read by `bench`).
     Cases(CasesArgs),
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The maps (ROS map_server YAML files), at least two. The first is the reference: every
+    /// pose is given in its frame, and the merged map is drawn in it.
+    #[arg(required = true, value_name = "MAP.yaml")]
+    maps: Vec<PathBuf>,
+    /// Search strategy.
+    #[arg(long, value_enum, default_value_t = mapmerge::merge::DEFAULT_ALGORITHM)]
+    algo: Algorithm,
+    /// ψ evaluations per pairwise search (brute-force and branch-and-bound ignore it: they
+    /// search their whole lattice).
+    #[arg(long, default_value_t = MergeOptions::default().budget as u64,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    budget: u64,
+    /// Seed of the stochastic strategies.
+    #[arg(long, default_value_t = MergeOptions::default().seed)]
+    seed: u64,
+    /// Write the merged map here as a ROS map: this YAML and the image `<stem>.pgm` beside it.
+    #[arg(long, value_name = "MERGED.yaml")]
+    out: Option<PathBuf>,
+    /// Write the merged map here as a PNG, and beside it `<stem>.overlay.png`: the merged
+    /// input maps placed by their found poses, each in its colour (map 0 red, then blue,
+    /// green, orange, purple, … for the next accepted maps in input order).
+    #[arg(long, value_name = "MERGED.png")]
+    png: Option<PathBuf>,
+    /// Write a rerun recording of the searches and the result here (view it with `rerun FILE`).
+    #[arg(long, value_name = "FILE.rrd")]
+    rrd: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -179,6 +219,7 @@ fn main() -> ExitCode {
         Command::Info(a) => info(a),
         Command::Psi(a) => psi(a),
         Command::Simulate(a) => simulate(a),
+        Command::Merge(a) => merge(a),
         Command::Run(a) => return run(a),
         Command::Bench(a) => bench(a),
         Command::Cases(a) => cases(a),
@@ -384,4 +425,348 @@ fn run(args: RunArgs) -> ExitCode {
     } else {
         ExitCode::SUCCESS
     }
+}
+
+/// Names of the overlay colours of [`PALETTE`], in order.
+const COLOUR_NAMES: [&str; 8] = [
+    "red", "blue", "green", "orange", "purple", "brown", "pink", "teal",
+];
+const _: () = assert!(COLOUR_NAMES.len() == PALETTE.len());
+
+/// The overlay PNG written beside `--png FILE`: `<stem>.overlay.png`.
+fn overlay_path_for(png: &Path) -> PathBuf {
+    png.with_extension("overlay.png")
+}
+
+/// Fails unless `path` can be created: its directory exists and takes a new file (checked
+/// by creating and removing a temporary file there), so that a long merge does not end in
+/// an unwritable output.
+fn check_writable(path: &Path) -> Result<(), String> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if path.is_dir() {
+        return Err(format!(
+            "cannot write {}: it is a directory",
+            path.display()
+        ));
+    }
+    if path.file_name().is_none() {
+        return Err(format!(
+            "cannot write {}: it is not a file name",
+            path.display()
+        ));
+    }
+    if !dir.is_dir() {
+        return Err(format!(
+            "cannot write {}: directory {} does not exist",
+            path.display(),
+            dir.display()
+        ));
+    }
+    tempfile::Builder::new()
+        .prefix(".mapmerge-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|e| {
+            format!(
+                "cannot write {}: directory {} is not writable ({e})",
+                path.display(),
+                dir.display()
+            )
+        })
+}
+
+/// The same file, as far as can be told before it exists.
+fn same_file(a: &Path, b: &Path) -> bool {
+    let canon = |p: &Path| -> PathBuf {
+        if let Ok(c) = std::fs::canonicalize(p) {
+            return c;
+        }
+        match (p.parent(), p.file_name()) {
+            (Some(d), Some(n)) => {
+                let d = if d.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    d
+                };
+                std::fs::canonicalize(d).map_or_else(|_| p.to_path_buf(), |d| d.join(n))
+            }
+            _ => p.to_path_buf(),
+        }
+    };
+    canon(a) == canon(b)
+}
+
+fn merge(args: MergeArgs) -> CliResult {
+    if args.maps.len() < 2 {
+        let given: Vec<String> = args.maps.iter().map(|p| p.display().to_string()).collect();
+        // A usage error, as clap reports them (exit code 2), with `merge`'s usage line.
+        let mut cli = Cli::command();
+        cli.build();
+        cli.find_subcommand_mut("merge")
+            .expect("the merge subcommand")
+            .error(
+                clap::error::ErrorKind::TooFewValues,
+                format!(
+                    "`mapmerge merge` needs at least two maps, got {} ({})",
+                    given.len(),
+                    given.join(", ")
+                ),
+            )
+            .exit();
+    }
+
+    // Inputs: every YAML and the image it names; each load error names its file.
+    let mut maps: Vec<BeliefGrid> = Vec::with_capacity(args.maps.len());
+    let mut inputs: Vec<PathBuf> = Vec::new();
+    for path in &args.maps {
+        maps.push(ros::load_map(path)?);
+        inputs.push(path.clone());
+        inputs.push(ros::read_map_yaml(path)?.image);
+    }
+    for (path, m) in args.maps.iter().zip(&maps) {
+        let (r0, r) = (maps[0].resolution(), m.resolution());
+        if ((r - r0) / r0).abs() > 1e-9 {
+            return Err(format!(
+                "{}: resolution {r} m/cell differs from {} m/cell of the first map {}; \
+                 resample one first",
+                path.display(),
+                r0,
+                args.maps[0].display()
+            )
+            .into());
+        }
+        if m.counts().known() == 0 {
+            return Err(format!(
+                "{}: the map has no free and no occupied cell, nothing to match",
+                path.display()
+            )
+            .into());
+        }
+    }
+
+    // Outputs: checked before the search, so that a bad path fails at once.
+    let mut outputs: Vec<(&str, PathBuf)> = Vec::new();
+    if let Some(out) = &args.out {
+        outputs.push(("--out", out.clone()));
+        outputs.push(("--out (its image)", ros::image_path_for(out)));
+    }
+    if let Some(png) = &args.png {
+        outputs.push(("--png", png.clone()));
+        outputs.push(("--png (its overlay)", overlay_path_for(png)));
+    }
+    if let Some(rrd) = &args.rrd {
+        outputs.push(("--rrd", rrd.clone()));
+    }
+    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    for (k, (flag, path)) in outputs.iter().enumerate() {
+        ensure_not_input(path, &input_refs).map_err(|e| format!("{flag}: {e}"))?;
+        if let Some((other, _)) = outputs[..k].iter().find(|(_, p)| same_file(p, path)) {
+            return Err(format!(
+                "{flag} and {other} both name {}: give them different files",
+                path.display()
+            )
+            .into());
+        }
+        check_writable(path).map_err(|e| format!("{flag}: {e}"))?;
+    }
+
+    let options = MergeOptions {
+        algorithm: args.algo,
+        budget: args.budget as usize,
+        seed: args.seed,
+        ..MergeOptions::default()
+    };
+    let recorder = args.rrd.as_deref().map(Recorder::create).transpose()?;
+    let result = merge_and_write(&args, &maps, &options, recorder.as_ref());
+    let (outcome, written) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(r) = recorder {
+                r.discard();
+            }
+            return Err(e);
+        }
+    };
+    let mut written = written;
+    if let Some(r) = recorder {
+        if let Err(e) = record_merge(&r, &args, &maps, &outcome) {
+            r.discard();
+            return Err(e.into());
+        }
+        written.push(r.finish()?);
+    }
+
+    let declined: Vec<usize> = (0..maps.len())
+        .filter(|&k| !outcome.maps[k].accepted)
+        .collect();
+    if args.json {
+        println!("{}", merge_json(&args, &outcome, &written));
+        for &k in &declined {
+            eprintln!(
+                "mapmerge: map {k} ({}) was declined and not merged: {}",
+                args.maps[k].display(),
+                outcome.maps[k].reason
+            );
+        }
+    } else {
+        print!("{}", merge_summary(&args, &outcome));
+        for f in &written {
+            eprintln!("wrote {}", f.display());
+        }
+    }
+    Ok(())
+}
+
+/// Runs the merge and writes `--out` and `--png`; returns the outcome and the files written.
+fn merge_and_write(
+    args: &MergeArgs,
+    maps: &[BeliefGrid],
+    options: &MergeOptions,
+    recorder: Option<&Recorder>,
+) -> Result<(MergeOutcome, Vec<PathBuf>), Box<dyn std::error::Error>> {
+    let outcome = match recorder {
+        Some(r) => merge_maps(maps, options, Some(&mut r.merge_observer())),
+        None => merge_maps(maps, options, None),
+    }
+    .map_err(|e| match e {
+        MergeError::Map { index, source } => format!("{}: {source}", args.maps[index].display()),
+        other => format!("merging: {other}"),
+    })?;
+    let mut written = Vec::new();
+    if let Some(out) = &args.out {
+        ros::save_map(&outcome.merged, out)?;
+        written.push(ros::image_path_for(out));
+        written.push(out.clone());
+    }
+    if let Some(png) = &args.png {
+        save_png(&outcome.merged, png)?;
+        written.push(png.clone());
+        let overlay = overlay_path_for(png);
+        save_overlay_png(&merged_layers(maps, &outcome), &overlay)?;
+        written.push(overlay);
+    }
+    Ok((outcome, written))
+}
+
+/// The accepted maps and their found poses, in input order (map 0 first).
+fn merged_layers<'a>(
+    maps: &'a [BeliefGrid],
+    outcome: &MergeOutcome,
+) -> Vec<(&'a BeliefGrid, Pose2)> {
+    maps.iter()
+        .zip(&outcome.maps)
+        .filter(|(_, m)| m.accepted)
+        .map(|(g, m)| (g, m.transform))
+        .collect()
+}
+
+/// Logs the result into the recording: the merged map (in map 0's frame), the overlay of the
+/// merged inputs, the found poses and the text summary.
+fn record_merge(
+    r: &Recorder,
+    args: &MergeArgs,
+    maps: &[BeliefGrid],
+    outcome: &MergeOutcome,
+) -> Result<(), RecordError> {
+    r.log_grid("result/merged", &outcome.merged, &Pose2::IDENTITY)?;
+    if let Ok(img) = overlay_image(&merged_layers(maps, outcome)) {
+        r.log_image("result/overlay", &img)?;
+    }
+    for (k, m) in outcome.maps.iter().enumerate() {
+        let state = if m.accepted { "found" } else { "declined" };
+        r.log_poses(
+            &format!("result/poses/map{k}"),
+            &[(m.transform, format!("map{k} {state}"))],
+            k,
+        )?;
+    }
+    r.log_markdown(
+        "result/summary",
+        &format!(
+            "# mapmerge merge\n\n```text\n{}```\n",
+            merge_summary(args, outcome)
+        ),
+    )
+}
+
+/// The `--json` object (see the README).
+fn merge_json(args: &MergeArgs, outcome: &MergeOutcome, written: &[PathBuf]) -> serde_json::Value {
+    let pose = |p: &Pose2| serde_json::json!({"x": p.x, "y": p.y, "theta": p.theta});
+    let m = &outcome.maps;
+    serde_json::json!({
+        "algorithm": args.algo.name(),
+        "maps": args.maps.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
+        "transforms": m.iter().map(|o| pose(&o.transform)).collect::<Vec<_>>(),
+        "accepted": m.iter().map(|o| o.accepted).collect::<Vec<_>>(),
+        "acceptance": m.iter().map(|o| o.omega).collect::<Vec<_>>(),
+        "psi": m.iter().map(|o| o.psi).collect::<Vec<_>>(),
+        "evaluations": outcome.evaluations,
+        "seconds": outcome.seconds,
+        "overlap": m.iter().map(|o| o.overlap).collect::<Vec<_>>(),
+        "matched_to": m.iter().map(|o| o.matched_to).collect::<Vec<_>>(),
+        "reasons": m.iter().map(|o| o.reason.as_str()).collect::<Vec<_>>(),
+        "order": outcome.order,
+        "budget": args.budget,
+        "seed": args.seed,
+        "written": written.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
+    })
+}
+
+/// The text report: one line per map, then what was declined.
+fn merge_summary(args: &MergeArgs, outcome: &MergeOutcome) -> String {
+    let n = outcome.maps.len();
+    let mut s = format!(
+        "{n} maps, {} (budget {}, seed {}): {} ψ evaluations in {:.2} s\n",
+        args.algo, args.budget, args.seed, outcome.evaluations, outcome.seconds
+    );
+    let mut colour = 0;
+    for (k, m) in outcome.maps.iter().enumerate() {
+        let file = args.maps[k].display();
+        let t = &m.transform;
+        let shade = if m.accepted {
+            colour += 1;
+            format!(
+                ", {} in the overlay",
+                COLOUR_NAMES[(colour - 1) % COLOUR_NAMES.len()]
+            )
+        } else {
+            String::new()
+        };
+        if k == 0 {
+            s += &format!("map 0 {file}: the reference frame{shade}\n");
+            continue;
+        }
+        let pose = format!(
+            "x = {:.3} m, y = {:.3} m, θ = {:.2}° ({:.4} rad)",
+            t.x,
+            t.y,
+            t.theta.to_degrees(),
+            t.theta
+        );
+        if m.accepted {
+            let via = m
+                .matched_to
+                .map_or(String::new(), |j| format!(" via map {j}"));
+            s += &format!(
+                "map {k} {file}: merged at {pose}{via}{shade}; ψ {:.3}; {}\n",
+                m.psi, m.reason
+            );
+        } else {
+            s += &format!(
+                "map {k} {file}: DECLINED, not merged (best guess {pose}): {}\n",
+                m.reason
+            );
+        }
+    }
+    let declined = outcome.maps.iter().filter(|m| !m.accepted).count();
+    if declined > 0 {
+        s += &format!("{declined} of {n} maps declined, left out of the merged map\n");
+    } else {
+        s += &format!("all {n} maps merged\n");
+    }
+    s
 }
