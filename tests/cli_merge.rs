@@ -1,0 +1,553 @@
+//! `mapmerge merge` as a user calls it: a map and a moved copy of it are merged at the known
+//! pose (reported in the maps' own ROS frames, whatever unknown border they carry), maps that
+//! share nothing are declined and not fused, the output files are written and load back, and
+//! bad arguments fail with a message naming the file, writing nothing.
+//!
+//! The real-map test uses `../shared/data/real/carpin` (or the directory `MAPMERGE_REAL_MAPS`
+//! names, e.g. from a git worktree) and skips with a message when it is absent. The success
+//! rates over seeds are an `#[ignore]`d measurement:
+//! `cargo test --test cli_merge -- --ignored --nocapture`.
+
+use mapmerge::geometry::Pose2;
+use mapmerge::grid::{BeliefGrid, CellClass, ros};
+use mapmerge::merge::fuse;
+use mapmerge::synthetic::{moved_copy, padded, rooms};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mapmerge() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mapmerge"))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs `mapmerge merge ARGS --json`, expects success and one JSON object on stdout.
+fn merge_json(args: &[&Path], extra: &[&str]) -> Value {
+    let o = mapmerge()
+        .arg("merge")
+        .args(args)
+        .args(extra)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "stdout is not one JSON object ({e}): {}",
+            String::from_utf8_lossy(&o.stdout)
+        )
+    })
+}
+
+/// The pose rotating the plane by `theta` about `centre`, then shifting it by `shift` metres.
+fn rotation_about(centre: [f64; 2], theta: f64, shift: [f64; 2]) -> Pose2 {
+    let r = Pose2::new(0.0, 0.0, theta).rotate(centre);
+    Pose2::new(
+        centre[0] - r[0] + shift[0],
+        centre[1] - r[1] + shift[1],
+        theta,
+    )
+}
+
+/// The centre of the box of `grid`'s known cells, metres.
+fn known_centre(grid: &BeliefGrid) -> [f64; 2] {
+    let (i0, j0, i1, j1) = grid.known_bounds().unwrap();
+    let a = grid.cell_center(i0, j0);
+    let b = grid.cell_center(i1, j1);
+    [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0]
+}
+
+/// `grid` seen from a frame whose pose in `grid`'s frame is `truth`, cropped to its known
+/// cells and then given a border of `border` unknown cells (all in the same frame), so the
+/// pose of the result in `grid` is `truth` and its ROS origin is some odd number.
+fn moved(grid: &BeliefGrid, truth: &Pose2, border: usize) -> BeliefGrid {
+    let margin = grid.width().max(grid.height()) / 2 + 10;
+    let copy = moved_copy(&padded(grid, margin), truth)
+        .crop_to_known(0)
+        .unwrap();
+    padded(&copy, border)
+}
+
+fn save(dir: &Path, name: &str, grid: &BeliefGrid) -> PathBuf {
+    let p = dir.join(format!("{name}.yaml"));
+    ros::save_map(grid, &p).unwrap();
+    p
+}
+
+fn pose_of(v: &Value) -> Pose2 {
+    let f = |k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("transform key {k} in {v}"))
+    };
+    Pose2::new(f("x"), f("y"), f("theta"))
+}
+
+/// Checks `found` against `truth` for a moved map `m2`: the translations, and the positions
+/// the two poses give the centre of `m2`'s known cells, within `cells` cells of `m2`; the
+/// rotations within `degrees`.
+fn assert_near(found: &Pose2, truth: &Pose2, m2: &BeliefGrid, cells: f64, degrees: f64) {
+    let res = m2.resolution();
+    let c = known_centre(m2);
+    let (a, b) = (found.apply(c), truth.apply(c));
+    let centre_err = (a[0] - b[0]).hypot(a[1] - b[1]) / res;
+    let origin_err = found.translation_distance(truth) / res;
+    let rot_err = found.rotation_distance(truth).to_degrees();
+    assert!(
+        centre_err <= cells && origin_err <= cells && rot_err <= degrees,
+        "found {found:?}, truth {truth:?}: centre off by {centre_err:.2} cells, \
+         translation by {origin_err:.2} cells, rotation by {rot_err:.3}°"
+    );
+}
+
+const KEYS: [&str; 8] = [
+    "algorithm",
+    "maps",
+    "transforms",
+    "accepted",
+    "acceptance",
+    "psi",
+    "evaluations",
+    "seconds",
+];
+
+/// The listed keys are there with the right types, one entry per map; map 0 is the identity.
+fn check_shape(v: &Value, maps: &[&Path]) {
+    for k in KEYS {
+        assert!(v.get(k).is_some(), "key {k} missing from {v}");
+    }
+    assert!(v["algorithm"].is_string());
+    let listed: Vec<&str> = v["maps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    let given: Vec<String> = maps.iter().map(|p| p.display().to_string()).collect();
+    assert_eq!(listed, given);
+    for k in ["transforms", "accepted", "acceptance", "psi"] {
+        assert_eq!(v[k].as_array().unwrap().len(), maps.len(), "{k}");
+    }
+    for t in v["transforms"].as_array().unwrap() {
+        let keys: Vec<&String> = t.as_object().unwrap().keys().collect();
+        assert_eq!(keys.len(), 3, "{t}");
+        pose_of(t);
+    }
+    assert_eq!(pose_of(&v["transforms"][0]), Pose2::IDENTITY);
+    assert_eq!(v["accepted"][0], true);
+    assert!(v["evaluations"].as_u64().unwrap() > 0);
+    assert!(v["seconds"].as_f64().unwrap() >= 0.0);
+    for k in ["acceptance", "psi"] {
+        assert!(v[k].as_array().unwrap().iter().all(Value::is_f64), "{k}");
+    }
+    assert!(
+        v["accepted"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(Value::is_boolean)
+    );
+}
+
+#[test]
+fn moved_copy_is_found_in_the_original_frames_and_outputs_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = rooms(120, 90, 0.05, 7);
+    // Map 0 with an unknown border (origin (-0.6, -0.6)); map 1 a copy seen from a frame
+    // turned by 30° and shifted, cropped and then bordered again: merge_maps crops both, the
+    // pose must still be the one between the files' frames.
+    let m1 = padded(&world, 12);
+    let truth = rotation_about(known_centre(&world), 30f64.to_radians(), [0.45, -0.3]);
+    let m2 = moved(&world, &truth, 9);
+    let a = save(dir.path(), "a", &m1);
+    let b = save(dir.path(), "b", &m2);
+    assert!(ros::load_map(&b).unwrap().origin() != [0.0, 0.0]);
+
+    let out = dir.path().join("merged.yaml");
+    let png = dir.path().join("merged.png");
+    let rrd = dir.path().join("merge.rrd");
+    let v = merge_json(
+        &[&a, &b],
+        &[
+            "--budget",
+            "6000",
+            "--out",
+            out.to_str().unwrap(),
+            "--png",
+            png.to_str().unwrap(),
+            "--rrd",
+            rrd.to_str().unwrap(),
+        ],
+    );
+    // (At --budget 6000 the default strategy recovers this pose on 20 of 20 seeds, at the
+    // default 2000 on 18: see `success_rates_of_the_default_strategy`.)
+    check_shape(&v, &[&a, &b]);
+    assert_eq!(v["algorithm"], "adaptive-walk");
+    assert_eq!(v["accepted"], serde_json::json!([true, true]), "{v}");
+    assert_near(&pose_of(&v["transforms"][1]), &truth, &m2, 2.0, 1.0);
+    assert!(v["acceptance"][1].as_f64().unwrap() >= 0.95, "{v}");
+
+    // The merged map loads back, in map 0's frame: its cells line up with map 0's.
+    let merged = ros::load_map(&out).unwrap();
+    assert!(ros::image_path_for(&out).is_file());
+    assert_eq!(merged.resolution(), m1.resolution());
+    let shift = [
+        (m1.origin()[0] - merged.origin()[0]) / m1.resolution(),
+        (m1.origin()[1] - merged.origin()[1]) / m1.resolution(),
+    ];
+    assert!(
+        shift.iter().all(|s| (s - s.round()).abs() < 1e-6),
+        "{shift:?}"
+    );
+    // Where map 0 knows a cell, the merged map mostly agrees (disagreeing beliefs cancel).
+    let (mut known, mut same) = (0, 0);
+    for j in 0..m1.height() {
+        for i in 0..m1.width() {
+            if m1.class(i, j) != CellClass::Unknown {
+                known += 1;
+                let (a, b) = merged.cell_at(m1.cell_center(i, j)).unwrap();
+                same += usize::from(merged.class(a, b) == m1.class(i, j));
+            }
+        }
+    }
+    assert!(same as f64 >= 0.95 * known as f64, "{same} of {known}");
+    for f in [&png, &dir.path().join("merged.overlay.png"), &rrd] {
+        assert!(f.is_file(), "{} missing", f.display());
+    }
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names
+            .iter()
+            .all(|n| !n.ends_with(".partial") && !n.ends_with(".tmp")),
+        "{names:?}"
+    );
+    verify_with_rerun_cli(&rrd);
+}
+
+/// Runs `rerun rrd verify` when the rerun CLI is installed; skips with a message otherwise.
+fn verify_with_rerun_cli(rrd: &Path) {
+    match Command::new("rerun")
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+    {
+        Ok(o) => {
+            let said = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+            assert!(
+                o.status.success() && said.contains("1 file verified without error"),
+                "{said}"
+            );
+        }
+        Err(_) => eprintln!("skipping `rerun rrd verify`: the rerun CLI is not installed"),
+    }
+}
+
+#[test]
+fn maps_that_share_nothing_are_declined_and_not_fused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = save(dir.path(), "a", &rooms(90, 70, 0.05, 11));
+    let b = save(dir.path(), "b", &rooms(80, 100, 0.05, 12));
+    let out = dir.path().join("merged.yaml");
+    let o = mapmerge()
+        .arg("merge")
+        .arg(&a)
+        .arg(&b)
+        .args(["--budget", "1000", "--algo", "adaptive-walk", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("DECLINED")
+            && text.contains("b.yaml")
+            && text.contains("1 of 2 maps declined"),
+        "{text}"
+    );
+    // The merged map is map 0 alone, cell for cell, in its frame.
+    let merged = ros::load_map(&out).unwrap();
+    let first = ros::load_map(&a).unwrap();
+    assert_eq!(merged, first);
+
+    let v = merge_json(&[&a, &b], &["--budget", "1000"]);
+    check_shape(&v, &[&a, &b]);
+    assert_eq!(v["accepted"], serde_json::json!([true, false]), "{v}");
+    let reason = v["reasons"][1].as_str().unwrap();
+    assert!(reason.contains("declined"), "{reason}");
+}
+
+#[test]
+fn of_three_maps_the_unrelated_one_is_declined_and_the_others_fused() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = rooms(100, 80, 0.05, 21);
+    let truth = rotation_about(known_centre(&world), -50f64.to_radians(), [0.3, 0.2]);
+    let m2 = moved(&world, &truth, 0);
+    let a = save(dir.path(), "a", &world);
+    let c = save(dir.path(), "c", &rooms(70, 90, 0.05, 22));
+    let b = save(dir.path(), "b", &m2);
+    let out = dir.path().join("merged.yaml");
+    let v = merge_json(
+        &[&a, &c, &b],
+        &["--budget", "6000", "--out", out.to_str().unwrap()],
+    );
+    check_shape(&v, &[&a, &c, &b]);
+    assert_eq!(v["accepted"], serde_json::json!([true, false, true]), "{v}");
+    assert_eq!(v["order"], serde_json::json!([0, 2]), "{v}");
+    assert_eq!(v["matched_to"][2], 0);
+    assert!(
+        v["reasons"][1].as_str().unwrap().contains("declined"),
+        "{v}"
+    );
+    assert_near(&pose_of(&v["transforms"][2]), &truth, &m2, 2.0, 1.0);
+    // The merged map is maps 0 and 2 fused at the reported pose, without map 1.
+    let merged = ros::load_map(&out).unwrap();
+    let (g0, g2) = (ros::load_map(&a).unwrap(), ros::load_map(&b).unwrap());
+    let expected = fuse(&[(&g0, Pose2::IDENTITY), (&g2, pose_of(&v["transforms"][2]))]).unwrap();
+    assert!(
+        merged == expected.classified(),
+        "the merged map is not maps 0 and 2 fused"
+    );
+}
+
+#[test]
+fn bad_arguments_fail_cleanly_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let world = rooms(60, 50, 0.05, 3);
+    let a = save(d, "a", &world);
+    let b = save(d, "b", &world);
+    let listing = || {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        v.sort();
+        v
+    };
+    let before = listing();
+    let bytes = |p: &Path| std::fs::read(p).unwrap();
+    let (a_yaml, a_pgm) = (bytes(&a), bytes(&ros::image_path_for(&a)));
+    let run = |args: &[&std::ffi::OsStr]| mapmerge().arg("merge").args(args).output().unwrap();
+
+    // Fewer than two maps: a usage error.
+    let o = run(&[a.as_os_str()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("at least two maps"), "{}", stderr(&o));
+    let o = mapmerge().arg("merge").output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+
+    // A missing file, a malformed YAML, another resolution: named.
+    let missing = d.join("nope.yaml");
+    let o = run(&[a.as_os_str(), missing.as_os_str()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("nope.yaml"), "{}", stderr(&o));
+    let bad = d.join("bad.yaml");
+    std::fs::write(&bad, "image: a.pgm\nresolution: [1, 2\n").unwrap();
+    let o = run(&[a.as_os_str(), bad.as_os_str()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("bad.yaml"), "{}", stderr(&o));
+    let coarse = d.join("coarse.yaml");
+    std::fs::write(
+        &coarse,
+        "image: a.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+    let o = run(&[a.as_os_str(), coarse.as_os_str()]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("coarse.yaml") && err.contains("resolution"),
+        "{err}"
+    );
+    std::fs::remove_file(&bad).unwrap();
+    std::fs::remove_file(&coarse).unwrap();
+
+    // An output that is an input (the YAML, or the image an --out would write) is refused.
+    // (b.yml would put its image on b.pgm, an input.)
+    for out in [&a, &b, &d.join("./a.yaml"), &d.join("b.yml")] {
+        let o = run(&[
+            a.as_os_str(),
+            b.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert_eq!(o.status.code(), Some(1));
+        assert!(
+            stderr(&o).contains("is one of the inputs"),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--png".as_ref(),
+        ros::image_path_for(&b).as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("b.pgm"), "{}", stderr(&o));
+    // Two outputs on one file.
+    let same = d.join("x.yaml");
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--out".as_ref(),
+        same.as_os_str(),
+        "--rrd".as_ref(),
+        same.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("both name"), "{}", stderr(&o));
+
+    // An output directory that does not exist.
+    let nowhere = d.join("no/such/dir/merged.yaml");
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--out".as_ref(),
+        nowhere.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("does not exist"), "{}", stderr(&o));
+
+    // An unknown strategy and a zero budget: usage errors.
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--algo".as_ref(),
+        "teleport".as_ref(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("teleport"), "{}", stderr(&o));
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--budget".as_ref(),
+        "0".as_ref(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+
+    // Nothing was written and the inputs are untouched.
+    assert_eq!(listing(), before);
+    assert_eq!(bytes(&a), a_yaml);
+    assert_eq!(bytes(&ros::image_path_for(&a)), a_pgm);
+}
+
+/// The real maps' directory, `../shared/data/real/carpin` beside the crate, or
+/// `MAPMERGE_REAL_MAPS` (e.g. from a git worktree, where ../shared is not beside the crate, as
+/// in tests/search_strategies.rs); `None`, with a message, when it is absent.
+fn real_dir() -> Option<PathBuf> {
+    let d = std::env::var_os("MAPMERGE_REAL_MAPS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../shared/data/real/carpin"
+            ))
+        });
+    if d.join("robot0.yaml").is_file() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} is absent", d.display());
+        None
+    }
+}
+
+#[test]
+fn real_map_against_a_moved_copy_of_itself() {
+    let Some(d) = real_dir() else { return };
+    let r0 = d.join("robot0.yaml");
+    let grid = ros::load_map(&r0).unwrap();
+    let truth = rotation_about(known_centre(&grid), 30f64.to_radians(), [1.5, -2.0]);
+    let copy = moved(&grid, &truth, 0);
+    let dir = tempfile::tempdir().unwrap();
+    let b = save(dir.path(), "robot0_moved", &copy);
+    // Default strategy and seed. Seed 0 is one of the 12 of 20 seeds that recover this pose
+    // (see `success_rates_of_the_default_strategy`): the adaptive walk at budget 2000 finds
+    // the real map's narrow basin on about 60 % of the seeds, and declines the others.
+    let v = merge_json(&[&r0, &b], &[]);
+    check_shape(&v, &[&r0, &b]);
+    assert_eq!(v["algorithm"], "adaptive-walk");
+    assert_eq!(v["accepted"], serde_json::json!([true, true]), "{v}");
+    assert_near(&pose_of(&v["transforms"][1]), &truth, &copy, 2.0, 1.0);
+}
+
+/// Merges `m2` into `m1` with seeds `0..seeds` and the default strategy; prints and returns
+/// how many recover `truth` (accepted, within 2 cells and 1° where the centre of `m2`'s known
+/// cells lands), and checks that no run accepts a wrong pose.
+fn recovered(
+    label: &str,
+    m1: &Path,
+    m2: &BeliefGrid,
+    truth: &Pose2,
+    budget: u64,
+    seeds: u64,
+) -> u64 {
+    let dir = tempfile::tempdir().unwrap();
+    let b = save(dir.path(), "moved", m2);
+    let c = known_centre(m2);
+    let mut ok = 0;
+    for seed in 0..seeds {
+        let (seed_arg, budget_arg) = (seed.to_string(), budget.to_string());
+        let v = merge_json(&[m1, &b], &["--seed", &seed_arg, "--budget", &budget_arg]);
+        let found = pose_of(&v["transforms"][1]);
+        let (p, q) = (found.apply(c), truth.apply(c));
+        let cells = (p[0] - q[0]).hypot(p[1] - q[1]) / m2.resolution();
+        let degrees = found.rotation_distance(truth).to_degrees();
+        let near = cells <= 2.0 && degrees <= 1.0;
+        let accepted = v["accepted"][1] == true;
+        eprintln!("{label}, seed {seed}: accepted {accepted}, {cells:.2} cells, {degrees:.3}°");
+        assert!(
+            near || !accepted,
+            "{label}, seed {seed}: a wrong pose was accepted"
+        );
+        ok += u64::from(near && accepted);
+    }
+    eprintln!("{label}: {ok} of {seeds} seeds recovered");
+    ok
+}
+
+#[test]
+#[ignore = "measurement, 20 seeds × 4 cases × 2 budgets (about 3 minutes in the dev profile): run with --ignored --nocapture"]
+fn success_rates_of_the_default_strategy() {
+    // Measured (adaptive walk, seeds 0..20), recovered of 20 at budget 2000 (the default) and
+    // 6000:
+    //
+    // | case | 2000 | 6000 |
+    // | --- | --- | --- |
+    // | synthetic 120 × 90, moved copy at 30° | 18 | 20 |
+    // | robot0 vs moved copy at 30° | 12 | 19 |
+    // | robot0 vs moved copy at 143° | 12 | 19 |
+    // | robot0 vs moved copy at 251° | 12 | 18 |
+    //
+    // Every miss was declined (none fused at a wrong pose).
+    let dir = tempfile::tempdir().unwrap();
+    let world = rooms(120, 90, 0.05, 7);
+    let a = save(dir.path(), "a", &padded(&world, 12));
+    let truth = rotation_about(known_centre(&world), 30f64.to_radians(), [0.45, -0.3]);
+    let m2 = moved(&world, &truth, 9);
+    let real = real_dir();
+    for budget in [2000, 6000] {
+        let label = format!("synthetic 30°, budget {budget}");
+        let n = recovered(&label, &a, &m2, &truth, budget, 20);
+        assert!(n >= 15, "{label}: {n}");
+        let Some(d) = &real else { continue };
+        let r0 = d.join("robot0.yaml");
+        let grid = ros::load_map(&r0).unwrap();
+        for (deg, shift) in [
+            (30.0, [1.5, -2.0]),
+            (143.0, [-2.0, 1.0]),
+            (251.0, [1.5, -2.0]),
+        ] {
+            let truth = rotation_about(known_centre(&grid), f64::to_radians(deg), shift);
+            let label = format!("robot0 {deg}°, budget {budget}");
+            let n = recovered(&label, &r0, &moved(&grid, &truth, 0), &truth, budget, 20);
+            assert!(n >= 10, "{label}: {n}");
+        }
+    }
+}
