@@ -181,10 +181,8 @@ fn moved_copy_is_found_in_the_original_frames_and_outputs_are_written() {
             rrd.to_str().unwrap(),
         ],
     );
-    // (At --budget 6000 the default strategy recovers this pose on 20 of 20 seeds, at the
-    // default 2000 on 18: see `success_rates_of_the_default_strategy`.)
     check_shape(&v, &[&a, &b]);
-    assert_eq!(v["algorithm"], "adaptive-walk");
+    assert_eq!(v["algorithm"], "coarse-to-fine");
     assert_eq!(v["accepted"], serde_json::json!([true, true]), "{v}");
     assert_near(&pose_of(&v["transforms"][1]), &truth, &m2, 2.0, 1.0);
     assert!(v["acceptance"][1].as_f64().unwrap() >= 0.95, "{v}");
@@ -467,12 +465,12 @@ fn real_map_against_a_moved_copy_of_itself() {
     let copy = moved(&grid, &truth, 0);
     let dir = tempfile::tempdir().unwrap();
     let b = save(dir.path(), "robot0_moved", &copy);
-    // Default strategy and seed. Seed 0 is one of the 12 of 20 seeds that recover this pose
-    // (see `success_rates_of_the_default_strategy`): the adaptive walk at budget 2000 finds
-    // the real map's narrow basin on about 60 % of the seeds, and declines the others.
+    // Default strategy (coarse-to-fine: deterministic, the seed plays no part). The adaptive
+    // walk at budget 2000 found this pose on 12 of 20 seeds (`success_rates_of_the_default_
+    // strategy` with `--algo adaptive-walk`).
     let v = merge_json(&[&r0, &b], &[]);
     check_shape(&v, &[&r0, &b]);
-    assert_eq!(v["algorithm"], "adaptive-walk");
+    assert_eq!(v["algorithm"], "coarse-to-fine");
     assert_eq!(v["accepted"], serde_json::json!([true, true]), "{v}");
     assert_near(&pose_of(&v["transforms"][1]), &truth, &copy, 2.0, 1.0);
 }

@@ -29,7 +29,7 @@ fn default_run_meets_the_papers_case_bounds_and_writes_everything() {
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    assert_eq!(v["algorithm"], "adaptive-walk");
+    assert_eq!(v["algorithm"], "coarse-to-fine");
     let maps = v["maps"].as_array().unwrap();
     assert_eq!(maps.len(), 2);
     let m = &maps[1];

@@ -848,10 +848,11 @@ mod tests {
         let far = Pose2::new(30.0, 0.0, 1.0);
         assert!((aware.evaluate(&far).psi - 4.0 * 2.0).abs() < 1e-9);
         assert!((truncated.evaluate(&far).psi - 2.0 * 4.0).abs() < 1e-9);
-        // m2 half off m1's grid: its cells off the grid count, at most the unknown cap.
+        // m2 half off m1's grid: its cells off the grid count (at most the unknown cap
+        // each), those inside at most the cap.
         let half_off = Pose2::new(-2.5, 0.0, 0.0);
         let (a, t) = (aware.evaluate(&half_off), truncated.evaluate(&half_off));
-        assert!(a.psi > 0.0 && a.psi <= 8.0 + 1e-9, "{}", a.psi);
+        assert!(a.psi > 0.0 && a.psi <= 16.0, "{}", a.psi);
         assert!((a.psi - oracle(&half_off)).abs() < 1e-6);
         assert_ne!(a.psi, t.psi);
     }
