@@ -282,6 +282,9 @@ pub struct BenchOptions {
     /// Overlap-aware ψ's cap on cells landing where the other map knows nothing
     /// (`None`: truncated ψ with eq. 2's dropping; see [`crate::metric::psi`]).
     pub unknown_cap: Option<f32>,
+    /// Weight of ψ's free-space terms (the occupied ones weigh 1; see
+    /// [`crate::metric::DEFAULT_FREE_WEIGHT`]).
+    pub free_weight: f64,
     /// A run succeeds within this many cells of the true translation …
     pub success_cells: f64,
     /// … and this many degrees of the true rotation.
@@ -298,6 +301,7 @@ impl Default for BenchOptions {
             distance: DistanceKind::Euclidean,
             truncation: DEFAULT_TRUNCATION_CELLS,
             unknown_cap: Some(DEFAULT_UNKNOWN_CAP_CELLS),
+            free_weight: crate::metric::DEFAULT_FREE_WEIGHT,
             success_cells: 3.0,
             success_degrees: 2.0,
         }
@@ -385,6 +389,7 @@ pub fn run_bench(
                 options.truncation,
                 options.unknown_cap,
             )
+            .map(|f| f.with_class_weights([options.free_weight, 1.0]))
             .map_err(|source| BenchError::Metric {
                 case: c.name.clone(),
                 source,
@@ -500,6 +505,9 @@ impl BenchResult {
         };
         if let Some(u) = o.unknown_cap {
             cap += &format!(", overlap-aware (at most {u} cells where the other map is unknown)");
+        }
+        if o.free_weight != 1.0 {
+            cap += &format!(", free-space terms weighted {}", o.free_weight);
         }
         let mut s = format!(
             "ψ: {:?} distance, {cap}; budget {} evaluations; {} runs per stochastic strategy; \

@@ -132,6 +132,9 @@ struct BenchArgs {
     /// `none` for the truncated ψ that drops cells off map 1 (eq. 2).
     #[arg(long, default_value = "3", value_parser = parse_unknown_cap)]
     unknown_cap: UnknownCap,
+    /// Weight of ψ's free-space terms (the occupied ones weigh 1; 1 is the paper's ψ).
+    #[arg(long, default_value_t = metric::DEFAULT_FREE_WEIGHT)]
+    free_weight: f64,
     /// Write table.md, table.csv and psi_<case>.png here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -357,6 +360,7 @@ fn bench(args: BenchArgs) -> CliResult {
         seed: args.seed,
         truncation: args.truncation,
         unknown_cap: args.unknown_cap.0,
+        free_weight: args.free_weight,
         ..bench::BenchOptions::default()
     };
     let bar = if args.quiet || !std::io::stderr().is_terminal() {

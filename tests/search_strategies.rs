@@ -16,11 +16,12 @@
 //! `cargo test --test search_strategies -- --ignored --nocapture`.
 
 use mapmerge::grid::{BeliefGrid, ros};
+use mapmerge::merge::MergeOptions;
 use mapmerge::metric::DEFAULT_TRUNCATION_CELLS;
 use mapmerge::search::cases::{self, Case};
 use mapmerge::search::{
     Problem, SearchObserver, SearchRequest, SearchResult, adaptive_walk, annealing, brute_force,
-    hill_climb, random_walk,
+    coarse_to_fine, hill_climb, random_walk,
 };
 use std::path::PathBuf;
 
@@ -108,6 +109,47 @@ fn brute_force_recovers_the_real_poses() {
             "{name}: {:?} vs {:?}",
             r.best.pose,
             case.truth
+        );
+    }
+}
+
+/// Coarse-to-fine (the merge default, deterministic) on the merge's objective: the real cases
+/// (when present), the built synthetic cases and the 200 × 200 pair, within 2 cells and 1°.
+#[test]
+fn coarse_to_fine_recovers_real_and_built_poses() {
+    let mut all: Vec<(String, Case)> = real_cases()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(n, c)| (n.to_string(), c))
+        .collect();
+    for i in 0..4 {
+        all.push((format!("standard case {i}"), cases::standard(i)));
+    }
+    all.push(("paper-size pair".into(), cases::paper_size_pair()));
+    let options = MergeOptions::default();
+    for (name, case) in &all {
+        let objective = options.objective(&case.m1, &case.m2).unwrap();
+        let problem = Problem {
+            m1: &case.m1,
+            m2: &case.m2,
+            objective: &objective,
+        };
+        let request = SearchRequest {
+            space: case.space(),
+            budget: 2000,
+            seed: 0,
+        };
+        let r = coarse_to_fine::search(&problem, &request, None);
+        assert!(
+            case.is_recovered(&r.best.pose, 2.0, 1.0),
+            "{name}: found {:?}, truth {:?}",
+            r.best.pose,
+            case.truth
+        );
+        let margin = r.runner_up_margin.expect("coarse-to-fine reports a margin");
+        eprintln!(
+            "coarse-to-fine: {name}: recovered with {} evaluations, runner-up margin {margin:.3}",
+            r.evaluations
         );
     }
 }
