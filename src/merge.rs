@@ -37,18 +37,25 @@ use thiserror::Error;
 
 /// Thresholds deciding whether a match is accepted (all must hold).
 ///
-/// **Calibration** (fast ψ, Euclidean, branch-and-bound, polish on; see
-/// `tests::calibration_data`, which prints these numbers and asserts the separation):
+/// **Calibration** on the simulated scenario library (`scenarios/*.toml`, overlap-aware ψ,
+/// coarse-to-fine, polish on; `mapmerge run SCENARIO --json`), each pair against map 0 or the
+/// map that placed it, split by whether the search's pose was right (within the scenario's
+/// bounds) or wrong:
 ///
 /// | pairs | ω | overlap (of the smaller map) | runner-up margin (ψ cells) |
 /// | --- | --- | --- | --- |
-/// | CALIBRATION_TABLE |
+/// | right (default, small_overlap, red_clutter, three_robots 2, four_robots 2) | 0.930–0.953 | ≥ 10 % | ≥ 0.2 |
+/// | right, drifted map (drift: 0.20 m, 0.2°) | 0.889 | | |
+/// | wrong (halves, compass, three_robots 1, four_robots 1 and 3, spurious) | 0.861–0.921 | 1.2 % for compass and spurious | 0.005 for halves, 0.19 for four_robots 1 |
+/// | no overlap (split_pair) | 0.929 | | 0.024 |
 ///
-/// The defaults sit between the two groups with room on both sides.
+/// ω alone separates right from wrong only by a hair (0.921 against 0.930); the margin and
+/// the overlap decline the wrong matches ω lets through, and the drifted pair is declined
+/// though right. `tests/scenario_library.rs` asserts that no wrong pose is accepted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AcceptanceOptions {
-    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.95.
+    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.925.
     pub min_omega: f64,
     /// Smallest overlap, as a fraction of the smaller map's known cells; default 0.1.
     pub min_overlap: f64,
@@ -63,7 +70,7 @@ pub struct AcceptanceOptions {
 impl Default for AcceptanceOptions {
     fn default() -> Self {
         AcceptanceOptions {
-            min_omega: 0.95,
+            min_omega: 0.925,
             min_overlap: 0.1,
             min_overlap_cells: 200,
             min_margin: 0.2,

@@ -87,3 +87,67 @@ fn library_bounds_are_achievable() {
         }
     }
 }
+
+/// Scenarios that meet their `[expect]` bounds end to end with the default strategy today;
+/// the others are declined in part (see the README's measured results).
+const MET_END_TO_END: &[&str] = &[
+    "default.toml",
+    "small_overlap.toml",
+    "red_clutter.toml",
+    "split_pair.toml",
+];
+
+/// Issue 5 item 4, as far as it holds: every scenario runs end to end (simulate → merge →
+/// score) with the default strategy; the ones in [`MET_END_TO_END`] meet their bounds (the
+/// one without overlap is declined); and in every scenario each *accepted* map is within the
+/// scenario's bounds — a wrong merge is never accepted, whatever is declined.
+#[test]
+fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
+    let mut met = Vec::new();
+    for (file, bounds) in LIBRARY {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(file);
+        let options = mapmerge::run::RunOptions {
+            scenario: Some(path),
+            algorithm: None,
+            seed: None,
+            rrd: None,
+            out: None,
+        };
+        let report =
+            mapmerge::run::run(&options, &mut NoObserver).unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert_eq!(
+            report.algorithm,
+            mapmerge::merge::DEFAULT_ALGORITHM,
+            "{file}"
+        );
+        for (k, m) in report.maps.iter().enumerate().skip(1) {
+            if !m.accepted {
+                continue;
+            }
+            let (t, r) =
+                bounds.unwrap_or_else(|| panic!("{file}: map {k} accepted, expected declined"));
+            assert!(
+                m.error.translation_m <= t && m.error.rotation_deg <= r,
+                "{file}: map {k} accepted at {:.3} m / {:.2}° from the truth",
+                m.error.translation_m,
+                m.error.rotation_deg
+            );
+        }
+        let check = report
+            .expectation
+            .as_ref()
+            .expect("every library scenario states [expect]");
+        eprintln!("{file}: bounds met: {} {:?}", check.met, check.failures);
+        if check.met {
+            met.push(*file);
+        }
+    }
+    for file in MET_END_TO_END {
+        assert!(
+            met.contains(file),
+            "{file} no longer meets its bounds (met: {met:?})"
+        );
+    }
+}

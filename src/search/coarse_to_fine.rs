@@ -26,6 +26,7 @@
 use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
 use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
 use crate::grid::BeliefGrid;
+use crate::metric::psi::CellTransform;
 use crate::metric::{FastPsi, Objective};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -34,8 +35,14 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Options {
-    /// Halve the maps until each has at most this many known cells (default 600).
+    /// Halve the maps until each has at most this many known cells (default 1500: 200 × 200
+    /// maps are halved twice).
     pub coarse_known_cells: usize,
+    /// The coarsest level scans every this-many-th rotation of its lattice (default 2: about
+    /// 4.6° on 200 × 200 maps halved twice, the paper's lattice is 4°) …
+    pub rotation_stride: usize,
+    /// … and scores each pose from every this-many-th known cell (default 2).
+    pub cell_stride: usize,
     /// Distinct coarse poses refined (default 16).
     pub candidates: usize,
     /// Candidates kept to the finest level, at least (default 3).
@@ -52,7 +59,9 @@ pub struct Options {
 impl Default for Options {
     fn default() -> Self {
         Options {
-            coarse_known_cells: 600,
+            coarse_known_cells: 1500,
+            rotation_stride: 2,
+            cell_stride: 2,
             candidates: 16,
             finalists: 3,
             far_cells: 3.0,
@@ -94,6 +103,110 @@ fn level_objective(
     .expect("the pair was checked by the caller")
 }
 
+/// ψ of `fast` at every translation of `lattice` at rotation `k`, as `(ψ, k, a, b)`.
+///
+/// The same function as [`FastPsi::psi_only`] at the lattice poses, computed translation by
+/// translation from one walk of the cells: lattice translations are whole cells of map 1, so
+/// an m2 cell's landing cell at translation `(a, b)` is its landing cell at `(0, 0)` shifted by
+/// `(a, b)`, and an m1 cell's landing position in map 2 moves by `−Rᵀ(a, b)` cells. (Landing
+/// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
+/// rounding of a cell edge; candidates are re-scored at the finer levels.)
+fn scan_rotation(
+    fast: &FastPsi,
+    lattice: &Lattice,
+    k: usize,
+    stride: usize,
+) -> Vec<(f64, usize, usize, usize)> {
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let pose = lattice.pose(k, 0, 0);
+    let weights = fast.class_weights();
+    let count_outside = fast.unknown_cap().is_some();
+    let penalty = fast.empty_class_penalty();
+    let t21 = CellTransform::new(m2, m1, &pose);
+    let t12 = CellTransform::new(m1, m2, &pose.inverse());
+    let cells = |runs: &[crate::metric::psi::Run], t: &CellTransform| -> Vec<[f64; 2]> {
+        runs.iter()
+            .flat_map(|r| (0..r.len).map(move |d| t.apply((r.i0 + d) as f64, r.j as f64)))
+            .collect()
+    };
+    // Per class with weight > 0: m2's landing cells in m1 at (0, 0), m1's positions in m2.
+    let mut terms = Vec::new();
+    for (c, &w) in weights.iter().enumerate() {
+        if w == 0.0 {
+            continue;
+        }
+        let into1: Vec<[i64; 2]> = cells(&m2.classes[c].runs, &t21)
+            .iter()
+            .step_by(stride)
+            .map(|u| [u[0].floor() as i64, u[1].floor() as i64])
+            .collect();
+        let into2: Vec<[f64; 2]> = cells(&m1.classes[c].runs, &t12)
+            .into_iter()
+            .step_by(stride)
+            .collect();
+        terms.push((c, into1, into2));
+    }
+    let (cs, sn) = (t12.cos, t12.sin);
+    let (w1, h1, w2, h2) = (
+        m1.width as i64,
+        m1.height as i64,
+        m2.width as i64,
+        m2.height as i64,
+    );
+    let mut out = Vec::with_capacity(lattice.nx * lattice.ny);
+    for a in 0..lattice.nx {
+        for b in 0..lattice.ny {
+            let mut psi = 0.0f64;
+            // −Rᵀ(a, b) with R the rotation of the inverse pose's inverse, i.e. the pose's.
+            let (dx, dy) = (
+                -(cs * a as f64 - sn * b as f64),
+                -(sn * a as f64 + cs * b as f64),
+            );
+            for (c, into1, into2) in &terms {
+                let (d1, d2) = (&m1.classes[*c].distance, &m2.classes[*c].distance);
+                let (v1, v2) = (d1.values(), d2.values());
+                let (mut sum, mut n) = (0.0f64, 0usize);
+                for &[x, y] in into1 {
+                    let (x, y) = (x + a as i64, y + b as i64);
+                    if x >= 0 && y >= 0 && x < w1 && y < h1 {
+                        sum += v1[(y * w1 + x) as usize] as f64;
+                        n += 1;
+                    } else if count_outside {
+                        sum += d1.get_extended(x, y) as f64;
+                        n += 1;
+                    }
+                }
+                psi += weights[*c] * mean_or_penalty(sum, n, m1.classes[*c].count, penalty);
+                let mut sum = 0.0f64;
+                for q in into2 {
+                    let (x, y) = ((q[0] + dx).floor() as i64, (q[1] + dy).floor() as i64);
+                    sum += if x >= 0 && y >= 0 && x < w2 && y < h2 {
+                        v2[(y * w2 + x) as usize]
+                    } else {
+                        d2.get_extended(x, y)
+                    } as f64;
+                }
+                psi +=
+                    weights[*c] * mean_or_penalty(sum, into2.len(), m2.classes[*c].count, penalty);
+            }
+            out.push((psi, k, a, b));
+        }
+    }
+    out
+}
+
+/// A class term of ψ as [`FastPsi`] computes it: the mean, 0 with nothing to measure, the
+/// empty-class penalty when the other map lacks the class.
+fn mean_or_penalty(sum: f64, n: usize, target_count: usize, penalty: f64) -> f64 {
+    if n == 0 {
+        0.0
+    } else if target_count == 0 {
+        penalty
+    } else {
+        sum / n as f64
+    }
+}
+
 /// A candidate on its way down the levels: its pose, the rotation step it was found at,
 /// and its ψ at that level.
 #[derive(Debug, Clone, Copy)]
@@ -130,14 +243,12 @@ pub fn search_with(
         ..request.space
     };
     let lattice = Lattice::new(&space, a, b);
-    let mut scored: Vec<(f64, usize, usize, usize)> = (0..lattice.ntheta)
+    let rotations: Vec<usize> = (0..lattice.ntheta)
+        .step_by(options.rotation_stride.max(1))
+        .collect();
+    let mut scored: Vec<(f64, usize, usize, usize)> = rotations
         .into_par_iter()
-        .flat_map_iter(|k| {
-            let (lattice, coarse) = (&lattice, &coarse);
-            (0..lattice.nx).flat_map(move |i| {
-                (0..lattice.ny).map(move |j| (coarse.psi_only(&lattice.pose(k, i, j)), k, i, j))
-            })
-        })
+        .flat_map_iter(|k| scan_rotation(&coarse, &lattice, k, options.cell_stride.max(1)))
         .collect();
     let mut used = scored.len();
     scored.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -156,7 +267,7 @@ pub fn search_with(
                     pose,
                     evaluation: coarse.evaluate(&pose),
                 },
-                step: lattice.dtheta,
+                step: lattice.dtheta * options.rotation_stride.max(1) as f64,
             });
             if candidates.len() >= options.candidates.max(1) {
                 break;
@@ -236,5 +347,51 @@ pub fn search_with(
         found_at,
         trace,
         runner_up_margin: Some(margin),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::DistanceKind;
+    use crate::synthetic::{keep_window, moved_copy, rooms};
+
+    /// The translation scan computes the fast ψ of the lattice poses (up to landing cells
+    /// within rounding of a cell edge, and sum order).
+    #[test]
+    fn scan_rotation_matches_the_fast_psi() {
+        let res = 0.1;
+        let world = rooms(40, 36, res, 5);
+        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
+        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
+        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
+            .crop_to_known(0)
+            .unwrap();
+        for (weights, unknown) in [([1.0, 1.0], None), ([0.0, 1.0], Some(2.0))] {
+            let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, unknown)
+                .unwrap()
+                .with_class_weights(weights);
+            let space = SearchSpace::for_maps(&m1, &m2);
+            let lattice = Lattice::new(&space, &m1, &m2);
+            let (mut close, mut total) = (0, 0);
+            for k in (0..lattice.ntheta).step_by(7) {
+                for (psi, k, a, b) in scan_rotation(&fast, &lattice, k, 1) {
+                    let exact = fast.psi_only(&lattice.pose(k, a, b));
+                    total += 1;
+                    if (psi - exact).abs() <= 1e-9 * exact.max(1.0) {
+                        close += 1;
+                    } else {
+                        assert!(
+                            (psi - exact).abs() < 0.05 * exact.max(1.0),
+                            "{psi} vs {exact}"
+                        );
+                    }
+                }
+            }
+            assert!(
+                close as f64 >= 0.98 * total as f64,
+                "{close} of {total} equal"
+            );
+        }
     }
 }
