@@ -315,7 +315,9 @@ impl CellTransform {
 
 /// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
 /// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
-/// two integer additions per cell.
+/// two integer additions per cell. The straightforward walk [`FastPsi`] evaluated with until
+/// [`RunWalk`] replaced it; kept as the tests' reference.
+#[cfg(test)]
 #[inline]
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
     let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
@@ -329,6 +331,167 @@ fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
             uy += step[1];
         }
     }
+}
+
+/// `⌊a / b⌋` for `b > 0`.
+#[inline]
+fn floor_div(a: i128, b: i128) -> i128 {
+    a.div_euclid(b)
+}
+
+/// `⌈a / b⌉` for `b > 0`.
+#[inline]
+fn ceil_div(a: i128, b: i128) -> i128 {
+    -(-a).div_euclid(b)
+}
+
+/// The steps `k` (an interval, as the walk is affine) at which `u0 + k·s` lies in
+/// `[0, size · 2³²)`, i.e. lands in cell `0..size` of one axis; clamped to `[0, len]`.
+fn axis_steps(u0: i64, s: i64, len: i64, size: usize) -> (i64, i64) {
+    let (u0, s, top) = (u0 as i128, s as i128, ((size as i128) << 32) - 1);
+    let (lo, hi) = match s.signum() {
+        0 if (0..=top).contains(&u0) => (0, len as i128),
+        0 => (0, 0),
+        1 => (ceil_div(-u0, s), floor_div(top - u0, s) + 1),
+        _ => (ceil_div(u0 - top, -s), floor_div(u0, -s) + 1),
+    };
+    let clamp = |k: i128| k.clamp(0, len as i128) as i64;
+    (clamp(lo), clamp(hi))
+}
+
+/// The fixed-point walk of one run (see [`FastPsi`]): the cell of step `k` in the target grid
+/// is `((ux + k·sx) >> 32, (uy + k·sy) >> 32)`, exactly as the walk by repeated addition
+/// visits it, and the steps landing inside the `w × h` target grid are `inside.0..inside.1`.
+#[derive(Debug, Clone, Copy)]
+struct RunWalk {
+    ux: i64,
+    uy: i64,
+    len: i64,
+    /// Steps landing inside the target grid (empty when `inside.0 == inside.1`).
+    inside: (i64, i64),
+}
+
+impl RunWalk {
+    #[inline]
+    fn new(run: &Run, t: &CellTransform, step: [i64; 2], w: usize, h: usize) -> RunWalk {
+        let u = t.apply(run.i0 as f64, run.j as f64);
+        let ux = (u[0] * FIX).floor() as i64;
+        let uy = (u[1] * FIX).floor() as i64;
+        let len = run.len as i64;
+        // The walk is monotone along each axis: if the first and the last cell are inside,
+        // every cell is (the common case, decided without divisions).
+        // (In i128: far-off poses must not wrap into the grid.)
+        let (wx, hy) = ((w as i128) << 32, (h as i128) << 32);
+        let last = |u: i64, s: i64| u as i128 + (len - 1) as i128 * s as i128;
+        let (lx, ly) = (last(ux, step[0]), last(uy, step[1]));
+        let inside = if (0..wx).contains(&(ux as i128))
+            && (0..wx).contains(&lx)
+            && (0..hy).contains(&(uy as i128))
+            && (0..hy).contains(&ly)
+        {
+            (0, len)
+        } else {
+            let (ax, bx) = axis_steps(ux, step[0], len, w);
+            let (ay, by) = axis_steps(uy, step[1], len, h);
+            let (lo, hi) = (ax.max(ay), bx.min(by));
+            if lo < hi { (lo, hi) } else { (0, 0) }
+        };
+        RunWalk {
+            ux,
+            uy,
+            len,
+            inside,
+        }
+    }
+
+    /// The target cell of step `k`, possibly outside the grid.
+    #[inline]
+    fn cell(&self, k: i64, step: [i64; 2]) -> (i64, i64) {
+        (
+            self.ux.wrapping_add(k.wrapping_mul(step[0])) >> 32,
+            self.uy.wrapping_add(k.wrapping_mul(step[1])) >> 32,
+        )
+    }
+
+    /// The sum of the extended distances (see [`DistanceMap::get_extended`]) of the steps
+    /// landing off the grid, and their number.
+    #[inline]
+    fn outside_sum(&self, step: [i64; 2], dmap: &DistanceMap) -> (f64, usize) {
+        let (lo, hi) = self.inside;
+        let mut sum = 0.0f64;
+        for k in (0..lo).chain(hi..self.len) {
+            let (i, j) = self.cell(k, step);
+            sum += dmap.get_extended(i, j) as f64;
+        }
+        (sum, (self.len - (hi - lo)) as usize)
+    }
+}
+
+/// Four f64 partial sums of f32 distances, so that the additions of consecutive cells do not
+/// wait on each other. Sums of f32 distances in f64 are exact (the property the bounds of
+/// [`crate::search::branch_and_bound`] rely on), so the order of the additions does not
+/// change ψ.
+#[derive(Default)]
+struct Sum4([f64; 4]);
+
+impl Sum4 {
+    #[inline]
+    fn total(&self) -> f64 {
+        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
+    }
+}
+
+/// Adds the distances `dist` (a distance map of `target`) of steps `walk.inside` (all inside
+/// `target`'s grid) to `acc`; with `OMEGA`, also counts in `counts` the cells known in
+/// `target` (`.1`) and those of sign `sign` there (`.0`).
+#[inline(always)]
+fn sum_inside<const OMEGA: bool>(
+    walk: &RunWalk,
+    step: [i64; 2],
+    dist: &[f32],
+    target: &PreparedMap,
+    acc: &mut Sum4,
+    sign: i8,
+    counts: &mut (usize, usize),
+) {
+    let (w, signs) = (target.width, &target.signs[..]);
+    let (lo, hi) = walk.inside;
+    let n = (hi - lo) as usize;
+    let mut ux = walk.ux + lo * step[0];
+    let mut uy = walk.uy + lo * step[1];
+    // Inside the grid 0 ≤ ux, uy, so the shifts are the cell indices.
+    let at = |ux: i64, uy: i64| (uy >> 32) as usize * w + (ux >> 32) as usize;
+    let (mut agree, mut overlap) = (0usize, 0usize);
+    let mut visit = |c: usize, acc: &mut f64| {
+        *acc += dist[c] as f64;
+        if OMEGA {
+            let s = signs[c];
+            overlap += usize::from(s != 0);
+            agree += usize::from(s == sign);
+        }
+    };
+    let steps = [
+        step,
+        [2 * step[0], 2 * step[1]],
+        [3 * step[0], 3 * step[1]],
+        [4 * step[0], 4 * step[1]],
+    ];
+    let [a0, a1, a2, a3] = &mut acc.0;
+    for _ in 0..n / 4 {
+        visit(at(ux, uy), a0);
+        visit(at(ux + steps[0][0], uy + steps[0][1]), a1);
+        visit(at(ux + steps[1][0], uy + steps[1][1]), a2);
+        visit(at(ux + steps[2][0], uy + steps[2][1]), a3);
+        ux += steps[3][0];
+        uy += steps[3][1];
+    }
+    for _ in 0..n % 4 {
+        visit(at(ux, uy), a0);
+        ux += step[0];
+        uy += step[1];
+    }
+    counts.0 += agree;
+    counts.1 += overlap;
 }
 
 /// The fast ψ evaluator: see the module docs for how it differs from the reference.
@@ -472,7 +635,80 @@ impl FastPsi {
     }
 
     /// ψ (and with `with_omega`, ω and overlap) at `pose`.
+    ///
+    /// Each run is clipped to the steps landing inside the target grid ([`RunWalk`]): those
+    /// are summed without a bounds test ([`sum_inside`]), the rest by the extended distance
+    /// (or dropped, m2's cells off m1's grid unless overlap-aware). The cells visited and
+    /// their values are those of the straightforward walk, and sums of f32 distances in f64
+    /// are exact, so ψ is bit-identical to it (tested against `terms_by_walk`).
     fn terms(&self, pose: &Pose2, with_omega: bool) -> Evaluation {
+        let (m1, m2) = (&self.m1, &self.m2);
+        let mut psi = 0.0;
+        // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
+        // with the extended distance (capped at `unknown_cap`); ω from the same walk.
+        let t21 = CellTransform::new(m2, m1, pose);
+        let step21 = [(t21.cos * FIX) as i64, (t21.sin * FIX) as i64];
+        let count_outside = self.unknown_cap.is_some();
+        let mut counts = (0usize, 0usize);
+        for (c, (from, to)) in m2.classes.iter().zip(&m1.classes).enumerate() {
+            if self.weights[c] == 0.0 && !with_omega {
+                continue;
+            }
+            let sign: i8 = if c == 0 { 1 } else { -1 };
+            let dmap = &to.distance;
+            let dist = dmap.values();
+            let mut acc = Sum4::default();
+            let (mut outside, mut n) = (0.0f64, 0usize);
+            for run in &from.runs {
+                let walk = RunWalk::new(run, &t21, step21, m1.width, m1.height);
+                if with_omega {
+                    sum_inside::<true>(&walk, step21, dist, m1, &mut acc, sign, &mut counts);
+                } else {
+                    sum_inside::<false>(&walk, step21, dist, m1, &mut acc, sign, &mut counts);
+                }
+                n += (walk.inside.1 - walk.inside.0) as usize;
+                if count_outside && walk.inside != (0, walk.len) {
+                    let (s, k) = walk.outside_sum(step21, dmap);
+                    outside += s;
+                    n += k;
+                }
+            }
+            let sum = acc.total() + outside;
+            psi += self.weights[c] * self.mean_or_penalty(sum, n, to.count);
+        }
+        // m1 → m2: every cell counts, off m2's grid by the extended distance.
+        let t12 = CellTransform::new(m1, m2, &pose.inverse());
+        let step12 = [(t12.cos * FIX) as i64, (t12.sin * FIX) as i64];
+        for (c, (from, to)) in m1.classes.iter().zip(&m2.classes).enumerate() {
+            if self.weights[c] == 0.0 {
+                continue;
+            }
+            let dmap = &to.distance;
+            let dist = dmap.values();
+            let mut acc = Sum4::default();
+            let mut outside = 0.0f64;
+            for run in &from.runs {
+                let walk = RunWalk::new(run, &t12, step12, m2.width, m2.height);
+                sum_inside::<false>(&walk, step12, dist, m2, &mut acc, 0, &mut (0, 0));
+                if walk.inside != (0, walk.len) {
+                    outside += walk.outside_sum(step12, dmap).0;
+                }
+            }
+            let sum = acc.total() + outside;
+            psi += self.weights[c] * self.mean_or_penalty(sum, from.count, to.count);
+        }
+        let (agree, overlap) = counts;
+        Evaluation {
+            psi,
+            omega: ratio(agree, overlap),
+            overlap,
+        }
+    }
+
+    /// [`FastPsi::terms`] by the straightforward walk ([`walk_runs`], a bounds test per
+    /// cell): the tests' reference, which the fast walk must match bit for bit.
+    #[cfg(test)]
+    fn terms_by_walk(&self, pose: &Pose2, with_omega: bool) -> Evaluation {
         let (m1, m2) = (&self.m1, &self.m2);
         let mut psi = 0.0;
         // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
@@ -894,5 +1130,79 @@ mod tests {
         let (best, _) = argmin(&aware, &poses);
         assert!(best.translation_distance(&truth) <= res + 1e-9, "{best:?}");
         assert!(best.rotation_distance(&truth) < 1e-9, "{best:?}");
+    }
+
+    /// The clipped walk of [`FastPsi::terms`] against the straightforward walk it replaced
+    /// (`terms_by_walk`): ψ, ω and overlap exactly equal (bit for bit) on random poses, for
+    /// the paper's, truncated and overlap-aware ψ, both distances, with and without ω.
+    #[test]
+    fn clipped_walk_is_bit_identical_to_the_straightforward_walk() {
+        let res = 0.05;
+        let world = rooms(90, 70, res, 5);
+        let truth = Pose2::new(0.35, -0.2, 25f64.to_radians());
+        let m1 = keep_window(&world, 0, 0, 60, 70);
+        let m2 = keep_window(&moved_copy(&world, &truth), 25, 5, 90, 70)
+            .crop_to_known(0)
+            .unwrap();
+        // splitmix64, so that the poses do not depend on a random-number crate's stream.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = move || {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            (z ^ (z >> 31)) as f64 / u64::MAX as f64
+        };
+        let mut poses = vec![
+            Pose2::IDENTITY,
+            truth,
+            Pose2::new(0.3, -0.2, 0.0),
+            Pose2::new(-1.5, 0.0, 0.0),
+            Pose2::new(0.0, 0.0, PI),
+            Pose2::new(0.0, 0.0, -PI / 2.0),
+            Pose2::new(1.0, 1.0, PI / 2.0),
+            Pose2::new(30.0, -4.0, 1.0),
+        ];
+        for _ in 0..60 {
+            let (x, y) = (4.0 * uniform() - 2.0, 4.0 * uniform() - 2.0);
+            poses.push(Pose2::new(x, y, 2.0 * PI * uniform() - PI));
+        }
+        for kind in KINDS {
+            let evaluators = [
+                FastPsi::new(&m1, &m2, kind).unwrap(),
+                FastPsi::new(&m2, &m1, kind).unwrap(),
+                FastPsi::truncated(&m1, &m2, kind, 5.0).unwrap(),
+                FastPsi::overlap_aware(&m1, &m2, kind, 6.0, 2.5).unwrap(),
+                FastPsi::overlap_aware(&m2, &m1, kind, 6.0, 3.0)
+                    .unwrap()
+                    .with_class_weights([0.25, 1.0]),
+                FastPsi::overlap_aware(&m1, &m2, kind, 6.0, 3.0)
+                    .unwrap()
+                    .with_class_weights([0.0, 1.0]),
+            ];
+            for (e, fast) in evaluators.iter().enumerate() {
+                let mut some_overlap = false;
+                for p in &poses {
+                    for with_omega in [true, false] {
+                        let (new, old) =
+                            (fast.terms(p, with_omega), fast.terms_by_walk(p, with_omega));
+                        assert_eq!(
+                            new.psi.to_bits(),
+                            old.psi.to_bits(),
+                            "{kind:?} evaluator {e} at {p:?}: ψ {} vs {}",
+                            new.psi,
+                            old.psi
+                        );
+                        // Without ω only ψ is defined (`psi_only`).
+                        if with_omega {
+                            assert_eq!(new.omega.to_bits(), old.omega.to_bits(), "{e} {p:?}");
+                            assert_eq!(new.overlap, old.overlap, "{kind:?} {e} {p:?}");
+                            some_overlap |= new.overlap > 0 && new.omega < 1.0;
+                        }
+                    }
+                }
+                assert!(some_overlap, "{kind:?} {e}: ω was never computed");
+            }
+        }
     }
 }
