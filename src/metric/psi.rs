@@ -380,14 +380,14 @@ impl RunWalk {
         let len = run.len as i64;
         // The walk is monotone along each axis: if the first and the last cell are inside,
         // every cell is (the common case, decided without divisions).
-        // (In i128: far-off poses must not wrap into the grid.)
-        let (wx, hy) = ((w as i128) << 32, (h as i128) << 32);
-        let last = |u: i64, s: i64| u as i128 + (len - 1) as i128 * s as i128;
-        let (lx, ly) = (last(ux, step[0]), last(uy, step[1]));
-        let inside = if (0..wx).contains(&(ux as i128))
-            && (0..wx).contains(&lx)
-            && (0..hy).contains(&(uy as i128))
-            && (0..hy).contains(&ly)
+        // (Checked: far-off poses must not wrap into the grid.)
+        let (wx, hy) = ((w as i64) << 32, (h as i64) << 32);
+        let last = |u: i64, s: i64| (len - 1).checked_mul(s).and_then(|d| u.checked_add(d));
+        let within = |u: Option<i64>, top: i64| u.is_some_and(|u| (0..top).contains(&u));
+        let inside = if within(Some(ux), wx)
+            && within(last(ux, step[0]), wx)
+            && within(Some(uy), hy)
+            && within(last(uy, step[1]), hy)
         {
             (0, len)
         } else {
@@ -441,35 +441,24 @@ impl Sum4 {
     }
 }
 
-/// Adds the distances `dist` (a distance map of `target`) of steps `walk.inside` (all inside
-/// `target`'s grid) to `acc`; with `OMEGA`, also counts in `counts` the cells known in
-/// `target` (`.1`) and those of sign `sign` there (`.0`).
+/// Adds the distances `dist` (a distance map of the `w`-wide target grid, as f64) of steps
+/// `walk.inside` (all inside that grid) to `acc`; with `OMEGA`, also the ω codes (see
+/// `FastPsi::omega_codes`) of those cells to `counts` (agree, overlap).
 #[inline(always)]
 fn sum_inside<const OMEGA: bool>(
     walk: &RunWalk,
     step: [i64; 2],
-    dist: &[f32],
-    target: &PreparedMap,
+    dist: &[f64],
+    w: usize,
     acc: &mut Sum4,
-    sign: i8,
+    codes: &[u32],
     counts: &mut (usize, usize),
 ) {
-    let (w, signs) = (target.width, &target.signs[..]);
     let (lo, hi) = walk.inside;
-    let n = (hi - lo) as usize;
     let mut ux = walk.ux + lo * step[0];
     let mut uy = walk.uy + lo * step[1];
     // Inside the grid 0 ≤ ux, uy, so the shifts are the cell indices.
     let at = |ux: i64, uy: i64| (uy >> 32) as usize * w + (ux >> 32) as usize;
-    let (mut agree, mut overlap) = (0usize, 0usize);
-    let mut visit = |c: usize, acc: &mut f64| {
-        *acc += dist[c] as f64;
-        if OMEGA {
-            let s = signs[c];
-            overlap += usize::from(s != 0);
-            agree += usize::from(s == sign);
-        }
-    };
     let steps = [
         step,
         [2 * step[0], 2 * step[1]],
@@ -477,21 +466,34 @@ fn sum_inside<const OMEGA: bool>(
         [4 * step[0], 4 * step[1]],
     ];
     let [a0, a1, a2, a3] = &mut acc.0;
-    for _ in 0..n / 4 {
-        visit(at(ux, uy), a0);
-        visit(at(ux + steps[0][0], uy + steps[0][1]), a1);
-        visit(at(ux + steps[1][0], uy + steps[1][1]), a2);
-        visit(at(ux + steps[2][0], uy + steps[2][1]), a3);
-        ux += steps[3][0];
-        uy += steps[3][1];
+    let mut left = (hi - lo) as usize;
+    // In chunks of fewer than 2¹⁶ cells, so that the halves of the summed codes do not mix.
+    while left > 0 {
+        let n = left.min(0xffff);
+        left -= n;
+        let mut code = 0u32;
+        let mut visit = |c: usize, acc: &mut f64| {
+            *acc += dist[c];
+            if OMEGA {
+                code += codes[c];
+            }
+        };
+        for _ in 0..n / 4 {
+            visit(at(ux, uy), a0);
+            visit(at(ux + steps[0][0], uy + steps[0][1]), a1);
+            visit(at(ux + steps[1][0], uy + steps[1][1]), a2);
+            visit(at(ux + steps[2][0], uy + steps[2][1]), a3);
+            ux += steps[3][0];
+            uy += steps[3][1];
+        }
+        for _ in 0..n % 4 {
+            visit(at(ux, uy), a0);
+            ux += step[0];
+            uy += step[1];
+        }
+        counts.0 += (code >> 16) as usize;
+        counts.1 += (code & 0xffff) as usize;
     }
-    for _ in 0..n % 4 {
-        visit(at(ux, uy), a0);
-        ux += step[0];
-        uy += step[1];
-    }
-    counts.0 += agree;
-    counts.1 += overlap;
 }
 
 /// The fast ψ evaluator: see the module docs for how it differs from the reference.
@@ -504,6 +506,13 @@ pub struct FastPsi {
     cap: f32,
     unknown_cap: Option<f32>,
     weights: [f64; 2],
+    /// The distance maps as f64 (the same values), `[map 1's, map 2's]` per class: the inner
+    /// loop then adds straight from memory, no conversion per cell.
+    dist64: [[Vec<f64>; 2]; 2],
+    /// Per class c of map 2's cells, for every cell of map 1: `known | agree << 16` (known:
+    /// map 1 knows the cell; agree: of c's sign there), so that ω costs one load and one
+    /// addition per cell.
+    omega_codes: [Vec<u32>; 2],
 }
 
 impl FastPsi {
@@ -540,18 +549,35 @@ impl FastPsi {
 
     /// [`FastPsi::truncated`] when `unknown_cap` is `None`, else [`FastPsi::overlap_aware`].
     pub fn build(
-        m1: &BeliefGrid,
+        m1_grid: &BeliefGrid,
         m2: &BeliefGrid,
         kind: DistanceKind,
         cap: f32,
         unknown_cap: Option<f32>,
     ) -> Result<Self, MetricError> {
-        super::check_pair(m1, m2)?;
+        super::check_pair(m1_grid, m2)?;
         let unknown_cap = unknown_cap.map(|u| u.min(cap));
+        let (m1, m2) = (
+            PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
+            PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
+        );
+        let as_f64 = |m: &PreparedMap| {
+            m.classes
+                .each_ref()
+                .map(|c| c.distance.values().iter().map(|&d| d as f64).collect())
+        };
+        let omega_codes = [1i8, -1].map(|sign| {
+            m1.signs
+                .iter()
+                .map(|&s| u32::from(s != 0) | (u32::from(s == sign) << 16))
+                .collect()
+        });
         Ok(FastPsi {
-            m1: PreparedMap::overlap_aware(m1, kind, cap, unknown_cap),
-            m2: PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
-            penalty: empty_class_penalty(m1).min(cap as f64),
+            dist64: [as_f64(&m1), as_f64(&m2)],
+            omega_codes,
+            m1,
+            m2,
+            penalty: empty_class_penalty(m1_grid).min(cap as f64),
             kind,
             cap,
             unknown_cap,
@@ -654,17 +680,24 @@ impl FastPsi {
             if self.weights[c] == 0.0 && !with_omega {
                 continue;
             }
-            let sign: i8 = if c == 0 { 1 } else { -1 };
             let dmap = &to.distance;
-            let dist = dmap.values();
+            let (dist, codes) = (&self.dist64[0][c][..], &self.omega_codes[c][..]);
             let mut acc = Sum4::default();
             let (mut outside, mut n) = (0.0f64, 0usize);
             for run in &from.runs {
                 let walk = RunWalk::new(run, &t21, step21, m1.width, m1.height);
                 if with_omega {
-                    sum_inside::<true>(&walk, step21, dist, m1, &mut acc, sign, &mut counts);
+                    sum_inside::<true>(&walk, step21, dist, m1.width, &mut acc, codes, &mut counts);
                 } else {
-                    sum_inside::<false>(&walk, step21, dist, m1, &mut acc, sign, &mut counts);
+                    sum_inside::<false>(
+                        &walk,
+                        step21,
+                        dist,
+                        m1.width,
+                        &mut acc,
+                        codes,
+                        &mut counts,
+                    );
                 }
                 n += (walk.inside.1 - walk.inside.0) as usize;
                 if count_outside && walk.inside != (0, walk.len) {
@@ -684,12 +717,12 @@ impl FastPsi {
                 continue;
             }
             let dmap = &to.distance;
-            let dist = dmap.values();
+            let dist = &self.dist64[1][c][..];
             let mut acc = Sum4::default();
             let mut outside = 0.0f64;
             for run in &from.runs {
                 let walk = RunWalk::new(run, &t12, step12, m2.width, m2.height);
-                sum_inside::<false>(&walk, step12, dist, m2, &mut acc, 0, &mut (0, 0));
+                sum_inside::<false>(&walk, step12, dist, m2.width, &mut acc, &[], &mut (0, 0));
                 if walk.inside != (0, walk.len) {
                     outside += walk.outside_sum(step12, dmap).0;
                 }
