@@ -195,7 +195,9 @@ pub fn cases_from_path(path: &Path) -> Result<Vec<Case>, BenchError> {
 /// The real-map recipe: for the runs `robot*.yaml` in `dir` (four runs of one building stored
 /// roughly in one common frame), each run against a moved copy of itself, and run 0 against
 /// moved copies of the others; the move — a rotation anywhere on the circle and a shift of up
-/// to 3 m, drawn from `seed` — is the truth. The copies are padded first, so nothing is lost.
+/// to 3 m, drawn from `seed` — composed with the runs' measured alignment
+/// ([`crate::search::cases::REAL_ALIGNMENT`], measured on the carpin runs 0–3; other data
+/// needs its own measured alignment) is the truth. The copies are padded first, so nothing is lost.
 pub fn real_cases(dir: &Path, seed: u64) -> Result<Vec<Case>, BenchError> {
     let mut runs = Vec::new();
     for k in 0..10 {
@@ -226,11 +228,16 @@ pub fn real_cases(dir: &Path, seed: u64) -> Result<Vec<Case>, BenchError> {
         let copy = moved_copy(&padded(src, margin), &truth)
             .crop_to_known(2)
             .expect("a moved copy of a map with known cells has known cells");
+        // The runs are stored only roughly in one frame: the truth includes their measured
+        // alignment (`search::cases::REAL_ALIGNMENT`, of the carpin runs 0–3).
+        let b_in_a = crate::search::cases::real_alignment(a)
+            .inverse()
+            .compose(&crate::search::cases::real_alignment(b));
         out.push(Case {
             name: format!("real:robot{a}-robot{b}"),
             m1: get(a).clone(),
             m2: copy,
-            truth,
+            truth: b_in_a.compose(&truth),
         });
     }
     Ok(out)
@@ -428,15 +435,26 @@ pub fn run_bench(
             let t = Instant::now();
             let result = search::search(algorithm, &problem, &request, None);
             let seconds = t.elapsed().as_secs_f64();
-            let error = PoseError::of(&result.best.pose, &case.truth);
+            // Errors where map 2's centre lands (as the search tests measure them): at the
+            // frame origin, far from the map on real runs, a rotation error would swamp it.
+            let (cells, rotation) = request.space.pose_error(&result.best.pose, &case.truth);
             let res = case.m1.resolution();
+            let error = PoseError {
+                translation_m: cells * res,
+                rotation_deg: rotation.to_degrees(),
+            };
             let record = RunRecord {
                 case: case.name.clone(),
                 algorithm,
                 seed,
                 psi: result.best.evaluation.psi,
                 error,
-                success: error.within(options.success_cells * res, options.success_degrees),
+                success: request.space.is_near(
+                    &result.best.pose,
+                    &case.truth,
+                    options.success_cells,
+                    options.success_degrees,
+                ),
                 seconds,
                 evaluations: result.evaluations,
                 found_at: result.found_at,
@@ -511,7 +529,7 @@ impl BenchResult {
         }
         let mut s = format!(
             "ψ: {:?} distance, {cap}; budget {} evaluations; {} runs per stochastic strategy; \
-             success = within {} cells and {}° of the truth.\n\n\
+             success = within {} cells (where map 2's centre lands) and {}° of the truth.\n\n\
              | case | strategy | mean ψ (Table 1) | ψ at truth | success | median transl. err. (m) | median rot. err. (°) | median time (s) | median evaluations | median evals to final best |\n\
              |---|---|---|---|---|---|---|---|---|---|\n",
             o.distance, o.budget, o.runs, o.success_cells, o.success_degrees
