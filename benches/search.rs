@@ -1,7 +1,8 @@
 //! The five strategies of the paper's Table 1 at its budget of 2000 ψ evaluations, on the
 //! 200 × 200 pair of the tests ([`cases::paper_size_pair`], the paper's ψ) and on robot0
 //! against a moved robot1 from the real maps (truncated ψ, when `../shared` is present).
-//! `cargo bench --bench search`.
+//! `cargo bench --bench search`. Also the merge's default, coarse-to-fine on the merge's
+//! overlap-aware ψ, on both pairs.
 //!
 //! Brute force appears twice: with its lattice coarsened to fit the budget (comparable with
 //! the others), and the paper's 1 cell × 4° lattice on a 40 × 40-cell, one-rotation slice of
@@ -11,23 +12,17 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mapmerge::grid::{BeliefGrid, ros};
+use mapmerge::merge::MergeOptions;
 use mapmerge::metric::{DEFAULT_TRUNCATION_CELLS, FastPsi};
 use mapmerge::search::cases::{self, Case};
 use mapmerge::search::{
-    Problem, SearchRequest, adaptive_walk, annealing, brute_force, hill_climb, random_walk,
+    Problem, SearchRequest, adaptive_walk, annealing, brute_force, coarse_to_fine, hill_climb,
+    random_walk,
 };
 use std::hint::black_box;
-use std::path::PathBuf;
 
 fn real_pair() -> Option<Case> {
-    let dir = std::env::var_os("MAPMERGE_REAL_MAPS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../shared/data/real/carpin"
-            ))
-        });
+    let dir = cases::real_maps_dir()?;
     let runs: Vec<BeliefGrid> = (0..2)
         .map(|k| ros::load_map(&dir.join(format!("robot{k}.yaml"))).ok())
         .collect::<Option<_>>()?;
@@ -84,13 +79,38 @@ fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
     g.finish();
 }
 
+/// The merge's default: coarse-to-fine on the merge's objective (overlap-aware ψ).
+fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
+    let objective = MergeOptions::default()
+        .objective(&case.m1, &case.m2)
+        .expect("a valid pair");
+    let problem = Problem {
+        m1: &case.m1,
+        m2: &case.m2,
+        objective: &objective,
+    };
+    let request = SearchRequest {
+        space: case.space(),
+        budget: 2000,
+        seed: 0,
+    };
+    let mut g = c.benchmark_group(name);
+    g.sample_size(10);
+    g.bench_function("coarse-to-fine/merge-objective", |b| {
+        b.iter(|| coarse_to_fine::search(&problem, black_box(&request), None))
+    });
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
     let pair = cases::paper_size_pair();
     bench_case(c, "search_200x200", &pair, &pair.objective());
+    bench_default(c, "search_200x200", &pair);
     match real_pair() {
         Some(case) => {
             let objective = case.truncated_objective(DEFAULT_TRUNCATION_CELLS);
-            bench_case(c, "search_real_robot0_robot1", &case, &objective)
+            bench_case(c, "search_real_robot0_robot1", &case, &objective);
+            bench_default(c, "search_real_robot0_robot1", &case);
         }
         None => eprintln!("skipping the real-map benchmarks: ../shared/data/real/carpin is absent"),
     }

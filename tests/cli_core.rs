@@ -8,16 +8,7 @@ fn mapmerge() -> Command {
 }
 
 fn real_dir() -> Option<PathBuf> {
-    let d = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/real/carpin"
-    ));
-    if d.is_dir() {
-        Some(d.to_path_buf())
-    } else {
-        eprintln!("skipping: ../shared/data/real/carpin is absent");
-        None
-    }
+    mapmerge::search::cases::real_maps_dir()
 }
 
 /// Writes a small trinary map (PGM + YAML) and returns the YAML path.

@@ -436,24 +436,8 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
     assert_eq!(bytes(&ros::image_path_for(&a)), a_pgm);
 }
 
-/// The real maps' directory, `../shared/data/real/carpin` beside the crate, or
-/// `MAPMERGE_REAL_MAPS` (e.g. from a git worktree, where ../shared is not beside the crate, as
-/// in tests/search_strategies.rs); `None`, with a message, when it is absent.
 fn real_dir() -> Option<PathBuf> {
-    let d = std::env::var_os("MAPMERGE_REAL_MAPS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../shared/data/real/carpin"
-            ))
-        });
-    if d.join("robot0.yaml").is_file() {
-        Some(d)
-    } else {
-        eprintln!("skipping: {} is absent", d.display());
-        None
-    }
+    mapmerge::search::cases::real_maps_dir()
 }
 
 #[test]

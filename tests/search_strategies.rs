@@ -35,20 +35,7 @@ const STOCHASTIC: [(&str, Strategy); 4] = [
 ];
 
 fn real_dir() -> Option<PathBuf> {
-    let d = std::env::var_os("MAPMERGE_REAL_MAPS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../shared/data/real/carpin"
-            ))
-        });
-    if d.join("robot0.yaml").is_file() {
-        Some(d)
-    } else {
-        eprintln!("skipping: {} is absent", d.display());
-        None
-    }
+    mapmerge::search::cases::real_maps_dir()
 }
 
 /// robot0 against a moved copy of itself, robot1 against a moved copy of robot0.

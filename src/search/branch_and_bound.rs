@@ -960,6 +960,28 @@ impl BoundContext {
         w[0] * t21[0] + w[1] * t21[1] + w[0] * t12[0] + w[1] * t12[1]
     }
 
+    /// A lower bound of the capped distance at every integer position of the window
+    /// `[x0, x1] × [y0, y1]` of a `w × h` grid whose distance map has min pyramid `pyr`,
+    /// positions off the grid included (items 1 and 2 of the type docs): the minimum over the
+    /// window clamped to the grid, plus the gap to the grid, at most the outside cap (which
+    /// may be below the cap inside) wherever a position may lie off the grid.
+    #[inline]
+    fn window_bound(&self, pyr: &Pyramid, [x0, x1, y0, y1]: [i64; 4], w: i64, h: i64) -> f32 {
+        let l = pyr.rect_min(
+            x0.clamp(0, w - 1),
+            x1.clamp(0, w - 1),
+            y0.clamp(0, h - 1),
+            y1.clamp(0, h - 1),
+        );
+        if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
+            let gapx = (-x1).max(x0 - (w - 1)).max(0);
+            let gapy = (-y1).max(y0 - (h - 1)).max(0);
+            (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap)
+        } else {
+            l
+        }
+    }
+
     /// Lower bound of the m2 → m1 term of class `c` (see the type docs, item 1).
     #[allow(clippy::too_many_arguments)]
     fn term21(
@@ -1010,16 +1032,7 @@ impl BoundContext {
                 let e = grow(i);
                 let (x0, x1) = (w[0] as i64 + a0 - e, w[1] as i64 + a1 + e);
                 let (y0, y1) = (w[2] as i64 + b0 - e, w[3] as i64 + b1 + e);
-                let (cx0, cx1) = (x0.clamp(0, w1 - 1), x1.clamp(0, w1 - 1));
-                let (cy0, cy1) = (y0.clamp(0, h1 - 1), y1.clamp(0, h1 - 1));
-                let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
-                if x0 < 0 || y0 < 0 || x1 >= w1 || y1 >= h1 {
-                    // Some cell may land off the grid: it costs at least the gap, and at
-                    // most the outside cap, which may be below the cap inside.
-                    let gapx = (-x1).max(x0 - (w1 - 1)).max(0);
-                    let gapy = (-y1).max(y0 - (h1 - 1)).max(0);
-                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap);
-                }
+                let l = self.window_bound(pyr, [x0, x1, y0, y1], w1, h1);
                 sum += l as f64 * n as f64;
             }
             return sum / self.m2.classes[c].count as f64;
@@ -1099,14 +1112,7 @@ impl BoundContext {
                 let x1 = ifloor(vx + gx);
                 let y0 = ifloor(vy - gy);
                 let y1 = ifloor(vy + gy);
-                let (cx0, cx1) = (x0.clamp(0, w2 - 1), x1.clamp(0, w2 - 1));
-                let (cy0, cy1) = (y0.clamp(0, h2 - 1), y1.clamp(0, h2 - 1));
-                let mut l = pyr.rect_min(cx0, cx1, cy0, cy1);
-                if x0 < 0 || y0 < 0 || x1 >= w2 || y1 >= h2 {
-                    let gapx = (-x1).max(x0 - (w2 - 1)).max(0);
-                    let gapy = (-y1).max(y0 - (h2 - 1)).max(0);
-                    l = (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap);
-                }
+                let l = self.window_bound(pyr, [x0, x1, y0, y1], w2, h2);
                 sum += l as f64 * counts[i] as f64;
             }
             if chunk % 4 == 3 && sum / n1 >= stop {

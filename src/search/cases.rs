@@ -252,6 +252,27 @@ pub const REAL_ALIGNMENT: [([f64; 2], [f64; 2], f64); 4] = [
     ([22.05, 15.5], [0.25, -0.75], -0.75),
 ];
 
+/// The real runs' directory: `MAPMERGE_REAL_MAPS` if set (e.g. from a git worktree, where
+/// `../shared` is not beside the crate), else `../shared/data/real/carpin` beside the crate;
+/// `None`, with a message on stderr, when it holds no `robot0.yaml` (tests and benchmarks
+/// then skip).
+pub fn real_maps_dir() -> Option<std::path::PathBuf> {
+    let d = std::env::var_os("MAPMERGE_REAL_MAPS")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| {
+            std::path::PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../shared/data/real/carpin"
+            ))
+        });
+    if d.join("robot0.yaml").is_file() {
+        Some(d)
+    } else {
+        eprintln!("skipping: {} is absent", d.display());
+        None
+    }
+}
+
 /// The pose of real run `k` (0–3) in run 0's frame ([`REAL_ALIGNMENT`]).
 pub fn real_alignment(k: usize) -> Pose2 {
     let (pivot, shift, degrees) = REAL_ALIGNMENT[k.min(3)];
