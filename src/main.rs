@@ -83,7 +83,7 @@ struct MergeArgs {
 struct RunArgs {
     /// Scenario file (schema in scenarios/README.md); default: the built-in scenario.
     scenario: Option<PathBuf>,
-    /// Search strategy (default: the scenario's [merge] algo, else adaptive-walk).
+    /// Search strategy (default: the scenario's [merge] algo, else coarse-to-fine).
     #[arg(long, value_enum)]
     algo: Option<Algorithm>,
     /// Override the scenario's seed (simulation and search).
@@ -113,7 +113,7 @@ struct BenchArgs {
     /// scenario.
     cases: Vec<PathBuf>,
     /// Strategies: `all` or a comma-separated list (adaptive-walk,random-walk,hill-climb,
-    /// annealing,brute-force,branch-and-bound).
+    /// annealing,brute-force,branch-and-bound,coarse-to-fine).
     #[arg(long, default_value = "all")]
     algos: String,
     /// Runs per stochastic strategy and case (the paper averaged 50).
