@@ -133,7 +133,7 @@ struct BenchArgs {
     #[arg(long, default_value = "3", value_parser = parse_unknown_cap)]
     unknown_cap: UnknownCap,
     /// Weight of ψ's free-space terms (the occupied ones weigh 1; 1 is the paper's ψ).
-    #[arg(long, default_value_t = metric::DEFAULT_FREE_WEIGHT)]
+    #[arg(long, default_value_t = metric::DEFAULT_FREE_WEIGHT, value_parser = parse_weight)]
     free_weight: f64,
     /// Write table.md, table.csv and psi_<case>.png here.
     #[arg(long)]
@@ -316,6 +316,14 @@ fn simulate(args: SimulateArgs) -> CliResult {
         );
     }
     Ok(())
+}
+
+/// `--free-weight`: a finite number ≥ 0.
+fn parse_weight(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("expected a finite weight ≥ 0, got `{s}`")),
+    }
 }
 
 /// `--unknown-cap`: a number of cells, or `none`.

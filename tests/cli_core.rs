@@ -142,3 +142,18 @@ fn bad_input_names_the_file_and_fails() {
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("psi"));
 }
+
+#[test]
+fn bench_refuses_bad_objective_options_without_a_panic() {
+    for args in [
+        ["bench", "--free-weight", "-1"],
+        ["bench", "--free-weight", "nan"],
+        ["bench", "--unknown-cap", "x"],
+    ] {
+        let out = mapmerge().args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("expected"), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
