@@ -396,7 +396,7 @@ pub fn run_bench(
                 options.truncation,
                 options.unknown_cap,
             )
-            .map(|f| f.with_class_weights([options.free_weight, 1.0]))
+            .and_then(|f| f.with_class_weights([options.free_weight, 1.0]))
             .map_err(|source| BenchError::Metric {
                 case: c.name.clone(),
                 source,

@@ -190,10 +190,8 @@ impl Default for MergeOptions {
 impl MergeOptions {
     /// The objective the pairwise searches minimise: the fast ψ of these options.
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
-        Ok(
-            FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
-                .with_class_weights([self.free_weight, 1.0]),
-        )
+        FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
+            .with_class_weights([self.free_weight, 1.0])
     }
 }
 

@@ -24,6 +24,14 @@ pub enum MetricError {
         /// Map 2's resolution, metres per cell.
         second: f64,
     },
+    /// Class weights of ψ that are negative or not finite.
+    #[error("class weights of ψ must be finite and ≥ 0, got free {free} and occupied {occupied}")]
+    BadClassWeights {
+        /// The free-space weight.
+        free: f64,
+        /// The occupied weight.
+        occupied: f64,
+    },
     /// A grid has no free and no occupied cell.
     #[error("map {which} has no known cell: there is nothing to match")]
     NoKnownCells {

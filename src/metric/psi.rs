@@ -535,8 +535,8 @@ impl FastPsi {
 
     /// The evaluator of overlap-aware truncated ψ (see the module docs): distances capped
     /// at `cap` cells where the other map knows the cell, at `unknown_cap` where it does
-    /// not or off its grid, every known cell of both maps counted. Needs
-    /// `unknown_cap ≤ cap`.
+    /// not or off its grid, every known cell of both maps counted. An `unknown_cap` above
+    /// `cap` is taken as `cap`.
     pub fn overlap_aware(
         m1: &BeliefGrid,
         m2: &BeliefGrid,
@@ -586,15 +586,43 @@ impl FastPsi {
     }
 
     /// The evaluator with the free and the occupied terms weighted by `weights` (the paper's
-    /// ψ is `[1, 1]`; see the module docs on why merges weight free space less). Weights
-    /// must be finite and ≥ 0.
-    pub fn with_class_weights(mut self, weights: [f64; 2]) -> FastPsi {
-        assert!(
-            weights.iter().all(|w| w.is_finite() && *w >= 0.0),
-            "class weights must be finite and ≥ 0, got {weights:?}"
-        );
+    /// ψ is `[1, 1]`; see the module docs on why merges weight free space less). Fails unless
+    /// both weights are finite and ≥ 0.
+    pub fn with_class_weights(mut self, weights: [f64; 2]) -> Result<FastPsi, MetricError> {
+        if !weights.iter().all(|w| w.is_finite() && *w >= 0.0) {
+            return Err(MetricError::BadClassWeights {
+                free: weights[0],
+                occupied: weights[1],
+            });
+        }
         self.weights = weights;
-        self
+        Ok(self)
+    }
+
+    /// The same ψ (distance, weights, overlap-awareness) for `m1` and `m2` coarsened by
+    /// `halvings` halvings of the cells: the caps, in cells, are halved with them.
+    pub fn coarsened(
+        &self,
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+        halvings: u8,
+    ) -> Result<FastPsi, MetricError> {
+        let scale = 0.5f32.powi(halvings as i32);
+        let f = FastPsi::build(
+            m1,
+            m2,
+            self.kind,
+            self.cap * scale,
+            self.unknown_cap.map(|u| u * scale),
+        )?;
+        f.with_class_weights(self.weights)
+    }
+
+    /// One class term as [`Objective::evaluate`] computes it from a sum of `n` per-cell
+    /// distances: the mean; 0 when nothing was measured; the empty-class penalty when the
+    /// other map has no cell of the class (`target_count` = 0).
+    pub fn class_term(&self, sum: f64, n: usize, target_count: usize) -> f64 {
+        self.mean_or_penalty(sum, n, target_count)
     }
 
     /// The weights of the free and the occupied terms (1 and 1 in the paper's ψ).
@@ -1208,10 +1236,12 @@ mod tests {
                 FastPsi::overlap_aware(&m1, &m2, kind, 6.0, 2.5).unwrap(),
                 FastPsi::overlap_aware(&m2, &m1, kind, 6.0, 3.0)
                     .unwrap()
-                    .with_class_weights([0.25, 1.0]),
+                    .with_class_weights([0.25, 1.0])
+                    .unwrap(),
                 FastPsi::overlap_aware(&m1, &m2, kind, 6.0, 3.0)
                     .unwrap()
-                    .with_class_weights([0.0, 1.0]),
+                    .with_class_weights([0.0, 1.0])
+                    .unwrap(),
             ];
             for (e, fast) in evaluators.iter().enumerate() {
                 let mut some_overlap = false;
@@ -1237,5 +1267,25 @@ mod tests {
                 assert!(some_overlap, "{kind:?} {e}: ω was never computed");
             }
         }
+    }
+
+    #[test]
+    fn bad_class_weights_are_an_error_not_a_panic() {
+        let m = rooms(20, 20, 0.1, 1);
+        for w in [[-1.0, 1.0], [0.0, f64::NAN], [f64::INFINITY, 1.0]] {
+            let f = FastPsi::new(&m, &m, DistanceKind::Euclidean).unwrap();
+            assert!(matches!(
+                f.with_class_weights(w),
+                Err(MetricError::BadClassWeights { .. })
+            ));
+        }
+        let f = FastPsi::overlap_aware(&m, &m, DistanceKind::Euclidean, 6.0, 3.0)
+            .unwrap()
+            .with_class_weights([0.5, 1.0])
+            .unwrap();
+        // Coarsening keeps the weights and overlap-awareness and halves the caps.
+        let c = f.coarsened(&m, &m, 1).unwrap();
+        assert_eq!(c.class_weights(), [0.5, 1.0]);
+        assert_eq!((c.cap(), c.unknown_cap()), (3.0, Some(1.5)));
     }
 }

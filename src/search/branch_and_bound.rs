@@ -413,16 +413,8 @@ fn coarse_to_fine(
     for level in (1..pyramid.len()).rev() {
         let (a, b) = &pyramid[level];
         // The caller's ψ, its caps (in cells) scaled to the coarser cells.
-        let scale = 0.5f32.powi(level as i32);
         let fast = match problem.objective.as_fast_psi() {
-            Some(f) => FastPsi::build(
-                a,
-                b,
-                f.kind(),
-                f.cap() * scale,
-                f.unknown_cap().map(|u| u * scale),
-            )
-            .map(|p| p.with_class_weights(f.class_weights())),
+            Some(f) => f.coarsened(a, b, level as u8),
             None => FastPsi::new(a, b, options.distance),
         }
         .expect("the pair was checked");

@@ -81,23 +81,16 @@ pub fn search(
     search_with(problem, request, &Options::default(), observer)
 }
 
-/// The fast ψ of level `level` (maps halved `level` times), from the caller's objective.
+/// The fast ψ of level `level` (maps halved `level` times): the caller's ψ coarsened
+/// ([`FastPsi::coarsened`]), or the paper's Euclidean ψ when the objective is not a fast ψ.
 fn level_objective(
     objective: &dyn Objective,
     a: &BeliefGrid,
     b: &BeliefGrid,
     level: u8,
 ) -> FastPsi {
-    let scale = 0.5f32.powi(level as i32);
     match objective.as_fast_psi() {
-        Some(f) => FastPsi::build(
-            a,
-            b,
-            f.kind(),
-            f.cap() * scale,
-            f.unknown_cap().map(|u| u * scale),
-        )
-        .map(|p| p.with_class_weights(f.class_weights())),
+        Some(f) => f.coarsened(a, b, level),
         None => FastPsi::new(a, b, crate::metric::DistanceKind::Euclidean),
     }
     .expect("the pair was checked by the caller")
@@ -121,7 +114,6 @@ fn scan_rotation(
     let pose = lattice.pose(k, 0, 0);
     let weights = fast.class_weights();
     let count_outside = fast.unknown_cap().is_some();
-    let penalty = fast.empty_class_penalty();
     let t21 = CellTransform::new(m2, m1, &pose);
     let t12 = CellTransform::new(m1, m2, &pose.inverse());
     let cells = |runs: &[crate::metric::psi::Run], t: &CellTransform| -> Vec<[f64; 2]> {
@@ -176,7 +168,7 @@ fn scan_rotation(
                         n += 1;
                     }
                 }
-                psi += weights[*c] * mean_or_penalty(sum, n, m1.classes[*c].count, penalty);
+                psi += weights[*c] * fast.class_term(sum, n, m1.classes[*c].count);
                 let mut sum = 0.0f64;
                 for q in into2 {
                     let (x, y) = ((q[0] + dx).floor() as i64, (q[1] + dy).floor() as i64);
@@ -186,25 +178,12 @@ fn scan_rotation(
                         d2.get_extended(x, y)
                     } as f64;
                 }
-                psi +=
-                    weights[*c] * mean_or_penalty(sum, into2.len(), m2.classes[*c].count, penalty);
+                psi += weights[*c] * fast.class_term(sum, into2.len(), m2.classes[*c].count);
             }
             out.push((psi, k, a, b));
         }
     }
     out
-}
-
-/// A class term of ψ as [`FastPsi`] computes it: the mean, 0 with nothing to measure, the
-/// empty-class penalty when the other map lacks the class.
-fn mean_or_penalty(sum: f64, n: usize, target_count: usize, penalty: f64) -> f64 {
-    if n == 0 {
-        0.0
-    } else if target_count == 0 {
-        penalty
-    } else {
-        sum / n as f64
-    }
 }
 
 /// A candidate on its way down the levels: its pose, the rotation step it was found at,
@@ -370,7 +349,8 @@ mod tests {
         for (weights, unknown) in [([1.0, 1.0], None), ([0.0, 1.0], Some(2.0))] {
             let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, unknown)
                 .unwrap()
-                .with_class_weights(weights);
+                .with_class_weights(weights)
+                .unwrap();
             let space = SearchSpace::for_maps(&m1, &m2);
             let lattice = Lattice::new(&space, &m1, &m2);
             let (mut close, mut total) = (0, 0);
