@@ -3,6 +3,7 @@
 
 pub mod distance;
 pub mod psi;
+mod walk;
 
 pub use distance::{DistanceKind, DistanceMap};
 pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, ReferencePsi, psi_reference};

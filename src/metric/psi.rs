@@ -44,6 +44,7 @@
 
 use super::MetricError;
 use super::distance::{DistanceKind, DistanceMap};
+use super::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, CellClass};
 use serde::{Deserialize, Serialize};
@@ -207,6 +208,17 @@ pub struct PreparedMap {
     pub classes: [ClassCells; 2],
     /// The sign of every cell (1 free, -1 occupied, 0 unknown), row-major from the bottom.
     pub signs: Vec<i8>,
+    /// Row runs of known cells, both classes together: what an evaluation that weights both
+    /// classes walks when they are much fewer than the classes' runs
+    /// ([`PreparedMap::walks_known_runs`]).
+    pub known_runs: Vec<Run>,
+    /// Per cell, row-major: 1 if occupied, else 0 (the class index of a known cell).
+    occupied: Vec<u8>,
+    /// Per cell, row-major: 1.0 if occupied, else 0.0 (selects a known run's occupied terms).
+    occupied_mask: Vec<f64>,
+    /// `occupied_before[k]`: the number of occupied cells among cells `0..k`, row-major, so
+    /// that a known run's occupied cells are counted without walking them.
+    occupied_before: Vec<u32>,
 }
 
 impl PreparedMap {
@@ -262,19 +274,63 @@ impl PreparedMap {
                 distance,
             }
         };
+        let classes = [prep(CellClass::Free), prep(CellClass::Occupied)];
+        let occupied: Vec<u8> = grid.cells().iter().map(|&v| u8::from(v < 0)).collect();
+        let mut occupied_before = Vec::with_capacity(occupied.len() + 1);
+        occupied_before.push(0u32);
+        for &o in &occupied {
+            occupied_before.push(occupied_before[occupied_before.len() - 1] + u32::from(o));
+        }
         PreparedMap {
             width: grid.width(),
             height: grid.height(),
             resolution: grid.resolution(),
             origin: grid.origin(),
-            classes: [prep(CellClass::Free), prep(CellClass::Occupied)],
+            known_runs: known_runs(grid),
+            occupied_mask: occupied.iter().map(|&o| f64::from(o)).collect(),
+            occupied,
+            occupied_before,
+            classes,
             signs: grid.cells().iter().map(|&v| v.signum() as i8).collect(),
         }
     }
 }
 
-/// Fixed-point scale of the raster walk: 32 fractional bits.
-const FIX: f64 = 4_294_967_296.0;
+impl PreparedMap {
+    /// Whether an evaluation that needs both classes walks [`PreparedMap::known_runs`]
+    /// rather than each class's runs: a known run costs more per cell (its cells' classes
+    /// are looked up), a run less than its set-up. Measured (`cargo bench --bench metric`):
+    /// on the 200 × 200 pair a seventh as many runs, 52 µs against 66 µs; on the real
+    /// 450 × 300 maps, whose free space is broken by unknown cells, 0.43 as many, 258 µs
+    /// against 209 µs. So: when at most a third as many.
+    pub fn walks_known_runs(&self) -> bool {
+        3 * self.known_runs.len() <= self.classes[0].runs.len() + self.classes[1].runs.len()
+    }
+}
+
+/// The maximal row runs of known cells of `grid`.
+fn known_runs(grid: &BeliefGrid) -> Vec<Run> {
+    let mut runs = Vec::new();
+    for (j, row) in grid.cells().chunks(grid.width().max(1)).enumerate() {
+        let mut i = 0;
+        while i < row.len() {
+            if row[i] == 0 {
+                i += 1;
+                continue;
+            }
+            let i0 = i;
+            while i < row.len() && row[i] != 0 {
+                i += 1;
+            }
+            runs.push(Run {
+                i0: i0 as u32,
+                j: j as u32,
+                len: (i - i0) as u32,
+            });
+        }
+    }
+    runs
+}
 
 /// The affine map from `from`'s cell coordinates to `to`'s cell coordinates under `pose`
 /// (the pose of `from`'s frame in `to`'s frame): `u_to = R·u_from + b`, both in cells with
@@ -316,7 +372,7 @@ impl CellTransform {
 /// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
 /// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
 /// two integer additions per cell. The straightforward walk [`FastPsi`] evaluated with until
-/// [`RunWalk`] replaced it; kept as the tests' reference.
+/// the clipped, padded walk of `super::walk` replaced it; kept as the tests' reference.
 #[cfg(test)]
 #[inline]
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
@@ -333,167 +389,13 @@ fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
     }
 }
 
-/// `⌊a / b⌋` for `b > 0`.
-#[inline]
-fn floor_div(a: i128, b: i128) -> i128 {
-    a.div_euclid(b)
-}
-
-/// `⌈a / b⌉` for `b > 0`.
-#[inline]
-fn ceil_div(a: i128, b: i128) -> i128 {
-    -(-a).div_euclid(b)
-}
-
-/// The steps `k` (an interval, as the walk is affine) at which `u0 + k·s` lies in
-/// `[0, size · 2³²)`, i.e. lands in cell `0..size` of one axis; clamped to `[0, len]`.
-fn axis_steps(u0: i64, s: i64, len: i64, size: usize) -> (i64, i64) {
-    let (u0, s, top) = (u0 as i128, s as i128, ((size as i128) << 32) - 1);
-    let (lo, hi) = match s.signum() {
-        0 if (0..=top).contains(&u0) => (0, len as i128),
-        0 => (0, 0),
-        1 => (ceil_div(-u0, s), floor_div(top - u0, s) + 1),
-        _ => (ceil_div(u0 - top, -s), floor_div(u0, -s) + 1),
-    };
-    let clamp = |k: i128| k.clamp(0, len as i128) as i64;
-    (clamp(lo), clamp(hi))
-}
-
-/// The fixed-point walk of one run (see [`FastPsi`]): the cell of step `k` in the target grid
-/// is `((ux + k·sx) >> 32, (uy + k·sy) >> 32)`, exactly as the walk by repeated addition
-/// visits it, and the steps landing inside the `w × h` target grid are `inside.0..inside.1`.
-#[derive(Debug, Clone, Copy)]
-struct RunWalk {
-    ux: i64,
-    uy: i64,
-    len: i64,
-    /// Steps landing inside the target grid (empty when `inside.0 == inside.1`).
-    inside: (i64, i64),
-}
-
-impl RunWalk {
-    #[inline]
-    fn new(run: &Run, t: &CellTransform, step: [i64; 2], w: usize, h: usize) -> RunWalk {
-        let u = t.apply(run.i0 as f64, run.j as f64);
-        let ux = (u[0] * FIX).floor() as i64;
-        let uy = (u[1] * FIX).floor() as i64;
-        let len = run.len as i64;
-        // The walk is monotone along each axis: if the first and the last cell are inside,
-        // every cell is (the common case, decided without divisions).
-        // (Checked: far-off poses must not wrap into the grid.)
-        let (wx, hy) = ((w as i64) << 32, (h as i64) << 32);
-        let last = |u: i64, s: i64| (len - 1).checked_mul(s).and_then(|d| u.checked_add(d));
-        let within = |u: Option<i64>, top: i64| u.is_some_and(|u| (0..top).contains(&u));
-        let inside = if within(Some(ux), wx)
-            && within(last(ux, step[0]), wx)
-            && within(Some(uy), hy)
-            && within(last(uy, step[1]), hy)
-        {
-            (0, len)
-        } else {
-            let (ax, bx) = axis_steps(ux, step[0], len, w);
-            let (ay, by) = axis_steps(uy, step[1], len, h);
-            let (lo, hi) = (ax.max(ay), bx.min(by));
-            if lo < hi { (lo, hi) } else { (0, 0) }
-        };
-        RunWalk {
-            ux,
-            uy,
-            len,
-            inside,
-        }
-    }
-
-    /// The target cell of step `k`, possibly outside the grid.
-    #[inline]
-    fn cell(&self, k: i64, step: [i64; 2]) -> (i64, i64) {
-        (
-            self.ux.wrapping_add(k.wrapping_mul(step[0])) >> 32,
-            self.uy.wrapping_add(k.wrapping_mul(step[1])) >> 32,
-        )
-    }
-
-    /// The sum of the extended distances (see [`DistanceMap::get_extended`]) of the steps
-    /// landing off the grid, and their number.
-    #[inline]
-    fn outside_sum(&self, step: [i64; 2], dmap: &DistanceMap) -> (f64, usize) {
-        let (lo, hi) = self.inside;
-        let mut sum = 0.0f64;
-        for k in (0..lo).chain(hi..self.len) {
-            let (i, j) = self.cell(k, step);
-            sum += dmap.get_extended(i, j) as f64;
-        }
-        (sum, (self.len - (hi - lo)) as usize)
-    }
-}
-
-/// Four f64 partial sums of f32 distances, so that the additions of consecutive cells do not
-/// wait on each other. Sums of f32 distances in f64 are exact (the property the bounds of
-/// [`crate::search::branch_and_bound`] rely on), so the order of the additions does not
-/// change ψ.
+/// What one direction of an evaluation sums: per class, the distances and the number of
+/// cells counted, and (m2 → m1) the ω counts (agree, overlap).
 #[derive(Default)]
-struct Sum4([f64; 4]);
-
-impl Sum4 {
-    #[inline]
-    fn total(&self) -> f64 {
-        (self.0[0] + self.0[1]) + (self.0[2] + self.0[3])
-    }
-}
-
-/// Adds the distances `dist` (a distance map of the `w`-wide target grid, as f64) of steps
-/// `walk.inside` (all inside that grid) to `acc`; with `OMEGA`, also the ω codes (see
-/// `FastPsi::omega_codes`) of those cells to `counts` (agree, overlap).
-#[inline(always)]
-fn sum_inside<const OMEGA: bool>(
-    walk: &RunWalk,
-    step: [i64; 2],
-    dist: &[f64],
-    w: usize,
-    acc: &mut Sum4,
-    codes: &[u32],
-    counts: &mut (usize, usize),
-) {
-    let (lo, hi) = walk.inside;
-    let mut ux = walk.ux + lo * step[0];
-    let mut uy = walk.uy + lo * step[1];
-    // Inside the grid 0 ≤ ux, uy, so the shifts are the cell indices.
-    let at = |ux: i64, uy: i64| (uy >> 32) as usize * w + (ux >> 32) as usize;
-    let steps = [
-        step,
-        [2 * step[0], 2 * step[1]],
-        [3 * step[0], 3 * step[1]],
-        [4 * step[0], 4 * step[1]],
-    ];
-    let [a0, a1, a2, a3] = &mut acc.0;
-    let mut left = (hi - lo) as usize;
-    // In chunks of fewer than 2¹⁶ cells, so that the halves of the summed codes do not mix.
-    while left > 0 {
-        let n = left.min(0xffff);
-        left -= n;
-        let mut code = 0u32;
-        let mut visit = |c: usize, acc: &mut f64| {
-            *acc += dist[c];
-            if OMEGA {
-                code += codes[c];
-            }
-        };
-        for _ in 0..n / 4 {
-            visit(at(ux, uy), a0);
-            visit(at(ux + steps[0][0], uy + steps[0][1]), a1);
-            visit(at(ux + steps[1][0], uy + steps[1][1]), a2);
-            visit(at(ux + steps[2][0], uy + steps[2][1]), a3);
-            ux += steps[3][0];
-            uy += steps[3][1];
-        }
-        for _ in 0..n % 4 {
-            visit(at(ux, uy), a0);
-            ux += step[0];
-            uy += step[1];
-        }
-        counts.0 += (code >> 16) as usize;
-        counts.1 += (code & 0xffff) as usize;
-    }
+struct DirectionSums {
+    sum: [f64; 2],
+    n: [usize; 2],
+    counts: (usize, usize),
 }
 
 /// The fast ψ evaluator: see the module docs for how it differs from the reference.
@@ -506,13 +408,8 @@ pub struct FastPsi {
     cap: f32,
     unknown_cap: Option<f32>,
     weights: [f64; 2],
-    /// The distance maps as f64 (the same values), `[map 1's, map 2's]` per class: the inner
-    /// loop then adds straight from memory, no conversion per cell.
-    dist64: [[Vec<f64>; 2]; 2],
-    /// Per class c of map 2's cells, for every cell of map 1: `known | agree << 16` (known:
-    /// map 1 knows the cell; agree: of c's sign there), so that ω costs one load and one
-    /// addition per cell.
-    omega_codes: [Vec<u32>; 2],
+    /// What the walks into map 1 (m2's cells) and into map 2 (m1's cells) add.
+    targets: [Target; 2],
 }
 
 impl FastPsi {
@@ -561,20 +458,16 @@ impl FastPsi {
             PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
             PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
         );
-        let as_f64 = |m: &PreparedMap| {
-            m.classes
-                .each_ref()
-                .map(|c| c.distance.values().iter().map(|&d| d as f64).collect())
-        };
-        let omega_codes = [1i8, -1].map(|sign| {
-            m1.signs
-                .iter()
-                .map(|&s| u32::from(s != 0) | (u32::from(s == sign) << 16))
-                .collect()
-        });
+        fn maps(m: &PreparedMap) -> [&DistanceMap; 2] {
+            [&m.classes[0].distance, &m.classes[1].distance]
+        }
+        let targets = [
+            Target::new(maps(&m1), Some(&m1.signs), unknown_cap.is_some()),
+            Target::new(maps(&m2), None, true),
+        ];
         Ok(FastPsi {
-            dist64: [as_f64(&m1), as_f64(&m2)],
-            omega_codes,
+            targets,
+
             m1,
             m2,
             penalty: empty_class_penalty(m1_grid).min(cap as f64),
@@ -690,80 +583,128 @@ impl FastPsi {
 
     /// ψ (and with `with_omega`, ω and overlap) at `pose`.
     ///
-    /// Each run is clipped to the steps landing inside the target grid ([`RunWalk`]): those
-    /// are summed without a bounds test ([`sum_inside`]), the rest by the extended distance
-    /// (or dropped, m2's cells off m1's grid unless overlap-aware). The cells visited and
-    /// their values are those of the straightforward walk, and sums of f32 distances in f64
-    /// are exact, so ψ is bit-identical to it (tested against `terms_by_walk`).
+    /// Each run is clipped to the steps landing inside the target's padded grid
+    /// (`super::walk`): those are summed without a bounds test, the rest by the extended
+    /// distance (or dropped, m2's cells off m1's grid unless overlap-aware). The cells
+    /// visited and their values are those of the straightforward walk, and sums of f32
+    /// distances in f64 are exact, so ψ is bit-identical to it (tested against
+    /// `terms_by_walk`, by either kind of run).
     fn terms(&self, pose: &Pose2, with_omega: bool) -> Evaluation {
+        self.terms_by(pose, with_omega, None)
+    }
+
+    /// [`FastPsi::terms`], walking known runs (`Some(true)`), class runs (`Some(false)`),
+    /// or as [`PreparedMap::walks_known_runs`] says (`None`).
+    fn terms_by(&self, pose: &Pose2, with_omega: bool, known_runs: Option<bool>) -> Evaluation {
         let (m1, m2) = (&self.m1, &self.m2);
-        let mut psi = 0.0;
+        let weighted = self.weights.map(|w| w != 0.0);
         // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
         // with the extended distance (capped at `unknown_cap`); ω from the same walk.
         let t21 = CellTransform::new(m2, m1, pose);
-        let step21 = [(t21.cos * FIX) as i64, (t21.sin * FIX) as i64];
+        let needed = if with_omega { [true; 2] } else { weighted };
         let count_outside = self.unknown_cap.is_some();
-        let mut counts = (0usize, 0usize);
-        for (c, (from, to)) in m2.classes.iter().zip(&m1.classes).enumerate() {
-            if self.weights[c] == 0.0 && !with_omega {
-                continue;
-            }
-            let dmap = &to.distance;
-            let (dist, codes) = (&self.dist64[0][c][..], &self.omega_codes[c][..]);
-            let mut acc = Sum4::default();
-            let (mut outside, mut n) = (0.0f64, 0usize);
-            for run in &from.runs {
-                let walk = RunWalk::new(run, &t21, step21, m1.width, m1.height);
-                if with_omega {
-                    sum_inside::<true>(&walk, step21, dist, m1.width, &mut acc, codes, &mut counts);
-                } else {
-                    sum_inside::<false>(
-                        &walk,
-                        step21,
-                        dist,
-                        m1.width,
-                        &mut acc,
-                        codes,
-                        &mut counts,
-                    );
-                }
-                n += (walk.inside.1 - walk.inside.0) as usize;
-                if count_outside && walk.inside != (0, walk.len) {
-                    let (s, k) = walk.outside_sum(step21, dmap);
-                    outside += s;
-                    n += k;
-                }
-            }
-            let sum = acc.total() + outside;
-            psi += self.weights[c] * self.mean_or_penalty(sum, n, to.count);
-        }
+        let known = [m2, m1].map(|m| known_runs.unwrap_or_else(|| m.walks_known_runs()));
+        let into1 = self.sweep(
+            [m2, m1],
+            0,
+            &t21,
+            needed,
+            count_outside,
+            with_omega,
+            known[0],
+        );
         // m1 → m2: every cell counts, off m2's grid by the extended distance.
         let t12 = CellTransform::new(m1, m2, &pose.inverse());
-        let step12 = [(t12.cos * FIX) as i64, (t12.sin * FIX) as i64];
-        for (c, (from, to)) in m1.classes.iter().zip(&m2.classes).enumerate() {
-            if self.weights[c] == 0.0 {
-                continue;
+        let into2 = self.sweep([m1, m2], 1, &t12, weighted, true, false, known[1]);
+        let mut psi = 0.0;
+        for (sums, to) in [(&into1, m1), (&into2, m2)] {
+            for (c, &w) in self.weights.iter().enumerate().filter(|(_, w)| **w != 0.0) {
+                psi += w * self.mean_or_penalty(sums.sum[c], sums.n[c], to.classes[c].count);
             }
-            let dmap = &to.distance;
-            let dist = &self.dist64[1][c][..];
-            let mut acc = Sum4::default();
-            let mut outside = 0.0f64;
-            for run in &from.runs {
-                let walk = RunWalk::new(run, &t12, step12, m2.width, m2.height);
-                sum_inside::<false>(&walk, step12, dist, m2.width, &mut acc, &[], &mut (0, 0));
-                if walk.inside != (0, walk.len) {
-                    outside += walk.outside_sum(step12, dmap).0;
-                }
-            }
-            let sum = acc.total() + outside;
-            psi += self.weights[c] * self.mean_or_penalty(sum, from.count, to.count);
         }
-        let (agree, overlap) = counts;
+        let (agree, overlap) = into1.counts;
         Evaluation {
             psi,
             omega: ratio(agree, overlap),
             overlap,
         }
+    }
+
+    /// The sums of one direction: the cells of `from` of the `needed` classes walked into
+    /// `to` (map `target`: 0 is map 1, 1 is map 2) by `t`, those landing off `to`'s grid
+    /// counted by the extended distance if `count_outside`, else dropped; with `with_omega`
+    /// (target map 1 only) the ω counts too. Walks the known runs if `known_runs` and both
+    /// classes are needed, else the needed classes' runs.
+    #[allow(clippy::too_many_arguments)]
+    fn sweep(
+        &self,
+        [from, to]: [&PreparedMap; 2],
+        target: usize,
+        t: &CellTransform,
+        needed: [bool; 2],
+        count_outside: bool,
+        with_omega: bool,
+        known_runs: bool,
+    ) -> DirectionSums {
+        let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
+        let into = &self.targets[target];
+        let stride = into.stride();
+        let mut out = DirectionSums::default();
+        let dmaps = [&to.classes[0].distance, &to.classes[1].distance];
+        if needed == [true; 2] && known_runs {
+            let (mut all, mut occupied) = (Sum4::default(), Sum4::default());
+            let mut beyond = [0.0f64; 2];
+            for run in &from.known_runs {
+                let walk = into.walk(run, t, step);
+                let base = run.j as usize * from.width + run.i0 as usize;
+                let (lo, hi) = (walk.inside.0 as usize, walk.inside.1 as usize);
+                let cells = (
+                    &from.occupied[base + lo..base + hi],
+                    &from.occupied_mask[base + lo..base + hi],
+                );
+                let acc = (&mut all, &mut occupied);
+                if with_omega {
+                    sum_inside_known::<true>(&walk, step, into, cells, acc, &mut out.counts);
+                } else {
+                    sum_inside_known::<false>(&walk, step, into, cells, acc, &mut out.counts);
+                }
+                let before = &from.occupied_before;
+                let occupied_inside = (before[base + hi] - before[base + lo]) as usize;
+                out.n[1] += occupied_inside;
+                out.n[0] += hi - lo - occupied_inside;
+                if count_outside && !walk.all_inside() {
+                    for k in (0..walk.inside.0).chain(walk.inside.1..walk.len) {
+                        let c = usize::from(from.occupied[base + k as usize]);
+                        beyond[c] += into.beyond_one(&walk, step, k, c, dmaps[c]);
+                        out.n[c] += 1;
+                    }
+                }
+            }
+            let occupied = occupied.total();
+            out.sum = [all.total() - occupied + beyond[0], occupied + beyond[1]];
+            return out;
+        }
+        for c in (0..2).filter(|&c| needed[c]) {
+            let tables = (into.distances(c), into.codes(c));
+            let mut acc = Sum4::default();
+            let mut beyond = 0.0f64;
+            for run in &from.classes[c].runs {
+                let walk = into.walk(run, t, step);
+                let counts = &mut out.counts;
+                if with_omega {
+                    sum_inside::<true>(&walk, step, tables, stride, &mut acc, counts);
+                } else {
+                    sum_inside::<false>(&walk, step, tables, stride, &mut acc, counts);
+                }
+                out.n[c] += (walk.inside.1 - walk.inside.0) as usize;
+                if count_outside && !walk.all_inside() {
+                    beyond += into.beyond_sum(&walk, step, c, dmaps[c]);
+                    out.n[c] += (walk.len - (walk.inside.1 - walk.inside.0)) as usize;
+                }
+            }
+            out.sum[c] = acc.total() + beyond;
+        }
+        out
     }
 
     /// [`FastPsi::terms`] by the straightforward walk ([`walk_runs`], a bounds test per
@@ -1228,8 +1169,19 @@ mod tests {
             let (x, y) = (4.0 * uniform() - 2.0, 4.0 * uniform() - 2.0);
             poses.push(Pose2::new(x, y, 2.0 * PI * uniform() - PI));
         }
+        // A map without occupied cells: infinite distance maps, the empty-class value.
+        let mut no_walls = m2.clone();
+        for j in 0..no_walls.height() {
+            for i in 0..no_walls.width() {
+                if no_walls.get(i, j) < 0 {
+                    no_walls.set(i, j, 200);
+                }
+            }
+        }
         for kind in KINDS {
             let evaluators = [
+                FastPsi::new(&m1, &no_walls, kind).unwrap(),
+                FastPsi::overlap_aware(&no_walls, &m1, kind, 6.0, 3.0).unwrap(),
                 FastPsi::new(&m1, &m2, kind).unwrap(),
                 FastPsi::new(&m2, &m1, kind).unwrap(),
                 FastPsi::truncated(&m1, &m2, kind, 5.0).unwrap(),
@@ -1246,9 +1198,11 @@ mod tests {
             for (e, fast) in evaluators.iter().enumerate() {
                 let mut some_overlap = false;
                 for p in &poses {
-                    for with_omega in [true, false] {
-                        let (new, old) =
-                            (fast.terms(p, with_omega), fast.terms_by_walk(p, with_omega));
+                    for (with_omega, known) in
+                        [(true, true), (true, false), (false, true), (false, false)]
+                    {
+                        let new = fast.terms_by(p, with_omega, Some(known));
+                        let old = fast.terms_by_walk(p, with_omega);
                         assert_eq!(
                             new.psi.to_bits(),
                             old.psi.to_bits(),
