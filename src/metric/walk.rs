@@ -28,19 +28,61 @@ pub(super) fn floor_to_i64(v: f64) -> i64 {
 
 /// `⌊a / b⌋` for `b > 0`.
 #[inline]
-fn floor_div(a: i128, b: i128) -> i128 {
-    a.div_euclid(b)
+fn floor_div<T: Copy + DivEuclid>(a: T, b: T) -> T {
+    a.div_euclid_(b)
 }
 
 /// `⌈a / b⌉` for `b > 0`.
 #[inline]
-fn ceil_div(a: i128, b: i128) -> i128 {
-    -(-a).div_euclid(b)
+fn ceil_div<T: Copy + DivEuclid>(a: T, b: T) -> T {
+    a.neg_().div_euclid_(b).neg_()
+}
+
+/// Euclidean division and negation of the integers [`axis_steps`] works in.
+trait DivEuclid {
+    fn div_euclid_(self, b: Self) -> Self;
+    fn neg_(self) -> Self;
+}
+
+impl DivEuclid for i64 {
+    fn div_euclid_(self, b: i64) -> i64 {
+        self.div_euclid(b)
+    }
+    fn neg_(self) -> i64 {
+        -self
+    }
+}
+
+impl DivEuclid for i128 {
+    fn div_euclid_(self, b: i128) -> i128 {
+        self.div_euclid(b)
+    }
+    fn neg_(self) -> i128 {
+        -self
+    }
 }
 
 /// The steps `k` (an interval, as the walk is affine) at which `u0 + k·s` lies in
 /// `[0, size · 2³²)`, i.e. lands in cell `0..size` of one axis; clamped to `[0, len]`.
+/// In i64 when no intermediate can overflow (positions within 2⁶¹, grids below 2²⁸ cells:
+/// every walk of maps that fit in memory), else in i128 (far-off poses); the same result.
 fn axis_steps(u0: i64, s: i64, len: i64, size: usize) -> (i64, i64) {
+    const SAFE: i64 = 1 << 61;
+    if (-SAFE..SAFE).contains(&u0) && size < 1 << 28 {
+        let top = ((size as i64) << 32) - 1;
+        let (lo, hi) = match s.signum() {
+            0 if (0..=top).contains(&u0) => (0, len),
+            0 => (0, 0),
+            1 => (ceil_div(-u0, s), floor_div(top - u0, s) + 1),
+            _ => (ceil_div(u0 - top, -s), floor_div(u0, -s) + 1),
+        };
+        return (lo.clamp(0, len), hi.clamp(0, len));
+    }
+    axis_steps_wide(u0, s, len, size)
+}
+
+/// [`axis_steps`] in i128, where nothing can overflow.
+fn axis_steps_wide(u0: i64, s: i64, len: i64, size: usize) -> (i64, i64) {
     let (u0, s, top) = (u0 as i128, s as i128, ((size as i128) << 32) - 1);
     let (lo, hi) = match s.signum() {
         0 if (0..=top).contains(&u0) => (0, len as i128),
@@ -454,6 +496,36 @@ pub(super) fn sum_inside_known<const OMEGA: bool>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The i64 fast path of `axis_steps` against the i128 computation it shortcuts.
+    #[test]
+    fn axis_steps_in_i64_equals_axis_steps_in_i128() {
+        let reference = axis_steps_wide;
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let fix = 1i64 << 32;
+        for _ in 0..200_000 {
+            let size = (next() % 500) as usize + 1;
+            let len = (next() % 700) as i64;
+            let u0 = (next() % 2000) as i64 * fix / 2 - 500 * fix + (next() % 1000) as i64;
+            let s = (next() % (2 * fix as u64 + 1)) as i64 - fix;
+            assert_eq!(
+                axis_steps(u0, s, len, size),
+                reference(u0, s, len, size),
+                "{u0} {s} {len} {size}"
+            );
+        }
+        for u0 in [i64::MIN, i64::MAX, -(1 << 61), (1 << 61) - 1, 1 << 61] {
+            for s in [-fix, -1, 0, 1, fix] {
+                assert_eq!(axis_steps(u0, s, 300, 200), reference(u0, s, 300, 200));
+            }
+        }
+    }
 
     #[test]
     fn floor_to_i64_is_floor_then_a_saturating_cast() {

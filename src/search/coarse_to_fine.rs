@@ -27,7 +27,7 @@ use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
 use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
 use crate::grid::BeliefGrid;
 use crate::metric::psi::CellTransform;
-use crate::metric::{FastPsi, Objective};
+use crate::metric::{DistanceMap, FastPsi, Objective};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -122,7 +122,7 @@ fn scan_rotation(
             .collect()
     };
     // Per class with weight > 0: m2's landing cells in m1 at (0, 0), m1's positions in m2.
-    let mut terms = Vec::new();
+    let mut terms: Vec<ClassLandings> = Vec::new();
     for (c, &w) in weights.iter().enumerate() {
         if w == 0.0 {
             continue;
@@ -137,6 +137,9 @@ fn scan_rotation(
             .step_by(stride)
             .collect();
         terms.push((c, into1, into2));
+    }
+    if let Some(out) = scan_capped(fast, &terms, lattice, k, [t12.cos, t12.sin]) {
+        return out;
     }
     let (cs, sn) = (t12.cos, t12.sin);
     let (w1, h1, w2, h2) = (
@@ -185,6 +188,128 @@ fn scan_rotation(
     }
     out
 }
+
+/// One weighted class of a rotation's scan: the class, map 2's cells' landing cells in map 1
+/// and map 1's cells' positions in map 2 (cells), both at translation (0, 0).
+type ClassLandings = (usize, Vec<[i64; 2]>, Vec<[f64; 2]>);
+
+/// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
+/// `pad + 1` cells on every side, with `pad` at least the map's outside cap, so that the
+/// outermost ring holds the cap, which is what every cell beyond it costs; a lookup clamps
+/// its cell into the table, without a branch.
+struct ClampedTable {
+    values: Vec<f64>,
+    /// Width of the table.
+    width: i64,
+    /// The lowest and the highest column (row) of the table, in the grid's cells.
+    lo: i64,
+    hi: [i64; 2],
+}
+
+impl ClampedTable {
+    /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
+    /// the grid costs its distance, which no ring holds).
+    fn new(map: &DistanceMap) -> Option<ClampedTable> {
+        let cap = map.outside_cap();
+        if !cap.is_finite() {
+            return None;
+        }
+        let ring = cap.ceil().max(0.0) as i64 + 1;
+        let (w, h) = (map.width() as i64, map.height() as i64);
+        let width = w + 2 * ring;
+        let values = (-ring..h + ring)
+            .flat_map(|j| (-ring..w + ring).map(move |i| map.get_extended(i, j) as f64))
+            .collect();
+        Some(ClampedTable {
+            values,
+            width,
+            lo: -ring,
+            hi: [w + ring - 1, h + ring - 1],
+        })
+    }
+
+    /// The extended distance of cell `(i, j)`.
+    #[inline(always)]
+    fn get(&self, i: i64, j: i64) -> f64 {
+        let x = i.clamp(self.lo, self.hi[0]) - self.lo;
+        let y = j.clamp(self.lo, self.hi[1]) - self.lo;
+        self.values[(y * self.width + x) as usize]
+    }
+}
+
+/// [`scan_rotation`] for an overlap-aware ψ with capped distances (what merges minimise):
+/// every cell counts, off the grid at most the cap, so each lookup is a clamped load of a
+/// [`ClampedTable`] and m1's positions in map 2 move in 32.32 fixed point. `None` for other
+/// objectives. `terms` are the weighted classes' landing cells as [`scan_rotation`] makes
+/// them, `rot` the cosine and sine of map 1's rotation into map 2.
+fn scan_capped(
+    fast: &FastPsi,
+    terms: &[ClassLandings],
+    lattice: &Lattice,
+    k: usize,
+    [cs, sn]: [f64; 2],
+) -> Option<Vec<(f64, usize, usize, usize)>> {
+    fast.unknown_cap()?;
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let weights = fast.class_weights();
+    let mut tables = Vec::with_capacity(terms.len());
+    for (c, into1, into2) in terms {
+        let fixed = into2
+            .iter()
+            .map(|q| [(q[0] * FIX).floor() as i64, (q[1] * FIX).floor() as i64])
+            .collect::<Vec<_>>();
+        tables.push((
+            *c,
+            ClampedTable::new(&m1.classes[*c].distance)?,
+            ClampedTable::new(&m2.classes[*c].distance)?,
+            into1,
+            fixed,
+        ));
+    }
+    let mut out = Vec::with_capacity(lattice.nx * lattice.ny);
+    for a in 0..lattice.nx {
+        for b in 0..lattice.ny {
+            // −Rᵀ(a, b) with R the rotation of the inverse pose's inverse, i.e. the pose's.
+            let d = [
+                (-(cs * a as f64 - sn * b as f64) * FIX).floor() as i64,
+                (-(sn * a as f64 + cs * b as f64) * FIX).floor() as i64,
+            ];
+            let (a, b) = (a as i64, b as i64);
+            let mut psi = 0.0f64;
+            for (c, into_m1, into_m2, cells1, cells2) in &tables {
+                let sum = sum4(cells1, |[x, y]| into_m1.get(x + a, y + b));
+                psi += weights[*c] * fast.class_term(sum, cells1.len(), m1.classes[*c].count);
+                let sum = sum4(cells2, |[x, y]| {
+                    into_m2.get((x + d[0]) >> 32, (y + d[1]) >> 32)
+                });
+                psi += weights[*c] * fast.class_term(sum, cells2.len(), m2.classes[*c].count);
+            }
+            out.push((psi, k, a as usize, b as usize));
+        }
+    }
+    Some(out)
+}
+
+/// Σ `f(cell)` over `cells`, in four partial sums so that the additions do not wait on each
+/// other (sums of f32 distances in f64 are exact, so the order does not change them).
+#[inline(always)]
+fn sum4(cells: &[[i64; 2]], f: impl Fn([i64; 2]) -> f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = cells.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for lane in 0..4 {
+            acc[lane] += f(c[lane]);
+        }
+    }
+    for &c in rest {
+        acc[0] += f(c);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// Fixed-point scale of [`scan_capped`]'s positions: 32 fractional bits.
+const FIX: f64 = 4_294_967_296.0;
 
 /// A candidate on its way down the levels: its pose, the rotation step it was found at,
 /// and its ψ at that level.
@@ -280,19 +405,25 @@ pub fn search_with(
             refine: level == 0,
             ..window_options
         };
-        let mut next = Vec::with_capacity(candidates.len());
-        for c in &candidates {
+        let refine = |c: &Candidate, obs: Option<&mut dyn SearchObserver>| {
             let space = branch_and_bound::window(
                 request.space,
                 a.resolution(),
                 Some((c.best.pose, c.step)),
             );
-            let obs: Option<&mut dyn SearchObserver> = match observer {
-                Some(ref mut o) if level == 0 => Some(&mut **o),
-                _ => None,
-            };
-            let (r, st) =
-                branch_and_bound::search_with(&sub, &SearchRequest { space, ..*request }, &o, obs);
+            branch_and_bound::search_with(&sub, &SearchRequest { space, ..*request }, &o, obs)
+        };
+        // The windows are independent: in parallel, unless an observer must see them (in
+        // order); either way the results are taken in candidate order.
+        let results: Vec<_> = match observer {
+            Some(ref mut ob) if level == 0 => candidates
+                .iter()
+                .map(|c| refine(c, Some(&mut **ob)))
+                .collect(),
+            _ => candidates.par_iter().map(|c| refine(c, None)).collect(),
+        };
+        let mut next = Vec::with_capacity(candidates.len());
+        for (r, st) in results {
             if level == 0 {
                 let best_so_far = trace.last().map_or(f64::INFINITY, |t: &(usize, f64)| t.1);
                 if r.best.evaluation.psi < best_so_far {
