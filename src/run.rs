@@ -95,6 +95,10 @@ pub struct MapScore {
     /// ψ at the true pose: lower than `psi_found` means the search missed the optimum,
     /// higher means the metric's optimum is not at the truth.
     pub psi_true: f64,
+    /// ω at the true pose (with map 0): how well the two maps agree where they truly overlap,
+    /// i.e. how good the maps are. Below the acceptance threshold, even the truth would be
+    /// declined.
+    pub omega_true: f64,
 }
 
 /// Seconds spent in each stage.
@@ -267,11 +271,11 @@ fn score_maps(
     let mut out = Vec::new();
     for (k, (robot, m)) in sim.robots.iter().zip(&outcome.maps).enumerate() {
         let truth = sim.relative_truth(k);
-        let (psi_found, psi_true) = if k == 0 {
-            (0.0, 0.0)
+        let (psi_found, psi_true, omega_true) = if k == 0 {
+            (0.0, 0.0, 1.0)
         } else {
             let p = psi_at_truth(&options.objective(m0, &robot.map)?, &m.transform, &truth);
-            (p.psi_found, p.psi_true)
+            (p.psi_found, p.psi_true, p.omega_true)
         };
         out.push(MapScore {
             name: robot.name.clone(),
@@ -283,6 +287,7 @@ fn score_maps(
             omega: m.omega,
             psi_found,
             psi_true,
+            omega_true,
         });
     }
     Ok(out)
@@ -417,20 +422,21 @@ fn record_result(
 pub fn summary_markdown(report: &RunReport) -> String {
     let mut s = format!(
         "# mapmerge run\n\nscenario `{}`, seed {}, algorithm `{}`, {} ψ evaluations\n\n\
-         | map | accepted | translation error (m) | rotation error (°) | ω | ψ found | ψ true |\n\
-         |---|---|---|---|---|---|---|\n",
+         | map | accepted | translation error (m) | rotation error (°) | ω | ψ found | ψ true | ω true |\n\
+         |---|---|---|---|---|---|---|---|\n",
         report.scenario, report.seed, report.algorithm, report.evaluations
     );
     for m in report.maps.iter().skip(1) {
         s += &format!(
-            "| {} | {} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} |\n",
+            "| {} | {} | {:.3} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
             m.name,
             if m.accepted { "yes" } else { "no" },
             m.error.translation_m,
             m.error.rotation_deg,
             m.omega,
             m.psi_found,
-            m.psi_true
+            m.psi_true,
+            m.omega_true
         );
     }
     s += &format!(

@@ -36,6 +36,14 @@ fn default_run_meets_the_papers_case_bounds_and_writes_everything() {
     assert_eq!(m["accepted"], true);
     assert!(m["error"]["translation_m"].as_f64().unwrap() < 0.15, "{m}");
     assert!(m["error"]["rotation_deg"].as_f64().unwrap() < 2.0, "{m}");
+    // The maps agree at the truth (what the scoring reports beside ψ at the truth), and the
+    // merge found a pose at least as good as the truth for ψ.
+    let omega_true = m["omega_true"].as_f64().unwrap();
+    assert!((0.9..=1.0).contains(&omega_true), "{m}");
+    assert!(
+        m["psi_found"].as_f64().unwrap() <= m["psi_true"].as_f64().unwrap(),
+        "{m}"
+    );
     assert_eq!(v["expectation"]["met"], true);
     for f in [
         "robot0.png",
