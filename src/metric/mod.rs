@@ -3,6 +3,7 @@
 
 pub mod distance;
 pub mod psi;
+mod simd;
 mod walk;
 
 pub use distance::{DistanceKind, DistanceMap};

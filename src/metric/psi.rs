@@ -300,9 +300,10 @@ impl PreparedMap {
     /// Whether an evaluation that needs both classes walks [`PreparedMap::known_runs`]
     /// rather than each class's runs: a known run costs more per cell (its cells' classes
     /// are looked up), a run less than its set-up. Measured (`cargo bench --bench metric`):
-    /// on the 200 × 200 pair a seventh as many runs, 52 µs against 66 µs; on the real
-    /// 450 × 300 maps, whose free space is broken by unknown cells, 0.43 as many, 258 µs
-    /// against 209 µs. So: when at most a third as many.
+    /// on the 200 × 200 pair, a seventh as many runs, 52 µs against 66 µs (scalar loop; AVX2
+    /// loop 44 µs against 66 µs); on the real 450 × 300 maps, whose free space is broken by
+    /// unknown cells, 0.43 as many, 258 µs against 209 µs (AVX2: 244 against 191 µs). So:
+    /// when at most a third as many.
     pub fn walks_known_runs(&self) -> bool {
         3 * self.known_runs.len() <= self.classes[0].runs.len() + self.classes[1].runs.len()
     }
@@ -692,9 +693,9 @@ impl FastPsi {
                 let walk = into.walk(run, t, step);
                 let counts = &mut out.counts;
                 if with_omega {
-                    sum_inside::<true>(&walk, step, tables, stride, &mut acc, counts);
+                    sum_inside::<true>(&walk, step, tables, stride, into.simd, &mut acc, counts);
                 } else {
-                    sum_inside::<false>(&walk, step, tables, stride, &mut acc, counts);
+                    sum_inside::<false>(&walk, step, tables, stride, into.simd, &mut acc, counts);
                 }
                 out.n[c] += (walk.inside.1 - walk.inside.0) as usize;
                 if count_outside && !walk.all_inside() {
@@ -705,6 +706,15 @@ impl FastPsi {
             out.sum[c] = acc.total() + beyond;
         }
         out
+    }
+
+    /// The evaluator with the scalar inner loop, whatever the CPU (the tests compare both).
+    #[cfg(test)]
+    fn scalar(mut self) -> FastPsi {
+        for t in &mut self.targets {
+            t.simd = false;
+        }
+        self
     }
 
     /// [`FastPsi::terms`] by the straightforward walk ([`walk_runs`], a bounds test per
@@ -1136,7 +1146,9 @@ mod tests {
 
     /// The clipped walk of [`FastPsi::terms`] against the straightforward walk it replaced
     /// (`terms_by_walk`): ψ, ω and overlap exactly equal (bit for bit) on random poses, for
-    /// the paper's, truncated and overlap-aware ψ, both distances, with and without ω.
+    /// the paper's, truncated and overlap-aware ψ, both distances, with and without ω, by
+    /// known runs and by class runs, with the AVX2 inner loop (where the CPU has it) and the
+    /// scalar one.
     #[test]
     fn clipped_walk_is_bit_identical_to_the_straightforward_walk() {
         let res = 0.05;
@@ -1195,7 +1207,14 @@ mod tests {
                     .with_class_weights([0.0, 1.0])
                     .unwrap(),
             ];
-            for (e, fast) in evaluators.iter().enumerate() {
+            let simd = super::super::simd::available();
+            assert!(
+                evaluators
+                    .iter()
+                    .all(|f| f.targets.iter().all(|t| t.simd == simd))
+            );
+            let scalar: Vec<FastPsi> = evaluators.iter().map(|f| f.clone().scalar()).collect();
+            for (e, fast) in evaluators.iter().chain(&scalar).enumerate() {
                 let mut some_overlap = false;
                 for p in &poses {
                     for (with_omega, known) in

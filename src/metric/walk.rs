@@ -1,7 +1,8 @@
 //! The raster walk of the fast ψ evaluator ([`super::FastPsi`]): runs of cells moved by a
 //! pose in 32.32 fixed point, clipped to the target grid analytically, and summed from the
 //! target's distance maps padded by a margin, so that cells landing just off the grid cost
-//! a load like those inside it.
+//! a load like those inside it. Where the CPU has AVX2 the inner loop takes four cells at a
+//! time by gathers (`super::simd`); elsewhere, and for a run's last cells, it is scalar.
 //!
 //! The cells a walk visits, and the values it adds, are those of the straightforward walk
 //! (a cell at a time, a bounds test each; `psi::walk_runs`): the tests compare the two bit
@@ -10,6 +11,7 @@
 
 use super::distance::DistanceMap;
 use super::psi::{CellTransform, Run};
+use super::simd::{Lanes, Steps, gather_sum};
 
 /// Fixed-point scale of the raster walk: 32 fractional bits.
 pub(super) const FIX: f64 = 4_294_967_296.0;
@@ -120,6 +122,9 @@ pub(super) struct Target {
     /// map's outside cap, when the margin is at least that cap), else `None` (computed per
     /// cell).
     beyond: [Option<f64>; 2],
+    /// Whether the walks into this target gather four cells at a time (AVX2, see
+    /// `super::simd`): set where the CPU has it.
+    pub(super) simd: bool,
 }
 
 impl Target {
@@ -170,6 +175,7 @@ impl Target {
             (cap.is_finite() && pad as f32 >= cap).then_some(cap as f64)
         });
         Target {
+            simd: super::simd::available(),
             pad,
             width,
             height,
@@ -383,13 +389,15 @@ pub(super) type OmegaCounts = (usize, usize);
 
 /// Adds the distances `dist` (one class's padded distances of the target, row stride `w`)
 /// of steps `walk.inside` to `acc`; with `OMEGA`, also the ω codes `codes` (the same
-/// class's) of those cells to `counts`.
+/// class's) of those cells to `counts`. With `simd`, four cells at a time by AVX2 gathers.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn sum_inside<const OMEGA: bool>(
     walk: &RunWalk,
     step: [i64; 2],
     (dist, codes): (&[f64], &[u32]),
     w: usize,
+    simd: bool,
     acc: &mut Sum4,
     counts: &mut OmegaCounts,
 ) {
@@ -398,13 +406,33 @@ pub(super) fn sum_inside<const OMEGA: bool>(
     let (mut ux, mut uy) = walk.first_inside(step);
     // Inside the grid 0 ≤ ux, uy, so the shifts are the cell indices.
     let at = |ux: i64, uy: i64| (uy >> 32) as usize * w + (ux >> 32) as usize;
-    let [a0, a1, a2, a3] = &mut acc.0;
     let mut left = (hi - lo) as usize;
     // In chunks of fewer than 2¹⁶ cells, so that the halves of the summed codes do not mix.
     while left > 0 {
-        let n = left.min(0xffff);
+        let mut n = left.min(0xfffc);
         left -= n;
         let mut code = 0u32;
+        if simd {
+            let lanes = Lanes {
+                all: &mut acc.0,
+                occupied: &mut [0.0; 4],
+                code: &mut code,
+            };
+            let walk = Steps {
+                start: [ux, uy],
+                step,
+            };
+            // SAFETY: `simd` is only set where AVX2 is available (`Target::new`); the
+            // steps are inside the padded grid (`RunWalk::check_inside`), of which `dist`
+            // and `codes` hold every cell; no class is read.
+            let done = unsafe {
+                gather_sum::<OMEGA, false>(walk, n, (w, 0), (dist, codes), (&[], &[]), lanes)
+            };
+            ux += done as i64 * step[0];
+            uy += done as i64 * step[1];
+            n -= done;
+        }
+        let [a0, a1, a2, a3] = &mut acc.0;
         // SAFETY: every walk is checked when made (`RunWalk::check_inside`), so every cell
         // visited is inside the padded grid, of which `dist` and `codes` hold every cell.
         let mut visit = |t: usize, acc: &mut f64| unsafe {
@@ -456,6 +484,35 @@ pub(super) fn sum_inside_known<const OMEGA: bool>(
     // In chunks of fewer than 2¹⁶ cells, so that the halves of the summed codes do not mix.
     for (class, mask) in class.chunks(0xfffc).zip(mask.chunks(0xfffc)) {
         let mut code = 0u32;
+        let mut done = 0;
+        if target.simd {
+            let lanes = Lanes {
+                all: &mut all.0,
+                occupied: &mut occupied.0,
+                code: &mut code,
+            };
+            let walk = Steps {
+                start: [ux, uy],
+                step,
+            };
+            // SAFETY: `simd` is only set where AVX2 is available (`Target::new`); the
+            // steps are inside the padded grid (`RunWalk::check_inside`), of which `dist`
+            // and `codes` hold every cell for both classes; `class` and `mask` have an
+            // entry per step, each class 0 or 1 (and the kernel masks it so).
+            done = unsafe {
+                gather_sum::<OMEGA, true>(
+                    walk,
+                    class.len(),
+                    (w, n),
+                    (dist, codes),
+                    (class, mask),
+                    lanes,
+                )
+            };
+            ux += done as i64 * step[0];
+            uy += done as i64 * step[1];
+        }
+        let (class, mask) = (&class[done..], &mask[done..]);
         // SAFETY: every walk is checked when made (`RunWalk::check_inside`), so every cell
         // t visited is inside the padded grid, and `dist` and `codes` hold every cell for
         // each class; the mask keeps the class offset at 0 or n.
