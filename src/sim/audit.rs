@@ -68,6 +68,25 @@ impl Alignment {
     }
 }
 
+/// `scenario` with every sensor noise off (compass offsets kept): its maps must then sit
+/// where their frame truth says.
+pub fn with_perfect_sensors(mut scenario: crate::scenario::Scenario) -> crate::scenario::Scenario {
+    for r in &mut scenario.robots {
+        let o = &mut r.sensors.odometry;
+        o.trans_noise = 0.0;
+        o.rot_noise_per_rot = 0.0;
+        o.rot_noise_per_dist = 0.0;
+        o.wheel_radius_bias = 0.0;
+        o.contact_slip_factor = 1.0;
+        r.sensors.compass.noise_deg = 0.0;
+        let l = &mut r.sensors.laser;
+        l.range_noise_m = 0.0;
+        l.spurious_prob = 0.0;
+        l.dropout_prob = 0.0;
+    }
+    scenario
+}
+
 /// The truncated-ψ minimum of `map` placed in `reference` over `lattice` around `centre`
 /// (the pose of `map`'s frame in `reference`'s frame). The translation lattice is in the
 /// reference's axes; ties go to the pose nearest the centre. Coarse to fine: every second

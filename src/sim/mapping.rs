@@ -49,7 +49,11 @@ pub struct MappingParams {
     pub height_cells: Option<usize>,
     /// Belief added to each cell a beam crosses, in 1..=255.
     pub free_delta: i32,
-    /// Belief subtracted from the cell a beam ends in, in 1..=255.
+    /// Belief subtracted from the cell a beam ends in, in 1..=255. Default 48, twice the
+    /// free delta: a spurious return is cleared by the next two beams that cross its cell.
+    /// (With 96 it took four, few came, and the speckle of spurious "walls" made two robots'
+    /// maps disagree at their true alignment: ω 0.85–0.93 on the scenario library, against
+    /// 0.94–0.97 now.)
     pub occupied_delta: i32,
     /// Whether a beam without return clears free space up to the maximum range.
     pub clear_on_no_return: bool,
@@ -68,7 +72,7 @@ impl Default for MappingParams {
             width_cells: None,
             height_cells: None,
             free_delta: 24,
-            occupied_delta: 96,
+            occupied_delta: 48,
             clear_on_no_return: false,
             crop: true,
             crop_margin_cells: 5,
