@@ -26,7 +26,12 @@
 //! **N maps.** Every pair is searched; starting from map 0, the not-yet-merged map whose
 //! accepted match to a merged map is the most confident (most agreeing cells, `ω ·
 //! overlap`) is added next, its transform composed into map 0's frame. A map no merged map
-//! accepts is reported, not forced in.
+//! accepts is reported, not forced in; so is a map that two merged maps accept at different
+//! places (their placements more than the acceptance's disagreement bounds apart): one of
+//! the two matches is wrong, and which is not known.
+//!
+//! **Despeckling.** The searches see each map without its isolated occupied cells
+//! ([`MergeOptions::despeckle`]); fusion uses the maps as given.
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
@@ -38,24 +43,26 @@ use thiserror::Error;
 /// Thresholds deciding whether a match is accepted (all must hold).
 ///
 /// **Calibration** on the simulated scenario library (`scenarios/*.toml`, overlap-aware ψ,
-/// coarse-to-fine, polish on; `mapmerge run SCENARIO --json`), each pair against map 0 or the
-/// map that placed it, split by whether the search's pose was right (within the scenario's
-/// bounds) or wrong:
+/// coarse-to-fine, polish and despeckling on; `mapmerge merge` of the maps `mapmerge run
+/// SCENARIO --out DIR` writes), each pair against map 0 or the map that placed it, split by
+/// whether the search's pose was right (within the scenario's bounds) or wrong:
 ///
 /// | pairs | ω | overlap (of the smaller map) | runner-up margin (ψ cells) |
 /// | --- | --- | --- | --- |
-/// | right (default, small_overlap, red_clutter, three_robots 2, four_robots 2) | 0.930–0.953 | ≥ 10 % | ≥ 0.2 |
-/// | right, drifted map (drift: 0.20 m, 0.2°) | 0.889 | | |
-/// | wrong (halves, compass, three_robots 1, four_robots 1 and 3, spurious) | 0.861–0.921 | 1.2 % for compass and spurious | 0.005 for halves, 0.19 for four_robots 1 |
-/// | no overlap (split_pair) | 0.929 | | 0.024 |
+/// | right (default, small_overlap, red_clutter, halves, compass, spurious, three_robots 1 and 2, four_robots 2) | 0.946–0.972 | 29–64 % | 0.21–1.75 |
+/// | wrong (four_robots 1: a small map of one room, fitting another room) | 0.938 | 94 % | 0.59 |
+/// | no overlap (split_pair) | 0.924 | | |
+/// | right pose, bent map (drift) | 0.896 | 8.7 % | 0.09 |
 ///
-/// ω alone separates right from wrong only by a hair (0.921 against 0.930); the margin and
-/// the overlap decline the wrong matches ω lets through, and the drifted pair is declined
-/// though right. `tests/scenario_library.rs` asserts that no wrong pose is accepted.
+/// ω separates right from wrong by less than 0.01 (0.938 against 0.946): the threshold sits
+/// between them. A map that two merged maps accept at placements more than
+/// [`AcceptanceOptions::max_disagreement_m`] or [`AcceptanceOptions::max_disagreement_deg`]
+/// apart is declined as ambiguous (four_robots 3, whose match with map 0 is wrong).
+/// `tests/scenario_library.rs` asserts that no wrong pose is accepted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AcceptanceOptions {
-    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.925.
+    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.94.
     pub min_omega: f64,
     /// Smallest overlap, as a fraction of the smaller map's known cells; default 0.1.
     pub min_overlap: f64,
@@ -65,15 +72,22 @@ pub struct AcceptanceOptions {
     /// winner's, in cells) when the strategy reports one; default 0.2. A small margin means
     /// another, distant placement fits almost as well: an ambiguous match.
     pub min_margin: f64,
+    /// N maps: when two merged maps both accept a map, the placements they imply must agree
+    /// within this distance (metres, where the map's centre lands; default 0.5) …
+    pub max_disagreement_m: f64,
+    /// … and this rotation (degrees; default 5), else the map is declined as ambiguous.
+    pub max_disagreement_deg: f64,
 }
 
 impl Default for AcceptanceOptions {
     fn default() -> Self {
         AcceptanceOptions {
-            min_omega: 0.925,
+            min_omega: 0.94,
             min_overlap: 0.1,
             min_overlap_cells: 200,
             min_margin: 0.2,
+            max_disagreement_m: 0.5,
+            max_disagreement_deg: 5.0,
         }
     }
 }
@@ -158,6 +172,11 @@ pub struct MergeOptions {
     pub polish_cells: f64,
     /// How far the polish may rotate, degrees (default 2).
     pub polish_degrees: f64,
+    /// Whether the objective sees the maps without their isolated occupied cells (default
+    /// true; [`BeliefGrid::without_isolated_occupied`]): a lone occupied cell is a spurious
+    /// return or a passing robot, and as a "wall" it contradicts the other map's free space
+    /// at the true pose. Measured on the scenario library (closing note of this change).
+    pub despeckle: bool,
 }
 
 /// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
@@ -183,12 +202,24 @@ impl Default for MergeOptions {
             polish: true,
             polish_cells: 4.0,
             polish_degrees: 2.0,
+            despeckle: true,
         }
     }
 }
 
 impl MergeOptions {
-    /// The objective the pairwise searches minimise: the fast ψ of these options.
+    /// A map as the pairwise searches see it: with [`MergeOptions::despeckle`], without its
+    /// isolated occupied cells, else as it is.
+    pub fn prepared(&self, map: &BeliefGrid) -> BeliefGrid {
+        if self.despeckle {
+            map.without_isolated_occupied()
+        } else {
+            map.clone()
+        }
+    }
+
+    /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps
+    /// as they are (a merge first prepares them: [`MergeOptions::prepared`]).
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
         FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
             .with_class_weights([self.free_weight, 1.0])
@@ -333,7 +364,7 @@ pub fn match_pair(
             source: MetricError::NoKnownCells { which: 2 },
         })
     };
-    let (m1, m2) = (crop(i)?, crop(j)?);
+    let (m1, m2) = (options.prepared(&crop(i)?), options.prepared(&crop(j)?));
     let fast = options
         .objective(&m1, &m2)
         .map_err(|source| MergeError::Map { index: j, source })?;
@@ -428,6 +459,101 @@ fn polish(
     (space.pose(c[0], c[1], c[2]).normalized(), best, used)
 }
 
+/// The outcome of a declined map whose best match is `p`: at `transform`, because `reason`.
+fn declined(p: &PairMatch, transform: Pose2, reason: String) -> MapOutcome {
+    MapOutcome {
+        transform,
+        accepted: false,
+        omega: p.evaluation.omega,
+        psi: p.evaluation.psi,
+        overlap: p.overlap_fraction,
+        matched_to: None,
+        runner_up_margin: p.runner_up_margin,
+        reason,
+    }
+}
+
+/// The map `p` places and its pose in map 0's frame, if exactly one of `p`'s maps is
+/// merged (`transforms`: the merged maps' poses in map 0's frame).
+fn placement(p: &PairMatch, transforms: &[Option<Pose2>]) -> Option<(usize, Pose2)> {
+    match (transforms[p.i], transforms[p.j]) {
+        // Pose of j in 0 = (pose of i in 0) ∘ (pose of j in i).
+        (Some(ti), None) => Some((p.j, ti.compose(&p.pose))),
+        (None, Some(tj)) => Some((p.i, tj.compose(&p.pose.inverse()))),
+        _ => None,
+    }
+}
+
+/// Where the N-map merge puts each map: per map its pose in map 0's frame (if merged), the
+/// match that placed it, the order maps joined, and the maps declined as ambiguous (the
+/// placement, why, the match); `centres[k]` is map k's centre in its own frame, where the
+/// placements two matches imply are compared (see the module docs).
+type Placements = (
+    Vec<Option<Pose2>>,
+    Vec<Option<usize>>,
+    Vec<usize>,
+    Vec<Option<(Pose2, String, usize)>>,
+);
+
+/// Places the maps by the accepted `pairs`, most confident first (see [`Placements`]).
+fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptions) -> Placements {
+    let n = centres.len();
+    let mut transforms: Vec<Option<Pose2>> = vec![None; n];
+    let mut placed_by: Vec<Option<usize>> = vec![None; n];
+    transforms[0] = Some(Pose2::IDENTITY);
+    let mut order = vec![0];
+    // Maps two merged maps place differently: (the placement, why), never merged.
+    let mut ambiguous: Vec<Option<(Pose2, String, usize)>> = vec![None; n];
+    loop {
+        // The most confident accepted match between a merged and an unmerged map.
+        let open = |p: &&PairMatch| {
+            let (a, b) = (transforms[p.i].is_some(), transforms[p.j].is_some());
+            let unmerged = if a { p.j } else { p.i };
+            p.accepted && a != b && ambiguous[unmerged].is_none()
+        };
+        let next = pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| open(p))
+            .max_by(|(ka, a), (kb, b)| a.confidence().total_cmp(&b.confidence()).then(kb.cmp(ka)));
+        let Some((k, p)) = next else { break };
+        let (new, t) = placement(p, &transforms).expect("filtered above");
+        // Every other merged map that accepts it must put it in the same place.
+        let acc = acceptance;
+        let centre = centres[new];
+        let disagreement = pairs
+            .iter()
+            .filter(|q| q.accepted && (q.i == new || q.j == new));
+        let conflict = disagreement.filter_map(|q| {
+            let (other_new, u) = placement(q, &transforms)?;
+            debug_assert_eq!(other_new, new);
+            let (a, b) = (t.apply(centre), u.apply(centre));
+            let d = (a[0] - b[0]).hypot(a[1] - b[1]);
+            let angle = t.rotation_distance(&u).to_degrees();
+            (d > acc.max_disagreement_m || angle > acc.max_disagreement_deg).then_some((
+                if q.i == new { q.j } else { q.i },
+                d,
+                angle,
+            ))
+        });
+        if let Some((other, d, angle)) = conflict.into_iter().next() {
+            let partner = if p.i == new { p.j } else { p.i };
+            ambiguous[new] = Some((
+                t,
+                format!(
+                    "ambiguous: maps {partner} and {other} both accept it but place it {d:.2} m and {angle:.1}° apart"
+                ),
+                k,
+            ));
+            continue;
+        }
+        transforms[new] = Some(t);
+        placed_by[new] = Some(k);
+        order.push(new);
+    }
+    (transforms, placed_by, order, ambiguous)
+}
+
 /// Merges `maps` into the frame of the first: every pair searched, maps added in the order
 /// of the most confident accepted match, the accepted ones fused (see the module docs).
 pub fn merge_maps(
@@ -453,28 +579,14 @@ pub fn merge_maps(
         }
     }
     let evaluations = pairs.iter().map(|p| p.evaluations).sum();
-    let mut transforms: Vec<Option<Pose2>> = vec![None; n];
-    let mut placed_by: Vec<Option<usize>> = vec![None; n];
-    transforms[0] = Some(Pose2::IDENTITY);
-    let mut order = vec![0];
-    loop {
-        // The most confident accepted match between a merged and an unmerged map.
-        let next = pairs
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.accepted && (transforms[p.i].is_some() != transforms[p.j].is_some()))
-            .max_by(|(ka, a), (kb, b)| a.confidence().total_cmp(&b.confidence()).then(kb.cmp(ka)));
-        let Some((k, p)) = next else { break };
-        let (new, t) = match (transforms[p.i], transforms[p.j]) {
-            // Pose of j in 0 = (pose of i in 0) ∘ (pose of j in i).
-            (Some(ti), None) => (p.j, ti.compose(&p.pose)),
-            (None, Some(tj)) => (p.i, tj.compose(&p.pose.inverse())),
-            _ => unreachable!("filtered above"),
-        };
-        transforms[new] = Some(t);
-        placed_by[new] = Some(k);
-        order.push(new);
-    }
+    let centres: Vec<[f64; 2]> = maps
+        .iter()
+        .map(|m| {
+            let (o, e) = (m.origin(), m.extent());
+            [o[0] + e[0] / 2.0, o[1] + e[1] / 2.0]
+        })
+        .collect();
+    let (transforms, placed_by, order, ambiguous) = place(&pairs, &centres, &options.acceptance);
     let mut outcomes = Vec::with_capacity(n);
     for k in 0..n {
         if k == 0 {
@@ -504,6 +616,10 @@ pub fn merge_maps(
             });
             continue;
         }
+        if let Some((transform, why, pk)) = &ambiguous[k] {
+            outcomes.push(declined(&pairs[*pk], *transform, why.clone()));
+            continue;
+        }
         // Not merged: report its best match (by confidence), whatever it was.
         let best = pairs
             .iter()
@@ -529,16 +645,7 @@ pub fn merge_maps(
                         p.reason
                     )
                 };
-                MapOutcome {
-                    transform,
-                    accepted: false,
-                    omega: p.evaluation.omega,
-                    psi: p.evaluation.psi,
-                    overlap: p.overlap_fraction,
-                    matched_to: None,
-                    runner_up_margin: p.runner_up_margin,
-                    reason: why,
-                }
+                declined(p, transform, why)
             }
             None => MapOutcome {
                 transform: Pose2::IDENTITY,
@@ -648,4 +755,64 @@ pub fn fuse(layers: &[(&BeliefGrid, Pose2)]) -> Result<BeliefGrid, MergeError> {
     let m = MAX_BELIEF as i32;
     let cells = sum.into_iter().map(|v| v.clamp(-m, m) as i16).collect();
     Ok(BeliefGrid::from_cells(w, h, res, origin, cells).expect("a valid canvas"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(i: usize, j: usize, pose: Pose2, agreeing: usize) -> PairMatch {
+        PairMatch {
+            i,
+            j,
+            pose,
+            evaluation: Evaluation {
+                psi: 1.0,
+                omega: 1.0,
+                overlap: agreeing,
+            },
+            overlap_fraction: 0.5,
+            runner_up_margin: None,
+            accepted: true,
+            reason: "accepted".into(),
+            evaluations: 1,
+        }
+    }
+
+    /// Maps 1 and 2 placed by their most confident matches; map 3, which map 1 and map 2
+    /// accept at places 2 m apart, is declined as ambiguous; consistent matches are fine.
+    #[test]
+    fn a_map_two_merged_maps_place_differently_is_declined() {
+        let t1 = Pose2::new(2.0, 0.0, 0.3);
+        let t2 = Pose2::new(0.0, 3.0, -0.2);
+        let t3 = Pose2::new(1.0, 1.0, 0.1);
+        let centres = [[0.0, 0.0]; 4];
+        let acc = AcceptanceOptions::default();
+        let in_frame = |of: Pose2, t: Pose2| of.inverse().compose(&t);
+        let consistent = [
+            pair(0, 1, t1, 900),
+            pair(0, 2, t2, 800),
+            pair(1, 3, in_frame(t1, t3), 700),
+            pair(2, 3, in_frame(t2, t3), 600),
+        ];
+        let (transforms, _, order, ambiguous) = place(&consistent, &centres, &acc);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+        assert!(ambiguous.iter().all(Option::is_none));
+        let t = transforms[3].unwrap();
+        assert!((t.x - t3.x).abs() < 1e-9 && (t.y - t3.y).abs() < 1e-9);
+        let mut conflicting = consistent.clone();
+        conflicting[3].pose = in_frame(t2, Pose2::new(3.0, 1.0, 0.1));
+        let (transforms, _, order, ambiguous) = place(&conflicting, &centres, &acc);
+        assert_eq!(order, vec![0, 1, 2]);
+        assert!(transforms[3].is_none());
+        let why = &ambiguous[3].as_ref().unwrap().1;
+        assert!(
+            why.contains("maps 1 and 2") && why.contains("2.00 m"),
+            "{why}"
+        );
+        // Within the bounds (0.5 m, 5°) is agreement.
+        conflicting[3].pose = in_frame(t2, Pose2::new(1.3, 1.0, 0.1 + 3f64.to_radians()));
+        let (_, _, order, _) = place(&conflicting, &centres, &acc);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+    }
 }

@@ -274,7 +274,8 @@ fn score_maps(
         let (psi_found, psi_true, omega_true) = if k == 0 {
             (0.0, 0.0, 1.0)
         } else {
-            let p = psi_at_truth(&options.objective(m0, &robot.map)?, &m.transform, &truth);
+            let (a, b) = (options.prepared(m0), options.prepared(&robot.map));
+            let p = psi_at_truth(&options.objective(&a, &b)?, &m.transform, &truth);
             (p.psi_found, p.psi_true, p.omega_true)
         };
         out.push(MapScore {

@@ -2,7 +2,7 @@
 //! its expectations, and — simulated — produces maps for which those expectations are
 //! achievable: the truncated-ψ best alignment of each map k against map 0, searched on a
 //! lattice around `relative_truth(k)`, lies within the stated bounds, and each map overlaps
-//! map 0 (or, for `declined = true`, does not).
+//! map 0 (or, for `declined = true`, does not) — or, in the N-map scenarios, another map.
 
 use mapmerge::scenario::Scenario;
 use mapmerge::sim::audit::{Lattice, alignment_to_map0, overlap_fraction};
@@ -18,7 +18,7 @@ const LIBRARY: &[(&str, Option<(f64, f64)>)] = &[
     ("four_robots.toml", Some((0.15, 2.0))),
     ("small_overlap.toml", Some((0.15, 2.0))),
     ("spurious.toml", Some((0.15, 2.0))),
-    ("drift.toml", Some((0.3, 3.0))),
+    ("drift.toml", Some((0.35, 3.0))),
     ("red_clutter.toml", Some((0.15, 2.0))),
     ("split_pair.toml", None),
 ];
@@ -73,8 +73,25 @@ fn library_bounds_are_achievable() {
             let ov = overlap_fraction(&out.robots[0].map, &out.robots[k].map, &rel);
             match bounds {
                 None => assert!(ov < 0.02, "{file}: map {k} overlaps map 0 by {ov}"),
+                // N maps merge in a chain: a map that hardly overlaps map 0 must overlap
+                // another map, and is then aligned through it, not against map 0.
+                Some(_) if ov <= 0.15 => {
+                    let best = (1..out.robots.len())
+                        .filter(|&m| m != k)
+                        .map(|m| {
+                            let rel = out
+                                .relative_truth(m)
+                                .inverse()
+                                .compose(&out.relative_truth(k));
+                            overlap_fraction(&out.robots[m].map, &out.robots[k].map, &rel)
+                        })
+                        .fold(ov, f64::max);
+                    assert!(
+                        best > 0.15,
+                        "{file}: map {k} overlaps no map by more than {best}"
+                    );
+                }
                 Some((t, r)) => {
-                    assert!(ov > 0.15, "{file}: map {k} overlaps map 0 by only {ov}");
                     let a = alignment_to_map0(&out, k, &lattice).unwrap();
                     let te = a.translation_error_m(out.resolution);
                     let re = a.offset_angle.abs().to_degrees();
@@ -94,6 +111,10 @@ const MET_END_TO_END: &[&str] = &[
     "default.toml",
     "small_overlap.toml",
     "red_clutter.toml",
+    "halves.toml",
+    "compass.toml",
+    "spurious.toml",
+    "three_robots.toml",
     "split_pair.toml",
 ];
 

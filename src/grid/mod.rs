@@ -308,6 +308,31 @@ impl BeliefGrid {
         self.window(i0, j0, i1 - i0 + 1, j1 - j0 + 1)
     }
 
+    /// The grid with every *isolated* occupied cell (no occupied cell among its eight
+    /// neighbours) made unknown: a wall is a line of cells, a lone occupied cell is most
+    /// often a spurious return or a passing robot. Idempotent (removing a lone cell leaves
+    /// no other cell lone).
+    pub fn without_isolated_occupied(&self) -> BeliefGrid {
+        let (w, h) = (self.width, self.height);
+        let occupied = |i: usize, j: usize| self.cells[j * w + i] < 0;
+        let mut out = self.clone();
+        for j in 0..h {
+            for i in 0..w {
+                if !occupied(i, j) {
+                    continue;
+                }
+                let (i0, i1) = (i.saturating_sub(1), (i + 1).min(w - 1));
+                let (j0, j1) = (j.saturating_sub(1), (j + 1).min(h - 1));
+                let lone =
+                    (j0..=j1).all(|y| (i0..=i1).all(|x| (x, y) == (i, j) || !occupied(x, y)));
+                if lone {
+                    out.cells[j * w + i] = 0;
+                }
+            }
+        }
+        out
+    }
+
     /// The paper's preprocessing (section 3): every positive belief set to 255 and every
     /// negative one to -255.
     pub fn classified(&self) -> BeliefGrid {
@@ -329,6 +354,34 @@ pub fn clamp_belief(v: i32) -> i16 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn isolated_occupied_cells_become_unknown_and_walls_stay() {
+        let mut g = BeliefGrid::new(6, 5, 0.1, [0.0, 0.0]).unwrap();
+        for i in 0..6 {
+            for j in 0..5 {
+                g.set(i, j, 100);
+            }
+        }
+        g.set(0, 0, -200); // a lone corner cell
+        g.set(3, 2, -50); // a lone cell inside
+        for (i, j) in [(5, 1), (5, 2), (4, 4)] {
+            g.set(i, j, -255); // a wall of two cells, and a lone cell at (4, 4)
+        }
+        let d = g.without_isolated_occupied();
+        assert_eq!((d.get(0, 0), d.get(3, 2), d.get(4, 4)), (0, 0, 0));
+        assert_eq!((d.get(5, 1), d.get(5, 2)), (-255, -255));
+        assert_eq!(d.get(1, 1), 100);
+        assert_eq!(d.without_isolated_occupied(), d);
+        let mut diagonal = d.clone();
+        diagonal.set(4, 3, -255);
+        let kept = diagonal.without_isolated_occupied();
+        assert_eq!(
+            (kept.get(4, 3), kept.get(5, 2)),
+            (-255, -255),
+            "diagonal neighbours count"
+        );
+    }
+
     use super::*;
 
     #[test]
