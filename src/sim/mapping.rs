@@ -53,7 +53,7 @@ pub struct MappingParams {
     /// free delta: a spurious return is cleared by the next two beams that cross its cell.
     /// (With 96 it took four, few came, and the speckle of spurious "walls" made two robots'
     /// maps disagree at their true alignment: ω 0.85–0.93 on the scenario library, against
-    /// 0.94–0.97 now.)
+    /// 0.91–0.96 now.)
     pub occupied_delta: i32,
     /// Whether a beam without return clears free space up to the maximum range.
     pub clear_on_no_return: bool,
