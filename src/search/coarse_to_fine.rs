@@ -104,8 +104,11 @@ fn level_objective(
 /// `(a, b)`, and an m1 cell's landing position in map 2 moves by `−Rᵀ(a, b)` cells. (Landing
 /// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
+///
+/// With `clamped` ([`clamped_tables`] of `fast`), by [`scan_capped`].
 fn scan_rotation(
     fast: &FastPsi,
+    clamped: Option<&ClampedTables>,
     lattice: &Lattice,
     k: usize,
     stride: usize,
@@ -138,8 +141,8 @@ fn scan_rotation(
             .collect();
         terms.push((c, into1, into2));
     }
-    if let Some(out) = scan_capped(fast, &terms, lattice, k, [t12.cos, t12.sin]) {
-        return out;
+    if let Some(tables) = clamped {
+        return scan_capped(fast, &terms, tables, lattice, k, [t12.cos, t12.sin]);
     }
     let (cs, sn) = (t12.cos, t12.sin);
     let (w1, h1, w2, h2) = (
@@ -237,35 +240,49 @@ impl ClampedTable {
     }
 }
 
-/// [`scan_rotation`] for an overlap-aware ψ with capped distances (what merges minimise):
-/// every cell counts, off the grid at most the cap, so each lookup is a clamped load of a
-/// [`ClampedTable`] and m1's positions in map 2 move in 32.32 fixed point. `None` for other
-/// objectives. `terms` are the weighted classes' landing cells as [`scan_rotation`] makes
-/// them, `rot` the cosine and sine of map 1's rotation into map 2.
+/// Per class, map 1's and map 2's [`ClampedTable`]s.
+type ClampedTables = [[ClampedTable; 2]; 2];
+
+/// The tables [`scan_capped`] looks up, made once per search: `None` unless `fast` is an
+/// overlap-aware ψ with capped distances (what merges minimise).
+fn clamped_tables(fast: &FastPsi) -> Option<ClampedTables> {
+    fast.unknown_cap()?;
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let class = |c: usize| -> Option<[ClampedTable; 2]> {
+        Some([
+            ClampedTable::new(&m1.classes[c].distance)?,
+            ClampedTable::new(&m2.classes[c].distance)?,
+        ])
+    };
+    Some([class(0)?, class(1)?])
+}
+
+/// [`scan_rotation`] for an overlap-aware ψ with capped distances: every cell counts, off
+/// the grid at most the cap, so each lookup is a clamped load of a [`ClampedTable`]
+/// (`tables`, from [`clamped_tables`]) and m1's positions in map 2 move in 32.32 fixed
+/// point. `terms` are the weighted classes' landing cells as [`scan_rotation`] makes them,
+/// `rot` the cosine and sine of map 1's rotation into map 2.
 fn scan_capped(
     fast: &FastPsi,
     terms: &[ClassLandings],
+    tables: &ClampedTables,
     lattice: &Lattice,
     k: usize,
     [cs, sn]: [f64; 2],
-) -> Option<Vec<(f64, usize, usize, usize)>> {
-    fast.unknown_cap()?;
+) -> Vec<(f64, usize, usize, usize)> {
     let (m1, m2) = (fast.map1(), fast.map2());
     let weights = fast.class_weights();
-    let mut tables = Vec::with_capacity(terms.len());
-    for (c, into1, into2) in terms {
-        let fixed = into2
-            .iter()
-            .map(|q| [(q[0] * FIX).floor() as i64, (q[1] * FIX).floor() as i64])
-            .collect::<Vec<_>>();
-        tables.push((
-            *c,
-            ClampedTable::new(&m1.classes[*c].distance)?,
-            ClampedTable::new(&m2.classes[*c].distance)?,
-            into1,
-            fixed,
-        ));
-    }
+    let tables: Vec<_> = terms
+        .iter()
+        .map(|(c, into1, into2)| {
+            let fixed = into2
+                .iter()
+                .map(|q| [(q[0] * FIX).floor() as i64, (q[1] * FIX).floor() as i64])
+                .collect::<Vec<_>>();
+            let [into_m1, into_m2] = &tables[*c];
+            (*c, into_m1, into_m2, into1, fixed)
+        })
+        .collect();
     let mut out = Vec::with_capacity(lattice.nx * lattice.ny);
     for a in 0..lattice.nx {
         for b in 0..lattice.ny {
@@ -287,7 +304,7 @@ fn scan_capped(
             out.push((psi, k, a as usize, b as usize));
         }
     }
-    Some(out)
+    out
 }
 
 /// Σ `f(cell)` over `cells`, in four partial sums so that the additions do not wait on each
@@ -347,12 +364,16 @@ pub fn search_with(
         ..request.space
     };
     let lattice = Lattice::new(&space, a, b);
+    let clamped = clamped_tables(&coarse);
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
         .collect();
     let mut scored: Vec<(f64, usize, usize, usize)> = rotations
         .into_par_iter()
-        .flat_map_iter(|k| scan_rotation(&coarse, &lattice, k, options.cell_stride.max(1)))
+        .flat_map_iter(|k| {
+            let stride = options.cell_stride.max(1);
+            scan_rotation(&coarse, clamped.as_ref(), &lattice, k, stride)
+        })
         .collect();
     let mut used = scored.len();
     scored.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -486,7 +507,9 @@ mod tests {
             let lattice = Lattice::new(&space, &m1, &m2);
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
-                for (psi, k, a, b) in scan_rotation(&fast, &lattice, k, 1) {
+                let clamped = clamped_tables(&fast);
+                assert_eq!(clamped.is_some(), unknown.is_some());
+                for (psi, k, a, b) in scan_rotation(&fast, clamped.as_ref(), &lattice, k, 1) {
                     let exact = fast.psi_only(&lattice.pose(k, a, b));
                     total += 1;
                     if (psi - exact).abs() <= 1e-9 * exact.max(1.0) {
