@@ -502,7 +502,7 @@ fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptio
     let mut placed_by: Vec<Option<usize>> = vec![None; n];
     transforms[0] = Some(Pose2::IDENTITY);
     let mut order = vec![0];
-    // Maps two merged maps place differently: (the placement, why), never merged.
+    // Maps two merged maps place differently: (the placement, why, the match), never merged.
     let mut ambiguous: Vec<Option<(Pose2, String, usize)>> = vec![None; n];
     loop {
         // The most confident accepted match between a merged and an unmerged map.
@@ -519,12 +519,11 @@ fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptio
         let Some((k, p)) = next else { break };
         let (new, t) = placement(p, &transforms).expect("filtered above");
         // Every other merged map that accepts it must put it in the same place.
-        let acc = acceptance;
-        let centre = centres[new];
-        let disagreement = pairs
+        let (acc, centre) = (acceptance, centres[new]);
+        let mut accepting = pairs
             .iter()
             .filter(|q| q.accepted && (q.i == new || q.j == new));
-        let conflict = disagreement.filter_map(|q| {
+        let conflict = accepting.find_map(|q| {
             let (other_new, u) = placement(q, &transforms)?;
             debug_assert_eq!(other_new, new);
             let (a, b) = (t.apply(centre), u.apply(centre));
@@ -536,7 +535,7 @@ fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptio
                 angle,
             ))
         });
-        if let Some((other, d, angle)) = conflict.into_iter().next() {
+        if let Some((other, d, angle)) = conflict {
             let partner = if p.i == new { p.j } else { p.i };
             ambiguous[new] = Some((
                 t,
