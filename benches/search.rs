@@ -16,8 +16,7 @@ use mapmerge::merge::MergeOptions;
 use mapmerge::metric::{DEFAULT_TRUNCATION_CELLS, FastPsi};
 use mapmerge::search::cases::{self, Case};
 use mapmerge::search::{
-    Problem, SearchRequest, adaptive_walk, annealing, brute_force, coarse_to_fine, hill_climb,
-    random_walk,
+    adaptive_walk, annealing, brute_force, coarse_to_fine, hill_climb, random_walk,
 };
 use std::hint::black_box;
 
@@ -36,16 +35,8 @@ fn real_pair() -> Option<Case> {
 }
 
 fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
-    let problem = Problem {
-        m1: &case.m1,
-        m2: &case.m2,
-        objective,
-    };
-    let request = SearchRequest {
-        space: case.space(),
-        budget: 2000,
-        seed: 0,
-    };
+    let problem = case.problem(objective);
+    let request = case.request(2000, 0);
     let mut g = c.benchmark_group(name);
     g.sample_size(10);
     g.bench_function("hill-climb", |b| {
@@ -84,16 +75,8 @@ fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
     let objective = MergeOptions::default()
         .objective(&case.m1, &case.m2)
         .expect("a valid pair");
-    let problem = Problem {
-        m1: &case.m1,
-        m2: &case.m2,
-        objective: &objective,
-    };
-    let request = SearchRequest {
-        space: case.space(),
-        budget: 2000,
-        seed: 0,
-    };
+    let problem = case.problem(&objective);
+    let request = case.request(2000, 0);
     let mut g = c.benchmark_group(name);
     g.sample_size(10);
     g.bench_function("coarse-to-fine/merge-objective", |b| {

@@ -267,15 +267,16 @@ fn score_maps(
     outcome: &MergeOutcome,
     options: &MergeOptions,
 ) -> Result<Vec<MapScore>, RunError> {
-    let m0 = &sim.robots[0].map;
+    // The maps as the merge's searches saw them (map 0's once).
+    let m0 = options.prepared(&sim.robots[0].map);
     let mut out = Vec::new();
     for (k, (robot, m)) in sim.robots.iter().zip(&outcome.maps).enumerate() {
         let truth = sim.relative_truth(k);
         let (psi_found, psi_true, omega_true) = if k == 0 {
             (0.0, 0.0, 1.0)
         } else {
-            let (a, b) = (options.prepared(m0), options.prepared(&robot.map));
-            let p = psi_at_truth(&options.objective(&a, &b)?, &m.transform, &truth);
+            let mk = options.prepared(&robot.map);
+            let p = psi_at_truth(&options.objective(&m0, &mk)?, &m.transform, &truth);
             (p.psi_found, p.psi_true, p.omega_true)
         };
         out.push(MapScore {

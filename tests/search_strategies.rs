@@ -73,11 +73,7 @@ fn brute_force_recovers_the_real_poses() {
     let Some(cases) = real_cases() else { return };
     for (name, case) in &cases {
         let objective = case.truncated_objective(DEFAULT_TRUNCATION_CELLS);
-        let problem = Problem {
-            m1: &case.m1,
-            m2: &case.m2,
-            objective: &objective,
-        };
+        let problem = case.problem(&objective);
         let mut space = case.space();
         let c = space.candidate(&case.truth);
         let (d, a) = (10.0 * space.resolution, 8f64.to_radians());
@@ -116,16 +112,8 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
     let options = MergeOptions::default();
     for (name, case) in &all {
         let objective = options.objective(&case.m1, &case.m2).unwrap();
-        let problem = Problem {
-            m1: &case.m1,
-            m2: &case.m2,
-            objective: &objective,
-        };
-        let request = SearchRequest {
-            space: case.space(),
-            budget: 2000,
-            seed: 0,
-        };
+        let problem = case.problem(&objective);
+        let request = case.request(2000, 0);
         let r = coarse_to_fine::search(&problem, &request, None);
         assert!(
             case.is_recovered(&r.best.pose, 2.0, 1.0),

@@ -202,14 +202,6 @@ mod tests {
         cases::views(&world, [0, 0, 40, 36], [6, 4, 30, 28], 2.1, [2.0, -1.0])
     }
 
-    fn request(case: &Case, budget: usize) -> SearchRequest {
-        SearchRequest {
-            space: case.space(),
-            budget,
-            seed: 0,
-        }
-    }
-
     #[derive(Default)]
     struct Log(Vec<(usize, Pose2, f64)>);
     impl SearchObserver for Log {
@@ -249,17 +241,13 @@ mod tests {
     fn finds_the_lattice_optimum_of_a_serial_scan() {
         let case = tiny_case();
         let objective = case.objective();
-        let problem = Problem {
-            m1: &case.m1,
-            m2: &case.m2,
-            objective: &objective,
-        };
+        let problem = case.problem(&objective);
         let options = Options {
             step_cells: 2.0,
             step_degrees: 10.0,
             fit_budget: false,
         };
-        let req = request(&case, 1);
+        let req = case.request(1, 0);
         let mut log = Log::default();
         let r = search_with(&problem, &req, &options, Some(&mut log));
         // The serial scan, written independently of the lattice type.
@@ -306,11 +294,7 @@ mod tests {
         for i in 0..4 {
             let case = cases::standard(i);
             let objective = case.objective();
-            let problem = Problem {
-                m1: &case.m1,
-                m2: &case.m2,
-                objective: &objective,
-            };
+            let problem = case.problem(&objective);
             let mut space = case.space();
             let c = space.candidate(&case.truth);
             let (d, a) = (12.0 * space.resolution, 8f64.to_radians());
@@ -336,16 +320,12 @@ mod tests {
     fn fitted_lattice_respects_the_budget_and_is_deterministic() {
         let case = tiny_case();
         let objective = case.objective();
-        let problem = Problem {
-            m1: &case.m1,
-            m2: &case.m2,
-            objective: &objective,
-        };
+        let problem = case.problem(&objective);
         let options = Options {
             fit_budget: true,
             ..Options::default()
         };
-        let req = request(&case, 500);
+        let req = case.request(500, 0);
         let mut log = Log::default();
         let a = search_with(&problem, &req, &options, Some(&mut log));
         assert!(a.evaluations <= 500 && a.evaluations > 250);

@@ -34,6 +34,24 @@ impl Case {
         SearchSpace::for_maps(&self.m1, &self.m2)
     }
 
+    /// The problem of placing map 2 in map 1 by `objective`.
+    pub fn problem<'a>(&'a self, objective: &'a dyn Objective) -> Problem<'a> {
+        Problem {
+            m1: &self.m1,
+            m2: &self.m2,
+            objective,
+        }
+    }
+
+    /// A request over the pair's whole space ([`Case::space`]).
+    pub fn request(&self, budget: usize, seed: u64) -> SearchRequest {
+        SearchRequest {
+            space: self.space(),
+            budget,
+            seed,
+        }
+    }
+
     /// The fast evaluator of the paper's ψ for the pair (Euclidean distances, the crate's
     /// default).
     pub fn objective(&self) -> FastPsi {
@@ -339,16 +357,8 @@ where
         .map(|seed| {
             let i = (seed % cases.len() as u64) as usize;
             let case = &cases[i];
-            let problem = Problem {
-                m1: &case.m1,
-                m2: &case.m2,
-                objective: &objectives[i],
-            };
-            let request = SearchRequest {
-                space: case.space(),
-                budget,
-                seed,
-            };
+            let problem = case.problem(&objectives[i]);
+            let request = case.request(budget, seed);
             let r = run(&problem, &request);
             if case.is_recovered(&r.best.pose, SUCCESS_CELLS, SUCCESS_DEGREES) {
                 i

@@ -425,16 +425,8 @@ mod tests {
         assert!(toml::from_str::<StrategyOptions>("[random-walk]\nsigmaa = 1.0\n").is_err());
         let case = cases::standard(0);
         let objective = case.objective();
-        let problem = Problem {
-            m1: &case.m1,
-            m2: &case.m2,
-            objective: &objective,
-        };
-        let request = SearchRequest {
-            space: case.space(),
-            budget: 50,
-            seed: 3,
-        };
+        let problem = case.problem(&objective);
+        let request = case.request(50, 3);
         for a in [Algorithm::AdaptiveWalk, Algorithm::Annealing] {
             assert_eq!(
                 search(a, &problem, &request, None),
