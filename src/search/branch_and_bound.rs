@@ -484,7 +484,7 @@ pub fn window(
 }
 
 /// The compass search below the lattice (see the module docs).
-fn refine(evaluator: &mut Evaluator, lattice: &Lattice, win: &Scored) {
+pub(crate) fn refine(evaluator: &mut Evaluator, lattice: &Lattice, win: &Scored) {
     let space = &lattice.space;
     let mut c = space.candidate(&win.pose);
     let mut best = win.evaluation.psi;

@@ -1,5 +1,5 @@
-//! Coarse-to-fine search (beyond the paper): exhaustive on coarsened maps, then exact
-//! branch-and-bound in small windows at every finer level, for several candidates at once.
+//! Coarse-to-fine search (beyond the paper): exhaustive on coarsened maps, then exhaustive in
+//! small windows at every finer level, for several candidates at once.
 //!
 //! 1. Both maps are halved ([`branch_and_bound::halved`]: a coarse cell is occupied if any of
 //!    its fine cells is) until each has at most [`Options::coarse_known_cells`] known cells.
@@ -7,27 +7,33 @@
 //!    halved with the cells.
 //! 2. At the coarsest level every pose of the branch-and-bound [`Lattice`] (1 coarse cell,
 //!    the rotation step that moves the farthest known cell by at most one coarse cell) is
-//!    evaluated, in parallel: this is brute force on maps small enough for it to be cheap.
+//!    evaluated, in parallel: this is brute force on maps small enough for it to be cheap
+//!    (for the merge's overlap-aware capped ψ, a whole rotation at a time by
+//!    [`correlate`](super::correlate)).
 //! 3. The [`Options::candidates`] best poses that are pairwise *far* apart
 //!    ([`Options::far_cells`] coarse cells or [`Options::far_degrees`]) are kept: coarse ψ
 //!    can rank the true mode below a wrong one, but rarely below the tenth.
-//! 4. Level by level, each candidate is refined by exact branch-and-bound over a window
-//!    around it (± [`branch_and_bound::COARSE_WINDOW_CELLS`] coarse cells, ±
-//!    [`branch_and_bound::COARSE_WINDOW_STEPS`] coarse rotation steps); after each level only
-//!    the better half (at least [`Options::finalists`]) goes on. At the finest level the
+//! 4. Level by level, each candidate is refined by an exhaustive search of the lattice of a
+//!    window around it (± [`branch_and_bound::COARSE_WINDOW_CELLS`] coarse cells, ±
+//!    [`branch_and_bound::COARSE_WINDOW_STEPS`] coarse rotation steps): for an overlap-aware
+//!    capped ψ every window pose is scored by [`correlate`](super::correlate) (50–100× cheaper
+//!    than evaluating it) and the best evaluated with the objective ([`RESCORED`] of them at
+//!    the finest level); for any other objective by exact branch-and-bound. After each level
+//!    only the better half (at least [`Options::finalists`]) goes on. At the finest level the
 //!    caller's objective is used and the winner is refined below the lattice.
 //!
-//! The result is the exact optimum within the final windows, not over the whole space (that
-//! is [`branch_and_bound`]); the runner-up margin is the finest ψ of the best finalist far
+//! The result is the optimum within the final windows (up to correlation landing cells within
+//! rounding of a cell edge), not over the whole space (that is [`branch_and_bound`]); the runner-up margin is the finest ψ of the best finalist far
 //! from the winner minus the winner's, capped at [`Options::margin_cap`] (reported at the cap
 //! when every finalist converged to the winner). Deterministic: no random choice is made,
 //! and parallel results are collected in lattice order.
 
 use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
-use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use super::correlate::{ClampedTables, TranslationBox, clamped_tables, correlate};
+use super::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
 use crate::grid::BeliefGrid;
 use crate::metric::psi::CellTransform;
-use crate::metric::{DistanceMap, FastPsi, Objective};
+use crate::metric::{FastPsi, Objective};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -105,7 +111,7 @@ fn level_objective(
 /// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
 ///
-/// With `clamped` ([`clamped_tables`] of `fast`), by [`scan_capped`].
+/// With `clamped` ([`clamped_tables`] of `fast`), by [`correlate`].
 fn scan_rotation(
     fast: &FastPsi,
     clamped: Option<&ClampedTables>,
@@ -113,6 +119,14 @@ fn scan_rotation(
     k: usize,
     stride: usize,
 ) -> Vec<(f64, usize, usize, usize)> {
+    if let Some(tables) = clamped {
+        let bx = TranslationBox::all(lattice);
+        let psi = correlate(fast, tables, lattice, k, bx, stride);
+        return (0..lattice.nx)
+            .flat_map(|a| (0..lattice.ny).map(move |b| (a, b)))
+            .map(|(a, b)| (psi[b * bx.na() + a], k, a, b))
+            .collect();
+    }
     let (m1, m2) = (fast.map1(), fast.map2());
     let pose = lattice.pose(k, 0, 0);
     let weights = fast.class_weights();
@@ -140,9 +154,6 @@ fn scan_rotation(
             .step_by(stride)
             .collect();
         terms.push((c, into1, into2));
-    }
-    if let Some(tables) = clamped {
-        return scan_capped(fast, &terms, tables, lattice, k, [t12.cos, t12.sin]);
     }
     let (cs, sn) = (t12.cos, t12.sin);
     let (w1, h1, w2, h2) = (
@@ -196,137 +207,23 @@ fn scan_rotation(
 /// and map 1's cells' positions in map 2 (cells), both at translation (0, 0).
 type ClassLandings = (usize, Vec<[i64; 2]>, Vec<[f64; 2]>);
 
-/// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
-/// `pad + 1` cells on every side, with `pad` at least the map's outside cap, so that the
-/// outermost ring holds the cap, which is what every cell beyond it costs; a lookup clamps
-/// its cell into the table, without a branch.
-struct ClampedTable {
-    values: Vec<f64>,
-    /// Width of the table.
-    width: i64,
-    /// The lowest and the highest column (row) of the table, in the grid's cells.
-    lo: i64,
-    hi: [i64; 2],
-}
+/// Scanned poses ordered at a time while looking for candidates (the rest stay unordered).
+const SORTED_AT_ONCE: usize = 4096;
 
-impl ClampedTable {
-    /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
-    /// the grid costs its distance, which no ring holds).
-    fn new(map: &DistanceMap) -> Option<ClampedTable> {
-        let cap = map.outside_cap();
-        if !cap.is_finite() {
-            return None;
-        }
-        let ring = cap.ceil().max(0.0) as i64 + 1;
-        let (w, h) = (map.width() as i64, map.height() as i64);
-        let width = w + 2 * ring;
-        let values = (-ring..h + ring)
-            .flat_map(|j| (-ring..w + ring).map(move |i| map.get_extended(i, j) as f64))
-            .collect();
-        Some(ClampedTable {
-            values,
-            width,
-            lo: -ring,
-            hi: [w + ring - 1, h + ring - 1],
-        })
-    }
-
-    /// The extended distance of cell `(i, j)`.
-    #[inline(always)]
-    fn get(&self, i: i64, j: i64) -> f64 {
-        let x = i.clamp(self.lo, self.hi[0]) - self.lo;
-        let y = j.clamp(self.lo, self.hi[1]) - self.lo;
-        self.values[(y * self.width + x) as usize]
-    }
-}
-
-/// Per class, map 1's and map 2's [`ClampedTable`]s.
-type ClampedTables = [[ClampedTable; 2]; 2];
-
-/// The tables [`scan_capped`] looks up, made once per search: `None` unless `fast` is an
-/// overlap-aware ψ with capped distances (what merges minimise).
-fn clamped_tables(fast: &FastPsi) -> Option<ClampedTables> {
-    fast.unknown_cap()?;
-    let (m1, m2) = (fast.map1(), fast.map2());
-    let class = |c: usize| -> Option<[ClampedTable; 2]> {
-        Some([
-            ClampedTable::new(&m1.classes[c].distance)?,
-            ClampedTable::new(&m2.classes[c].distance)?,
-        ])
+/// Moves the `n` (or all, if fewer) poses of lowest ψ to the front of `scored`, in order of ψ
+/// then lattice order (what a stable sort of the scan by ψ gives); returns how many.
+fn sort_prefix(scored: &mut [(f64, usize, usize, usize)], n: usize) -> usize {
+    let order = |x: &(f64, usize, usize, usize), y: &(f64, usize, usize, usize)| {
+        x.0.total_cmp(&y.0)
+            .then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3)))
     };
-    Some([class(0)?, class(1)?])
-}
-
-/// [`scan_rotation`] for an overlap-aware ψ with capped distances: every cell counts, off
-/// the grid at most the cap, so each lookup is a clamped load of a [`ClampedTable`]
-/// (`tables`, from [`clamped_tables`]) and m1's positions in map 2 move in 32.32 fixed
-/// point. `terms` are the weighted classes' landing cells as [`scan_rotation`] makes them,
-/// `rot` the cosine and sine of map 1's rotation into map 2.
-fn scan_capped(
-    fast: &FastPsi,
-    terms: &[ClassLandings],
-    tables: &ClampedTables,
-    lattice: &Lattice,
-    k: usize,
-    [cs, sn]: [f64; 2],
-) -> Vec<(f64, usize, usize, usize)> {
-    let (m1, m2) = (fast.map1(), fast.map2());
-    let weights = fast.class_weights();
-    let tables: Vec<_> = terms
-        .iter()
-        .map(|(c, into1, into2)| {
-            let fixed = into2
-                .iter()
-                .map(|q| [(q[0] * FIX).floor() as i64, (q[1] * FIX).floor() as i64])
-                .collect::<Vec<_>>();
-            let [into_m1, into_m2] = &tables[*c];
-            (*c, into_m1, into_m2, into1, fixed)
-        })
-        .collect();
-    let mut out = Vec::with_capacity(lattice.nx * lattice.ny);
-    for a in 0..lattice.nx {
-        for b in 0..lattice.ny {
-            // −Rᵀ(a, b) with R the rotation of the inverse pose's inverse, i.e. the pose's.
-            let d = [
-                (-(cs * a as f64 - sn * b as f64) * FIX).floor() as i64,
-                (-(sn * a as f64 + cs * b as f64) * FIX).floor() as i64,
-            ];
-            let (a, b) = (a as i64, b as i64);
-            let mut psi = 0.0f64;
-            for (c, into_m1, into_m2, cells1, cells2) in &tables {
-                let sum = sum4(cells1, |[x, y]| into_m1.get(x + a, y + b));
-                psi += weights[*c] * fast.class_term(sum, cells1.len(), m1.classes[*c].count);
-                let sum = sum4(cells2, |[x, y]| {
-                    into_m2.get((x + d[0]) >> 32, (y + d[1]) >> 32)
-                });
-                psi += weights[*c] * fast.class_term(sum, cells2.len(), m2.classes[*c].count);
-            }
-            out.push((psi, k, a as usize, b as usize));
-        }
+    let n = n.min(scored.len());
+    if n > 0 && n < scored.len() {
+        scored.select_nth_unstable_by(n - 1, order);
     }
-    out
+    scored[..n].sort_unstable_by(order);
+    n
 }
-
-/// Σ `f(cell)` over `cells`, in four partial sums so that the additions do not wait on each
-/// other (sums of f32 distances in f64 are exact, so the order does not change them).
-#[inline(always)]
-fn sum4(cells: &[[i64; 2]], f: impl Fn([i64; 2]) -> f64) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let chunks = cells.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for lane in 0..4 {
-            acc[lane] += f(c[lane]);
-        }
-    }
-    for &c in rest {
-        acc[0] += f(c);
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3])
-}
-
-/// Fixed-point scale of [`scan_capped`]'s positions: 32 fractional bits.
-const FIX: f64 = 4_294_967_296.0;
 
 /// A candidate on its way down the levels: its pose, the rotation step it was found at,
 /// and its ψ at that level.
@@ -334,6 +231,52 @@ const FIX: f64 = 4_294_967_296.0;
 struct Candidate {
     best: Scored,
     step: f64,
+}
+
+/// Poses of a window re-scored with the objective at the finest level, best scan ψ first.
+const RESCORED: usize = 4;
+
+/// A window searched by [`correlate`]: ψ at every pose of its [`Lattice`]; the best pose
+/// (at the finest level, the [`RESCORED`] best, then the winner refined below the lattice)
+/// evaluated with `problem.objective`, which `fast` (tables `tables`) is. Returns the result
+/// (evaluations: the scanned poses and the objective's) and the lattice's rotation step.
+fn scan_window(
+    problem: &Problem,
+    fast: &FastPsi,
+    tables: &ClampedTables,
+    space: &SearchSpace,
+    finest: bool,
+    observer: Option<&mut dyn SearchObserver>,
+) -> (SearchResult, f64) {
+    let lattice = Lattice::new(space, problem.m1, problem.m2);
+    let bx = TranslationBox::all(&lattice);
+    let mut scored: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(lattice.len() as usize);
+    for k in 0..lattice.ntheta {
+        let psi = correlate(fast, tables, &lattice, k, bx, 1);
+        for b in 0..lattice.ny {
+            for a in 0..lattice.nx {
+                scored.push((psi[b * bx.na() + a], k, a, b));
+            }
+        }
+    }
+    let scanned = scored.len();
+    let keep = if finest { RESCORED } else { 1 };
+    scored.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
+    for &(_, k, a, b) in scored.iter().take(keep) {
+        evaluator.evaluate(lattice.pose(k, a, b));
+    }
+    if finest {
+        let win = *evaluator.best().expect("a window has a pose");
+        branch_and_bound::refine(&mut evaluator, &lattice, &win);
+    }
+    let mut r = evaluator.finish(None).expect("a window has a pose");
+    r.evaluations += scanned;
+    r.found_at += scanned;
+    for t in &mut r.trace {
+        t.0 += scanned;
+    }
+    (r, lattice.dtheta)
 }
 
 /// The strategy with explicit options.
@@ -376,7 +319,6 @@ pub fn search_with(
         })
         .collect();
     let mut used = scored.len();
-    scored.sort_by(|x, y| x.0.total_cmp(&y.0));
     // Step 3: the best distinct modes.
     let far = |p: &super::Pose2, q: &super::Pose2| {
         let (cp, cq) = (space.candidate(p), space.candidate(q));
@@ -384,7 +326,12 @@ pub fn search_with(
             || p.rotation_distance(q) > options.far_degrees.to_radians()
     };
     let mut candidates: Vec<Candidate> = Vec::new();
-    for &(_, k, i, j) in &scored {
+    let mut sorted = 0;
+    for next in 0..scored.len() {
+        if next == sorted {
+            sorted += sort_prefix(&mut scored[sorted..], SORTED_AT_ONCE);
+        }
+        let (_, k, i, j) = scored[next];
         let pose = lattice.pose(k, i, j);
         if candidates.iter().all(|c| far(&c.best.pose, &pose)) {
             candidates.push(Candidate {
@@ -426,13 +373,26 @@ pub fn search_with(
             refine: level == 0,
             ..window_options
         };
+        let fast = objective.as_fast_psi();
+        let tables = fast.and_then(clamped_tables);
         let refine = |c: &Candidate, obs: Option<&mut dyn SearchObserver>| {
             let space = branch_and_bound::window(
                 request.space,
                 a.resolution(),
                 Some((c.best.pose, c.step)),
             );
-            branch_and_bound::search_with(&sub, &SearchRequest { space, ..*request }, &o, obs)
+            match (fast, &tables) {
+                (Some(f), Some(t)) => scan_window(&sub, f, t, &space, level == 0, obs),
+                _ => {
+                    let (r, st) = branch_and_bound::search_with(
+                        &sub,
+                        &SearchRequest { space, ..*request },
+                        &o,
+                        obs,
+                    );
+                    (r, st.rotation_step)
+                }
+            }
         };
         // The windows are independent: in parallel, unless an observer must see them (in
         // order); either way the results are taken in candidate order.
@@ -444,7 +404,7 @@ pub fn search_with(
             _ => candidates.par_iter().map(|c| refine(c, None)).collect(),
         };
         let mut next = Vec::with_capacity(candidates.len());
-        for (r, st) in results {
+        for (r, step) in results {
             if level == 0 {
                 let best_so_far = trace.last().map_or(f64::INFINITY, |t: &(usize, f64)| t.1);
                 if r.best.evaluation.psi < best_so_far {
@@ -453,10 +413,7 @@ pub fn search_with(
                 }
             }
             used += r.evaluations;
-            next.push(Candidate {
-                best: r.best,
-                step: st.rotation_step,
-            });
+            next.push(Candidate { best: r.best, step });
         }
         next.sort_by(|x, y| x.best.evaluation.psi.total_cmp(&y.best.evaluation.psi));
         if level > 0 {

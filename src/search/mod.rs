@@ -242,6 +242,7 @@ pub mod branch_and_bound;
 pub mod brute_force;
 pub mod cases;
 pub mod coarse_to_fine;
+pub mod correlate;
 pub mod hill_climb;
 pub mod random_walk;
 pub mod scaled;

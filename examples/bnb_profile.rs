@@ -1,0 +1,52 @@
+//! Profiles branch-and-bound on the built-in scenario's pair with the bench's objective:
+//! `cargo run --release --example bnb_profile` prints its [`BnbStats`] as JSON.
+use mapmerge::bench::{BenchOptions, cases_of_simulation};
+use mapmerge::metric::FastPsi;
+use mapmerge::scenario::Scenario;
+use mapmerge::search::branch_and_bound::{BnbOptions, search_with};
+use mapmerge::search::{Problem, SearchRequest, SearchSpace};
+
+fn main() {
+    let cases = cases_of_simulation(&Scenario::builtin_default(), "default").expect("simulates");
+    let case = &cases[0];
+    let o = BenchOptions::default();
+    let objective = FastPsi::build(&case.m1, &case.m2, o.distance, o.truncation, o.unknown_cap)
+        .and_then(|f| f.with_class_weights([o.free_weight, 1.0]))
+        .expect("a valid pair");
+    let problem = Problem {
+        m1: &case.m1,
+        m2: &case.m2,
+        objective: &objective,
+    };
+    let request = SearchRequest {
+        space: SearchSpace::for_maps(&case.m1, &case.m2),
+        budget: 2000,
+        seed: 0,
+    };
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    let mut options = BnbOptions::default();
+    if let Some(m) = env("MARGIN_CAP") {
+        options.margin_cap = m;
+    }
+    options.runner_up = env("RUNNER_UP") != Some(0.0);
+    if let Some(b) = env("BLOCK_SHIFT") {
+        options.block_shift[1] = b as u8;
+    }
+    if let Some(r) = env("ROTATION_SHIFT") {
+        options.rotation_shift = r as u8;
+    }
+    let t = std::time::Instant::now();
+    let (result, stats) = search_with(&problem, &request, &options, None);
+    eprintln!(
+        "{:.2} s, psi {:.4}, evaluations {}, pose {:?}, truth {:?}",
+        t.elapsed().as_secs_f64(),
+        result.best.evaluation.psi,
+        result.evaluations,
+        result.best.pose,
+        case.truth
+    );
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&stats).expect("serialises")
+    );
+}

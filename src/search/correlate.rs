@@ -1,0 +1,370 @@
+//! ψ at every translation of a box of the pose lattice at one rotation, as a correlation
+//! (beyond the paper): what the coarse-to-fine search scans with when the objective is an
+//! overlap-aware ψ with capped distances (the merge's).
+//!
+//! At a fixed rotation the lattice translations are whole cells of map 1, so both halves of
+//! each class term of [`FastPsi`] are correlations over the translation `(a, b)`:
+//!
+//! - *map 2 → map 1*: an m2 cell landing in m1 cell `u` at `(0, 0)` lands in `u + (a, b)`;
+//!   its distance is `D1[u + (a, b)]`, so for one cell and one row `b` the distances of all
+//!   the box's `a` are a contiguous slice of m1's (padded) distance table;
+//! - *map 1 → map 2*: m1 cell `q` lands at `t(q − (a, b))` in map 2 (`t` the inverse pose's
+//!   [`CellTransform`], affine in the cell index), so its distance is `F[q − (a, b)]` with
+//!   `F[z] = D2(⌊t(z)⌋)` tabulated once per rotation over the offsets the box reaches, stored
+//!   with `z_x` reversed so that the box's `a` are again a contiguous slice.
+//!
+//! Summing slices into per-translation accumulators costs one vector addition per cell and
+//! several translations, instead of one scattered load per cell and translation. Sums of f32
+//! distances in f64 are exact, so the order of the additions does not change them; landing
+//! cells are those of exact arithmetic (`⌊t(z)⌋` in f64), which can differ from
+//! [`FastPsi`]'s fixed-point walk where a position falls within rounding of a cell edge, so a
+//! pose chosen from a scan is evaluated with the objective before it is reported.
+
+use crate::metric::psi::CellTransform;
+use crate::metric::{DistanceMap, FastPsi};
+
+use super::branch_and_bound::Lattice;
+
+/// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
+/// `cap + 1` cells on every side, so that the outermost ring holds the outside cap, which is
+/// what every cell beyond it costs; a lookup clamps its cell into the table.
+pub struct ClampedTable {
+    values: Vec<f64>,
+    /// Width of the table.
+    width: i64,
+    /// The lowest column (and row) of the table, in the grid's cells.
+    lo: i64,
+    /// The highest column and row of the table, in the grid's cells.
+    hi: [i64; 2],
+}
+
+impl ClampedTable {
+    /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
+    /// the grid costs its distance, which no ring holds).
+    pub fn new(map: &DistanceMap) -> Option<ClampedTable> {
+        let cap = map.outside_cap();
+        if !cap.is_finite() {
+            return None;
+        }
+        let ring = cap.ceil().max(0.0) as i64 + 1;
+        let (w, h) = (map.width() as i64, map.height() as i64);
+        let values = (-ring..h + ring)
+            .flat_map(|j| (-ring..w + ring).map(move |i| map.get_extended(i, j) as f64))
+            .collect();
+        Some(ClampedTable {
+            values,
+            width: w + 2 * ring,
+            lo: -ring,
+            hi: [w + ring - 1, h + ring - 1],
+        })
+    }
+
+    /// The extended distance of cell `(i, j)`.
+    #[inline(always)]
+    pub fn get(&self, i: i64, j: i64) -> f64 {
+        let x = i.clamp(self.lo, self.hi[0]) - self.lo;
+        let y = j.clamp(self.lo, self.hi[1]) - self.lo;
+        self.values[(y * self.width + x) as usize]
+    }
+
+    /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells
+    /// left and right of the table cost what its first and last columns hold (the cap).
+    #[inline(always)]
+    fn add_row(&self, acc: &mut [f64], x0: i64, y: i64) {
+        let n = acc.len() as i64;
+        let yy = y.clamp(self.lo, self.hi[1]) - self.lo;
+        let row = &self.values[(yy * self.width) as usize..][..self.width as usize];
+        let left = (self.lo - x0).clamp(0, n);
+        let right = (self.hi[0] + 1 - x0).clamp(left, n);
+        let (head, rest) = acc.split_at_mut(left as usize);
+        let (middle, tail) = rest.split_at_mut((right - left) as usize);
+        for s in head {
+            *s += row[0];
+        }
+        if !middle.is_empty() {
+            let start = (x0 + left - self.lo) as usize;
+            for (s, v) in middle.iter_mut().zip(&row[start..]) {
+                *s += v;
+            }
+        }
+        let last = row[row.len() - 1];
+        for s in tail {
+            *s += last;
+        }
+    }
+}
+
+/// Per class, the [`ClampedTable`]s of map 1's and map 2's distance maps.
+pub type ClampedTables = [[ClampedTable; 2]; 2];
+
+/// The tables [`correlate`] looks up, made once per fast ψ: `None` unless `fast` is an
+/// overlap-aware ψ with capped distances (every cell counts, off the grid at most the cap).
+pub fn clamped_tables(fast: &FastPsi) -> Option<ClampedTables> {
+    fast.unknown_cap()?;
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let class = |c: usize| -> Option<[ClampedTable; 2]> {
+        Some([
+            ClampedTable::new(&m1.classes[c].distance)?,
+            ClampedTable::new(&m2.classes[c].distance)?,
+        ])
+    };
+    Some([class(0)?, class(1)?])
+}
+
+/// A box of lattice translations: `a` in `a0 ..= a1`, `b` in `b0 ..= b1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TranslationBox {
+    /// First and last `a`.
+    pub a: [usize; 2],
+    /// First and last `b`.
+    pub b: [usize; 2],
+}
+
+impl TranslationBox {
+    /// Every translation of `lattice`.
+    pub fn all(lattice: &Lattice) -> TranslationBox {
+        TranslationBox {
+            a: [0, lattice.nx - 1],
+            b: [0, lattice.ny - 1],
+        }
+    }
+
+    /// Translations along `a`.
+    pub fn na(&self) -> usize {
+        self.a[1] - self.a[0] + 1
+    }
+
+    /// Translations along `b`.
+    pub fn nb(&self) -> usize {
+        self.b[1] - self.b[0] + 1
+    }
+}
+
+/// ψ of `fast` (overlap-aware, capped: `tables` from [`clamped_tables`] of it) at lattice
+/// rotation `k` and every translation of `bx`, indexed `(b − b0)·na + (a − a0)`, each class
+/// term from every `stride`-th cell of each map (1: all of them, the function [`FastPsi`]
+/// computes up to landing cells within rounding of a cell edge).
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (chosen at run time): the
+/// additions are the same, element by element, so the result is bit-identical.
+pub fn correlate(
+    fast: &FastPsi,
+    tables: &ClampedTables,
+    lattice: &Lattice,
+    k: usize,
+    bx: TranslationBox,
+    stride: usize,
+) -> Vec<f64> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2, the only requirement of `correlate_avx2`.
+        return unsafe { correlate_avx2(fast, tables, lattice, k, bx, stride) };
+    }
+    correlate_body(fast, tables, lattice, k, bx, stride)
+}
+
+/// [`correlate_body`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn correlate_avx2(
+    fast: &FastPsi,
+    tables: &ClampedTables,
+    lattice: &Lattice,
+    k: usize,
+    bx: TranslationBox,
+    stride: usize,
+) -> Vec<f64> {
+    correlate_body(fast, tables, lattice, k, bx, stride)
+}
+
+/// The body of [`correlate`].
+#[inline(always)]
+fn correlate_body(
+    fast: &FastPsi,
+    tables: &ClampedTables,
+    lattice: &Lattice,
+    k: usize,
+    bx: TranslationBox,
+    stride: usize,
+) -> Vec<f64> {
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let pose = lattice.pose(k, 0, 0);
+    let t21 = CellTransform::new(m2, m1, &pose);
+    let t12 = CellTransform::new(m1, m2, &pose.inverse());
+    let (na, nb) = (bx.na(), bx.nb());
+    let (a0, b0) = (bx.a[0] as i64, bx.b[0] as i64);
+    let mut psi = vec![0.0f64; na * nb];
+    let mut acc = vec![0.0f64; na * nb];
+    let stride = stride.max(1);
+    let cells = |runs: &[crate::metric::psi::Run]| -> Vec<[i64; 2]> {
+        runs.iter()
+            .flat_map(|r| (0..r.len).map(move |d| [(r.i0 + d) as i64, r.j as i64]))
+            .step_by(stride)
+            .collect()
+    };
+    for (c, &w) in fast.class_weights().iter().enumerate() {
+        if w == 0.0 {
+            continue;
+        }
+        let [into_m1, into_m2] = &tables[c];
+        // Map 2 → map 1: a slice of m1's table per cell and row.
+        acc.fill(0.0);
+        let from2 = cells(&m2.classes[c].runs);
+        for &[i, j] in &from2 {
+            let u = t21.apply(i as f64, j as f64);
+            let (x, y) = (floor(u[0]) + a0, floor(u[1]) + b0);
+            for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                into_m1.add_row(slot, x, y + row as i64);
+            }
+        }
+        for (p, &s) in psi.iter_mut().zip(&acc) {
+            *p += w * fast.class_term(s, from2.len(), m1.classes[c].count);
+        }
+        // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed.
+        acc.fill(0.0);
+        let from1 = cells(&m1.classes[c].runs);
+        if let Some(f) = OffsetTable::new(&from1, bx, &t12, into_m2) {
+            for &[i, j] in &from1 {
+                for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                    let z_y = j - b0 - row as i64;
+                    let start = f.index(i - a0, z_y);
+                    for (s, v) in slot.iter_mut().zip(&f.values[start..start + na]) {
+                        *s += v;
+                    }
+                }
+            }
+        }
+        for (p, &s) in psi.iter_mut().zip(&acc) {
+            *p += w * fast.class_term(s, from1.len(), m2.classes[c].count);
+        }
+    }
+    psi
+}
+
+/// ⌊x⌋ for |x| < 2⁶³ without a libm call.
+#[inline(always)]
+fn floor(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
+
+/// `F[z] = D2(⌊t(z)⌋)` over the offsets `z = q − (a, b)` of the cells `q` and the box's
+/// translations, row-major in `z_y`, reversed in `z_x` (see the module docs).
+struct OffsetTable {
+    values: Vec<f64>,
+    width: usize,
+    /// The largest `z_x` and the smallest `z_y`.
+    zx_max: i64,
+    zy_min: i64,
+}
+
+impl OffsetTable {
+    fn new(
+        cells: &[[i64; 2]],
+        bx: TranslationBox,
+        t: &CellTransform,
+        table: &ClampedTable,
+    ) -> Option<OffsetTable> {
+        let (i_lo, i_hi) = cells.iter().fold((i64::MAX, i64::MIN), |(lo, hi), c| {
+            (lo.min(c[0]), hi.max(c[0]))
+        });
+        let (j_lo, j_hi) = cells.iter().fold((i64::MAX, i64::MIN), |(lo, hi), c| {
+            (lo.min(c[1]), hi.max(c[1]))
+        });
+        if cells.is_empty() {
+            return None;
+        }
+        let (a0, a1) = (bx.a[0] as i64, bx.a[1] as i64);
+        let (b0, b1) = (bx.b[0] as i64, bx.b[1] as i64);
+        let (zx_min, zx_max) = (i_lo - a1, i_hi - a0);
+        let (zy_min, zy_max) = (j_lo - b1, j_hi - b0);
+        let width = (zx_max - zx_min + 1) as usize;
+        let mut values = Vec::with_capacity(width * (zy_max - zy_min + 1) as usize);
+        for zy in zy_min..=zy_max {
+            for zx in (zx_min..=zx_max).rev() {
+                let u = t.apply(zx as f64, zy as f64);
+                values.push(table.get(floor(u[0]), floor(u[1])));
+            }
+        }
+        Some(OffsetTable {
+            values,
+            width,
+            zx_max,
+            zy_min,
+        })
+    }
+
+    /// Where the slice of cell column `i − a0` in offset row `z_y` starts: `F[i − a0 − n, z_y]`
+    /// for `n = 0, 1, …` follow it.
+    #[inline(always)]
+    fn index(&self, i_minus_a0: i64, z_y: i64) -> usize {
+        ((z_y - self.zy_min) * self.width as i64 + self.zx_max - i_minus_a0) as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::{DistanceKind, Objective};
+    use crate::search::SearchSpace;
+    use crate::synthetic::{keep_window, moved_copy, rooms};
+
+    /// The correlation computes the fast ψ of the lattice poses (up to landing cells within
+    /// rounding of a cell edge), on the whole lattice and on a box inside it.
+    #[test]
+    fn correlation_matches_the_fast_psi() {
+        let res = 0.1;
+        let world = rooms(40, 36, res, 5);
+        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
+        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
+        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
+            .crop_to_known(0)
+            .unwrap();
+        for weights in [[1.0, 1.0], [0.0, 1.0]] {
+            let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0))
+                .unwrap()
+                .with_class_weights(weights)
+                .unwrap();
+            let tables = clamped_tables(&fast).expect("overlap-aware and capped");
+            let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+            let inner = TranslationBox {
+                a: [3, 3 + lattice.nx / 3],
+                b: [5, 5 + lattice.ny / 4],
+            };
+            let (mut close, mut total) = (0, 0);
+            for k in (0..lattice.ntheta).step_by(7) {
+                for bx in [TranslationBox::all(&lattice), inner] {
+                    let psi = correlate(&fast, &tables, &lattice, k, bx, 1);
+                    assert_eq!(psi.len(), bx.na() * bx.nb());
+                    for b in bx.b[0]..=bx.b[1] {
+                        for a in bx.a[0]..=bx.a[1] {
+                            let got = psi[(b - bx.b[0]) * bx.na() + a - bx.a[0]];
+                            let exact = fast.evaluate(&lattice.pose(k, a, b)).psi;
+                            total += 1;
+                            if (got - exact).abs() <= 1e-9 * exact.max(1.0) {
+                                close += 1;
+                            } else {
+                                assert!((got - exact).abs() < 0.05 * exact.max(1.0));
+                            }
+                        }
+                    }
+                }
+            }
+            assert!(
+                close as f64 >= 0.98 * total as f64,
+                "{close} of {total} equal"
+            );
+        }
+    }
+
+    /// Without an unknown cap there is no table (off-grid cells are not all at the cap).
+    #[test]
+    fn no_tables_for_a_psi_that_is_not_overlap_aware() {
+        let world = rooms(20, 20, 0.1, 3);
+        let fast = FastPsi::truncated(&world, &world, DistanceKind::Euclidean, 4.0).unwrap();
+        assert!(clamped_tables(&fast).is_none());
+    }
+}
