@@ -71,9 +71,10 @@ pub struct BnbOptions {
     pub far_cells: f64,
     /// … or rotations more than this many degrees apart (default 10).
     pub far_degrees: f64,
-    /// The runner-up search prunes at winner ψ + this (cells of ψ, default 2.0); larger
+    /// The runner-up search prunes at winner ψ + this (cells of ψ, default 0.5); larger
     /// margins are reported as this value. Acceptance only needs to know whether the
-    /// margin is above its (much smaller) threshold.
+    /// margin is above its threshold (0.2 by default); every cell of ψ the cap grows costs
+    /// many bounds (on the built-in pair the runner-up search takes 28 s at 0.5, 71 s at 1.0).
     pub margin_cap: f64,
     /// Cap every ψ evaluation at `request.budget` (default false: an exact search is not cut
     /// short; see the module docs).
@@ -91,7 +92,9 @@ pub struct BnbOptions {
     /// `[1, 2]`: free space is large blobs whose distance terms vary slowly, walls are thin).
     pub block_shift: [u8; 2],
     /// Nodes at level `L` cover `2^g` lattice rotations, `g = L − rotation_shift` (at most
-    /// `max_group`), so that coarse nodes bound several rotations at once (default 2).
+    /// `max_group`), so that coarse nodes bound several rotations at once (default 3: on the
+    /// built-in pair the main search takes 12.5 s, against 16.8 s with 2 and 21.9 s with 3
+    /// and single-cell blocks up to level 3).
     pub rotation_shift: u8,
     /// The largest rotation group, as a power of two (default 5: 32 rotations per root).
     pub max_group: u8,
@@ -105,11 +108,11 @@ impl Default for BnbOptions {
             runner_up: true,
             far_cells: 10.0,
             far_degrees: 10.0,
-            margin_cap: 2.0,
+            margin_cap: 0.5,
             honour_budget: false,
             coarse_levels: 0,
             block_shift: [1, 2],
-            rotation_shift: 2,
+            rotation_shift: 3,
             max_group: 5,
         }
     }
