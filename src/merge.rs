@@ -57,7 +57,15 @@ use thiserror::Error;
 /// ω separates right from wrong by less than 0.01 (0.938 against 0.946): the threshold sits
 /// between them. A map that two merged maps accept at placements more than
 /// [`AcceptanceOptions::max_disagreement_m`] or [`AcceptanceOptions::max_disagreement_deg`]
-/// apart is declined as ambiguous (four_robots 3, whose match with map 0 is wrong).
+/// apart is declined as ambiguous unless exactly one of the placements agrees with every
+/// merged map (four_robots 3, whose match with map 0 is wrong, goes where map 2 puts it); a
+/// map must agree with every merged map it overlaps, not only the one that placed it, with
+/// ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
+///
+/// | placed map against another merged map | ω | overlap (cells) |
+/// | --- | --- | --- |
+/// | right (three_robots 1 against 0, four_robots 1 against 0) | 0.908–0.926 | 1930–7285 |
+/// | wrong (four_robots 1 when it mapped one room, placed by map 3, against 0) | 0.885 | 863 |
 /// `tests/scenario_library.rs` asserts that no wrong pose is accepted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -77,6 +85,10 @@ pub struct AcceptanceOptions {
     pub max_disagreement_m: f64,
     /// … and this rotation (degrees; default 5), else the map is declined as ambiguous.
     pub max_disagreement_deg: f64,
+    /// N maps: a placed map must also agree with every other merged map it overlaps (by at
+    /// least the minimum overlap) with at least this ω (default 0.9, below `min_omega`: maps
+    /// of different robots agree less than a match's optimum, see the table above).
+    pub min_consistency_omega: f64,
 }
 
 impl Default for AcceptanceOptions {
@@ -88,6 +100,7 @@ impl Default for AcceptanceOptions {
             min_margin: 0.2,
             max_disagreement_m: 0.5,
             max_disagreement_deg: 5.0,
+            min_consistency_omega: 0.9,
         }
     }
 }
@@ -349,15 +362,14 @@ fn check_maps(maps: &[BeliefGrid]) -> Result<(), MergeError> {
     Ok(())
 }
 
-/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
-/// passed [`check_maps`] (equal resolutions, something known).
-pub fn match_pair(
+/// Maps `i` and `j` cropped to their known cells and prepared ([`MergeOptions::prepared`]),
+/// and the objective a match of them minimises.
+fn prepared_pair(
     maps: &[BeliefGrid],
     i: usize,
     j: usize,
     options: &MergeOptions,
-    observer: Option<&mut dyn SearchObserver>,
-) -> Result<PairMatch, MergeError> {
+) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MergeError> {
     let crop = |k: usize| {
         maps[k].crop_to_known(0).ok_or(MergeError::Map {
             index: k,
@@ -368,6 +380,35 @@ pub fn match_pair(
     let fast = options
         .objective(&m1, &m2)
         .map_err(|source| MergeError::Map { index: j, source })?;
+    Ok((m1, m2, fast))
+}
+
+/// ω, overlap fraction (of the smaller map) and overlap cells of maps `i` and `j` with `j`
+/// at `pose` in `i`'s frame, as a match of them measures them; `None` if the pair cannot be
+/// prepared (never after [`check_maps`]).
+fn pair_agreement(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    pose: &Pose2,
+    options: &MergeOptions,
+) -> Option<(f64, f64, usize)> {
+    let (m1, m2, fast) = prepared_pair(maps, i, j, options).ok()?;
+    let e = fast.evaluate(pose);
+    let smaller = m1.counts().known().min(m2.counts().known()).max(1);
+    Some((e.omega, e.overlap as f64 / smaller as f64, e.overlap))
+}
+
+/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
+/// passed [`check_maps`] (equal resolutions, something known).
+pub fn match_pair(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    options: &MergeOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> Result<PairMatch, MergeError> {
+    let (m1, m2, fast) = prepared_pair(maps, i, j, options)?;
     let space = SearchSpace::for_maps(&m1, &m2);
     let problem = Problem {
         m1: &m1,
@@ -495,8 +536,47 @@ type Placements = (
     Vec<Option<(Pose2, String, usize)>>,
 );
 
+/// ω, overlap fraction (of the smaller map) and overlap cells of maps `i < j` with `j` at
+/// `pose` in `i`'s frame: what [`place`] checks a placement with.
+type PairCheck<'a> = dyn Fn(usize, usize, &Pose2) -> (f64, f64, usize) + 'a;
+
+/// The first merged map (`transforms`) that map `new` at `t` (in map 0's frame) contradicts,
+/// with ω and the overlap in cells: where the overlap meets the acceptance's minimum, ω must
+/// reach [`AcceptanceOptions::min_consistency_omega`]; `None` when `t` agrees with every
+/// merged map.
+fn disagreement(
+    new: usize,
+    t: &Pose2,
+    transforms: &[Option<Pose2>],
+    check: &PairCheck,
+    acc: &AcceptanceOptions,
+) -> Option<(usize, f64, usize)> {
+    transforms.iter().enumerate().find_map(|(m, tm)| {
+        let tm = tm.as_ref()?;
+        let (omega, fraction, cells) = if m < new {
+            check(m, new, &tm.inverse().compose(t))
+        } else {
+            check(new, m, &t.inverse().compose(tm))
+        };
+        let judged = fraction >= acc.min_overlap && cells >= acc.min_overlap_cells;
+        (judged && omega < acc.min_consistency_omega).then_some((m, omega, cells))
+    })
+}
+
 /// Places the maps by the accepted `pairs`, most confident first (see [`Placements`]).
-fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptions) -> Placements {
+///
+/// A placement must agree with every merged map it overlaps, not only with the map whose
+/// match placed it ([`disagreement`], measured by `check`): a map a wrong match would put
+/// over another merged map's different rooms is declined. When two accepted matches place a
+/// map more than the acceptance's disagreement apart, one of them is wrong: the map goes
+/// where exactly one of them agrees with every merged map, and is declined as ambiguous when
+/// both or neither do.
+fn place(
+    pairs: &[PairMatch],
+    centres: &[[f64; 2]],
+    acceptance: &AcceptanceOptions,
+    check: &PairCheck,
+) -> Placements {
     let n = centres.len();
     let mut transforms: Vec<Option<Pose2>> = vec![None; n];
     let mut placed_by: Vec<Option<usize>> = vec![None; n];
@@ -520,34 +600,69 @@ fn place(pairs: &[PairMatch], centres: &[[f64; 2]], acceptance: &AcceptanceOptio
         let (new, t) = placement(p, &transforms).expect("filtered above");
         // Every other merged map that accepts it must put it in the same place.
         let (acc, centre) = (acceptance, centres[new]);
-        let mut accepting = pairs
-            .iter()
-            .filter(|q| q.accepted && (q.i == new || q.j == new));
-        let conflict = accepting.find_map(|q| {
-            let (other_new, u) = placement(q, &transforms)?;
-            debug_assert_eq!(other_new, new);
+        let apart = |t: &Pose2, u: &Pose2| {
             let (a, b) = (t.apply(centre), u.apply(centre));
             let d = (a[0] - b[0]).hypot(a[1] - b[1]);
-            let angle = t.rotation_distance(&u).to_degrees();
-            (d > acc.max_disagreement_m || angle > acc.max_disagreement_deg).then_some((
-                if q.i == new { q.j } else { q.i },
-                d,
-                angle,
-            ))
-        });
-        if let Some((other, d, angle)) = conflict {
-            let partner = if p.i == new { p.j } else { p.i };
-            ambiguous[new] = Some((
-                t,
-                format!(
-                    "ambiguous: maps {partner} and {other} both accept it but place it {d:.2} m and {angle:.1}° apart"
-                ),
-                k,
-            ));
-            continue;
+            let angle = t.rotation_distance(u).to_degrees();
+            (d > acc.max_disagreement_m || angle > acc.max_disagreement_deg).then_some((d, angle))
+        };
+        let conflicts: Vec<(usize, usize, Pose2, f64, f64)> = pairs
+            .iter()
+            .enumerate()
+            .filter(|(_, q)| q.accepted && (q.i == new || q.j == new))
+            .filter_map(|(kq, q)| {
+                let (other_new, u) = placement(q, &transforms)?;
+                debug_assert_eq!(other_new, new);
+                let (d, angle) = apart(&t, &u)?;
+                Some((kq, if q.i == new { q.j } else { q.i }, u, d, angle))
+            })
+            .collect();
+        let mut chosen = (k, t);
+        if conflicts.is_empty() {
+            if let Some((m, omega, cells)) = disagreement(new, &t, &transforms, check, acc) {
+                let partner = if p.i == new { p.j } else { p.i };
+                ambiguous[new] = Some((
+                    t,
+                    format!(
+                        "contradicted: map {partner} accepts it, but there it disagrees with merged map {m} (ω {omega:.3} over {cells} cells)"
+                    ),
+                    k,
+                ));
+                continue;
+            }
+        } else {
+            let (other, d, angle) = (conflicts[0].1, conflicts[0].3, conflicts[0].4);
+            // The placements that agree with every merged map, one per distinct place.
+            let mut fitting: Vec<(usize, Pose2)> = Vec::new();
+            let candidates = std::iter::once((k, t)).chain(conflicts.iter().map(|c| (c.0, c.2)));
+            for (kc, u) in candidates {
+                if fitting.iter().all(|(_, f)| apart(f, &u).is_some())
+                    && disagreement(new, &u, &transforms, check, acc).is_none()
+                {
+                    fitting.push((kc, u));
+                }
+            }
+            if fitting.len() == 1 {
+                chosen = fitting[0];
+            } else {
+                let partner = if p.i == new { p.j } else { p.i };
+                let verdict = if fitting.is_empty() {
+                    "neither agrees with every merged map"
+                } else {
+                    "both agree with every merged map"
+                };
+                ambiguous[new] = Some((
+                    t,
+                    format!(
+                        "ambiguous: maps {partner} and {other} both accept it but place it {d:.2} m and {angle:.1}° apart, and {verdict}"
+                    ),
+                    k,
+                ));
+                continue;
+            }
         }
-        transforms[new] = Some(t);
-        placed_by[new] = Some(k);
+        transforms[new] = Some(chosen.1);
+        placed_by[new] = Some(chosen.0);
         order.push(new);
     }
     (transforms, placed_by, order, ambiguous)
@@ -585,7 +700,13 @@ pub fn merge_maps(
             [o[0] + e[0] / 2.0, o[1] + e[1] / 2.0]
         })
         .collect();
-    let (transforms, placed_by, order, ambiguous) = place(&pairs, &centres, &options.acceptance);
+    // A placement is checked with what a match would measure; a pair that cannot be prepared
+    // (impossible after `check_maps`) does not count against it.
+    let check = |i: usize, j: usize, pose: &Pose2| {
+        pair_agreement(maps, i, j, pose, options).unwrap_or((0.0, 0.0, 0))
+    };
+    let (transforms, placed_by, order, ambiguous) =
+        place(&pairs, &centres, &options.acceptance, &check);
     let mut outcomes = Vec::with_capacity(n);
     for k in 0..n {
         if k == 0 {
@@ -778,30 +899,52 @@ mod tests {
         }
     }
 
+    /// The poses of maps 1, 2 and 3 in map 0's frame in the placement tests.
+    const TRUE_POSES: [Pose2; 3] = [
+        Pose2 {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.3,
+        },
+        Pose2 {
+            x: 0.0,
+            y: 3.0,
+            theta: -0.2,
+        },
+        Pose2 {
+            x: 1.0,
+            y: 1.0,
+            theta: 0.1,
+        },
+    ];
+
+    /// `t` (in map 0's frame) in the frame of a map at `of`.
+    fn in_frame(of: Pose2, t: Pose2) -> Pose2 {
+        of.inverse().compose(&t)
+    }
+
     /// Maps 1 and 2 placed by their most confident matches; map 3, which map 1 and map 2
     /// accept at places 2 m apart, is declined as ambiguous; consistent matches are fine.
     #[test]
     fn a_map_two_merged_maps_place_differently_is_declined() {
-        let t1 = Pose2::new(2.0, 0.0, 0.3);
-        let t2 = Pose2::new(0.0, 3.0, -0.2);
-        let t3 = Pose2::new(1.0, 1.0, 0.1);
-        let centres = [[0.0, 0.0]; 4];
-        let acc = AcceptanceOptions::default();
-        let in_frame = |of: Pose2, t: Pose2| of.inverse().compose(&t);
+        let [t1, t2, t3] = TRUE_POSES;
+        let (centres, acc) = ([[0.0, 0.0]; 4], AcceptanceOptions::default());
+        // No check can tell the placements apart: both agree with every merged map.
+        let no_overlap = |_: usize, _: usize, _: &Pose2| (1.0, 0.0, 0);
         let consistent = [
             pair(0, 1, t1, 900),
             pair(0, 2, t2, 800),
             pair(1, 3, in_frame(t1, t3), 700),
             pair(2, 3, in_frame(t2, t3), 600),
         ];
-        let (transforms, _, order, ambiguous) = place(&consistent, &centres, &acc);
+        let (transforms, _, order, ambiguous) = place(&consistent, &centres, &acc, &no_overlap);
         assert_eq!(order, vec![0, 1, 2, 3]);
         assert!(ambiguous.iter().all(Option::is_none));
         let t = transforms[3].unwrap();
         assert!((t.x - t3.x).abs() < 1e-9 && (t.y - t3.y).abs() < 1e-9);
         let mut conflicting = consistent.clone();
         conflicting[3].pose = in_frame(t2, Pose2::new(3.0, 1.0, 0.1));
-        let (transforms, _, order, ambiguous) = place(&conflicting, &centres, &acc);
+        let (transforms, _, order, ambiguous) = place(&conflicting, &centres, &acc, &no_overlap);
         assert_eq!(order, vec![0, 1, 2]);
         assert!(transforms[3].is_none());
         let why = &ambiguous[3].as_ref().unwrap().1;
@@ -811,7 +954,65 @@ mod tests {
         );
         // Within the bounds (0.5 m, 5°) is agreement.
         conflicting[3].pose = in_frame(t2, Pose2::new(1.3, 1.0, 0.1 + 3f64.to_radians()));
-        let (_, _, order, _) = place(&conflicting, &centres, &acc);
+        let (_, _, order, _) = place(&conflicting, &centres, &acc, &no_overlap);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+    }
+
+    /// A check that knows where map 3 truly is (`t3`): ω 0.95 there against every map, 0.85
+    /// anywhere else (with overlap enough to judge); maps 0–2 agree wherever they are placed.
+    fn knowing(
+        t3: Pose2,
+        transforms: [Pose2; 3],
+    ) -> impl Fn(usize, usize, &Pose2) -> (f64, f64, usize) {
+        move |i, j, pose| {
+            if i != 3 && j != 3 {
+                return (0.95, 0.5, 5000);
+            }
+            // The pose of map 3 in map 0's frame that this relative pose implies.
+            let implied = if j == 3 {
+                transforms[i].compose(pose)
+            } else {
+                transforms[j].compose(&pose.inverse())
+            };
+            let right = (implied.x - t3.x).hypot(implied.y - t3.y) < 0.1;
+            (if right { 0.95 } else { 0.85 }, 0.5, 5000)
+        }
+    }
+
+    /// Of two conflicting placements the one that agrees with every merged map wins, even
+    /// when it comes from the less confident match; a placement contradicted by a merged map
+    /// other than the one that placed it is declined.
+    #[test]
+    fn placements_are_checked_against_every_merged_map() {
+        let [t1, t2, t3] = TRUE_POSES;
+        let (centres, acc) = ([[0.0, 0.0]; 4], AcceptanceOptions::default());
+        let check = knowing(t3, [Pose2::IDENTITY, t1, t2]);
+        let wrong = Pose2::new(3.0, 1.0, 0.1);
+        // Map 1's (more confident) match is wrong, map 2's right.
+        let pairs = [
+            pair(0, 1, t1, 900),
+            pair(0, 2, t2, 800),
+            pair(1, 3, in_frame(t1, wrong), 700),
+            pair(2, 3, in_frame(t2, t3), 600),
+        ];
+        let (transforms, placed_by, order, ambiguous) = place(&pairs, &centres, &acc, &check);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+        assert!(ambiguous[3].is_none());
+        assert_eq!(placed_by[3], Some(3));
+        let t = transforms[3].unwrap();
+        assert!((t.x - t3.x).abs() < 1e-9 && (t.y - t3.y).abs() < 1e-9);
+        // Only the wrong match accepted: map 0 contradicts the placement.
+        let mut lone = pairs.clone();
+        lone[3].accepted = false;
+        let (transforms, _, order, ambiguous) = place(&lone, &centres, &acc, &check);
+        assert_eq!(order, vec![0, 1, 2]);
+        assert!(transforms[3].is_none());
+        let why = &ambiguous[3].as_ref().unwrap().1;
+        assert!(why.starts_with("contradicted: map 1 accepts it"), "{why}");
+        assert!(why.contains("merged map 0 (ω 0.850"), "{why}");
+        // Too little overlap to judge is no contradiction.
+        let blind = |_: usize, _: usize, _: &Pose2| (0.5, 0.01, 50);
+        let (_, _, order, _) = place(&lone, &centres, &acc, &blind);
         assert_eq!(order, vec![0, 1, 2, 3]);
     }
 }

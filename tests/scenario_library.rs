@@ -115,6 +115,7 @@ const MET_END_TO_END: &[&str] = &[
     "compass.toml",
     "spurious.toml",
     "three_robots.toml",
+    "four_robots.toml",
     "split_pair.toml",
 ];
 
