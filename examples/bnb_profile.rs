@@ -1,5 +1,8 @@
 //! Profiles branch-and-bound on the built-in scenario's pair with the bench's objective:
-//! `cargo run --release --example bnb_profile` prints its [`BnbStats`] as JSON.
+//! `cargo run --release --example bnb_profile` prints its `BnbStats` as JSON (time, ψ and
+//! evaluations on stderr). Environment: `RUNNER_UP=0` skips the runner-up search,
+//! `MARGIN_CAP=x`, `BLOCK_SHIFT=n` (occupied blocks), `ROTATION_SHIFT=n` override
+//! `BnbOptions`, `PAPER=1` searches the paper's ψ (untruncated, both classes) instead.
 use mapmerge::bench::{BenchOptions, cases_of_simulation};
 use mapmerge::metric::FastPsi;
 use mapmerge::scenario::Scenario;
@@ -10,9 +13,15 @@ fn main() {
     let cases = cases_of_simulation(&Scenario::builtin_default(), "default").expect("simulates");
     let case = &cases[0];
     let o = BenchOptions::default();
-    let objective = FastPsi::build(&case.m1, &case.m2, o.distance, o.truncation, o.unknown_cap)
-        .and_then(|f| f.with_class_weights([o.free_weight, 1.0]))
-        .expect("a valid pair");
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    // PAPER=1: the paper's ψ (Euclidean, untruncated, both classes).
+    let objective = if env("PAPER") == Some(1.0) {
+        FastPsi::new(&case.m1, &case.m2, o.distance)
+    } else {
+        FastPsi::build(&case.m1, &case.m2, o.distance, o.truncation, o.unknown_cap)
+            .and_then(|f| f.with_class_weights([o.free_weight, 1.0]))
+    }
+    .expect("a valid pair");
     let problem = Problem {
         m1: &case.m1,
         m2: &case.m2,
@@ -23,7 +32,6 @@ fn main() {
         budget: 2000,
         seed: 0,
     };
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut options = BnbOptions::default();
     if let Some(m) = env("MARGIN_CAP") {
         options.margin_cap = m;
