@@ -47,7 +47,10 @@ pub struct Options {
     /// The coarsest level scans every this-many-th rotation of its lattice (default 2: about
     /// 4.6° on 200 × 200 maps halved twice, the paper's lattice is 4°) …
     pub rotation_stride: usize,
-    /// … and scores each pose from every this-many-th known cell (default 2).
+    /// … and scores each pose from every this-many-th known cell (default 1: every cell. With
+    /// 2, half the scan's time, the drift scenario's true mode fell out of the candidates and
+    /// a pose 180° off won; with 1 the merge finds the pose exact branch-and-bound finds, and
+    /// every other scenario's result is unchanged).
     pub cell_stride: usize,
     /// Distinct coarse poses refined (default 16).
     pub candidates: usize,
@@ -67,7 +70,7 @@ impl Default for Options {
         Options {
             coarse_known_cells: 1500,
             rotation_stride: 2,
-            cell_stride: 2,
+            cell_stride: 1,
             candidates: 16,
             finalists: 3,
             far_cells: 3.0,
