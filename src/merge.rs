@@ -52,7 +52,7 @@ use thiserror::Error;
 /// | right (default, small_overlap, red_clutter, halves, compass, spurious, three_robots 1 and 2, four_robots 2) | 0.946–0.972 | 29–64 % | 0.21–1.75 |
 /// | wrong (four_robots 1: a small map of one room, fitting another room) | 0.938 | 94 % | 0.59 |
 /// | no overlap (split_pair) | 0.924 | | |
-/// | right pose, bent map (drift) | 0.896 | 8.7 % | 0.09 |
+/// | right pose, bent map (drift; its scenario lowers `min_omega` to 0.92) | 0.930 (0.896 at the truth) | 47 % | |
 ///
 /// ω separates right from wrong by less than 0.01 (0.938 against 0.946): the threshold sits
 /// between them. A map that two merged maps accept at placements more than

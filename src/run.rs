@@ -195,6 +195,9 @@ pub fn merge_options(scenario: &Scenario, options: &RunOptions) -> Result<MergeO
         if let Some(s) = spec.seed {
             m.seed = s;
         }
+        if let Some(a) = spec.acceptance {
+            m.acceptance = a;
+        }
     }
     if let Some(a) = options.algorithm {
         m.algorithm = a;

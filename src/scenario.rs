@@ -78,6 +78,9 @@ pub struct MergeSpec {
     pub budget: Option<u64>,
     /// Seed of the search.
     pub seed: Option<u64>,
+    /// Acceptance thresholds (`[merge.acceptance]`, any of
+    /// [`crate::merge::AcceptanceOptions`]'s keys; the rest keep their defaults).
+    pub acceptance: Option<crate::merge::AcceptanceOptions>,
 }
 
 /// `[expect]`: what the end-to-end run must achieve (used by a later stage).
@@ -276,6 +279,9 @@ impl Scenario {
         }
         positive(&bad, "snapshot_period_s", raw.snapshot_period_s)?;
         validate_mapping(&bad, &raw.mapping)?;
+        if let Some(a) = raw.merge.as_ref().and_then(|m| m.acceptance.as_ref()) {
+            validate_acceptance(&bad, a)?;
+        }
         let defaults: SensorParams = toml::Value::Table(raw.sensors.clone())
             .try_into()
             .map_err(|e: toml::de::Error| bad("sensors", e.message().to_string()))?;
@@ -528,6 +534,33 @@ fn validate_sensors(bad: &Bad, key: &str, s: &SensorParams) -> Result<(), Scenar
     Ok(())
 }
 
+fn validate_acceptance(
+    bad: &Bad,
+    a: &crate::merge::AcceptanceOptions,
+) -> Result<(), ScenarioError> {
+    for (k, v) in [
+        ("merge.acceptance.min_omega", a.min_omega),
+        ("merge.acceptance.min_overlap", a.min_overlap),
+        (
+            "merge.acceptance.min_consistency_omega",
+            a.min_consistency_omega,
+        ),
+    ] {
+        probability(bad, k, v)?;
+    }
+    for (k, v) in [
+        ("merge.acceptance.min_margin", a.min_margin),
+        ("merge.acceptance.max_disagreement_m", a.max_disagreement_m),
+        (
+            "merge.acceptance.max_disagreement_deg",
+            a.max_disagreement_deg,
+        ),
+    ] {
+        non_negative(bad, k, v)?;
+    }
+    Ok(())
+}
+
 fn validate_mapping(bad: &Bad, m: &MappingParams) -> Result<(), ScenarioError> {
     positive(bad, "mapping.resolution_m", m.resolution_m)?;
     for (k, v) in [
@@ -618,6 +651,31 @@ mod tests {
         assert!(s.robots.iter().all(|r| r.region.is_some()));
         // Overrides merge key by key: the laser keeps the paper's defaults.
         assert_eq!(s.robots[1].sensors.laser.beams, 91);
+    }
+
+    /// `[merge.acceptance]` sets any acceptance key, the rest keep their defaults; a
+    /// threshold out of range is an error naming the file and the key.
+    #[test]
+    fn merge_acceptance_is_read_and_checked() {
+        let with = |extra: &str| {
+            let text = format!("{DEFAULT_SCENARIO}\n[merge.acceptance]\n{extra}\n");
+            Scenario::from_toml_str(&text, "x.toml", Path::new("/nonexistent"))
+        };
+        let s = with("min_omega = 0.9").expect("valid");
+        let a = s.merge.and_then(|m| m.acceptance).expect("read");
+        assert_eq!(a.min_omega, 0.9);
+        assert_eq!(
+            a.min_margin,
+            crate::merge::AcceptanceOptions::default().min_margin
+        );
+        let e = with("min_omega = 1.5").unwrap_err().to_string();
+        assert!(
+            e.contains("x.toml") && e.contains("merge.acceptance.min_omega"),
+            "{e}"
+        );
+        let e = with("min_margin = -1.0").unwrap_err().to_string();
+        assert!(e.contains("merge.acceptance.min_margin"), "{e}");
+        assert!(with("no_such_key = 1").is_err());
     }
 
     #[test]

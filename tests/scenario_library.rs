@@ -116,6 +116,7 @@ const MET_END_TO_END: &[&str] = &[
     "spurious.toml",
     "three_robots.toml",
     "four_robots.toml",
+    "drift.toml",
     "split_pair.toml",
 ];
 
@@ -172,4 +173,38 @@ fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
             "{file} no longer meets its bounds (met: {met:?})"
         );
     }
+}
+
+/// drift.toml lowers the acceptance threshold (its maps bend); with the merge's default
+/// acceptance its drifted map is declined: the tool notices maps that disagree.
+#[test]
+fn drift_is_declined_with_the_default_acceptance() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/drift.toml");
+    let options = mapmerge::run::RunOptions {
+        scenario: Some(path),
+        algorithm: None,
+        seed: None,
+        rrd: None,
+        out: None,
+    };
+    let scenario = mapmerge::run::load_scenario(&options).expect("drift.toml loads");
+    let lowered = mapmerge::run::merge_options(&scenario, &options).expect("valid [merge]");
+    let defaults = mapmerge::merge::MergeOptions {
+        acceptance: mapmerge::merge::AcceptanceOptions::default(),
+        ..lowered
+    };
+    assert!(lowered.acceptance.min_omega < defaults.acceptance.min_omega);
+    let sim = mapmerge::sim::simulate(&scenario, &mut NoObserver).expect("simulates");
+    let maps: Vec<_> = sim.robots.iter().map(|r| r.map.clone()).collect();
+    let outcome = mapmerge::merge::merge_maps(&maps, &defaults, None).expect("merges");
+    assert!(
+        !outcome.maps[1].accepted,
+        "accepted with the default acceptance: {}",
+        outcome.maps[1].reason
+    );
+    assert!(
+        outcome.maps[1].reason.contains("ω"),
+        "{}",
+        outcome.maps[1].reason
+    );
 }
