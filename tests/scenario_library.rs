@@ -4,6 +4,7 @@
 //! lattice around `relative_truth(k)`, lies within the stated bounds, and each map overlaps
 //! map 0 (or, for `declined = true`, does not) — or, in the N-map scenarios, another map.
 
+use mapmerge::merge::AcceptanceOptions;
 use mapmerge::scenario::Scenario;
 use mapmerge::sim::audit::{Lattice, alignment_to_map0, overlap_fraction};
 use mapmerge::sim::{NoObserver, simulate};
@@ -20,7 +21,10 @@ const LIBRARY: &[(&str, Option<(f64, f64)>)] = &[
     ("spurious.toml", Some((0.15, 2.0))),
     ("drift.toml", Some((0.35, 3.0))),
     ("red_clutter.toml", Some((0.15, 2.0))),
+    ("red_pair.toml", Some((0.15, 2.0))),
+    ("yellow_tour.toml", Some((0.15, 2.0))),
     ("split_pair.toml", None),
+    ("orange_pair.toml", None),
 ];
 
 fn load(name: &str) -> Scenario {
@@ -72,7 +76,12 @@ fn library_bounds_are_achievable() {
             let rel = out.relative_truth(k);
             let ov = overlap_fraction(&out.robots[0].map, &out.robots[k].map, &rel);
             match bounds {
-                None => assert!(ov < 0.02, "{file}: map {k} overlaps map 0 by {ov}"),
+                // Declined because the maps share (almost) nothing: less than the acceptance's
+                // minimum overlap, so no merge may accept them.
+                None => assert!(
+                    ov < AcceptanceOptions::default().min_overlap,
+                    "{file}: map {k} overlaps map 0 by {ov}"
+                ),
                 // N maps merge in a chain: a map that hardly overlaps map 0 must overlap
                 // another map, and is then aligned through it, not against map 0.
                 Some(_) if ov <= 0.15 => {
@@ -105,28 +114,12 @@ fn library_bounds_are_achievable() {
     }
 }
 
-/// Scenarios that meet their `[expect]` bounds end to end with the default strategy today;
-/// the others are declined in part (see the README's measured results).
-const MET_END_TO_END: &[&str] = &[
-    "default.toml",
-    "small_overlap.toml",
-    "red_clutter.toml",
-    "halves.toml",
-    "compass.toml",
-    "spurious.toml",
-    "three_robots.toml",
-    "four_robots.toml",
-    "drift.toml",
-    "split_pair.toml",
-];
-
-/// Issue 5 item 4, as far as it holds: every scenario runs end to end (simulate → merge →
-/// score) with the default strategy; the ones in [`MET_END_TO_END`] meet their bounds (the
-/// one without overlap is declined); and in every scenario each *accepted* map is within the
-/// scenario's bounds — a wrong merge is never accepted, whatever is declined.
+/// Issue 5 item 4: every scenario runs end to end (simulate → merge → score) with the default
+/// strategy and meets its bounds (the ones whose maps share almost nothing are declined); and
+/// each *accepted* map is within its scenario's bounds — a wrong merge is never accepted.
 #[test]
 fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
-    let mut met = Vec::new();
+    let mut missed = Vec::new();
     for (file, bounds) in LIBRARY {
         let path = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("scenarios")
@@ -163,16 +156,26 @@ fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
             .as_ref()
             .expect("every library scenario states [expect]");
         eprintln!("{file}: bounds met: {} {:?}", check.met, check.failures);
-        if check.met {
-            met.push(*file);
+        if !check.met {
+            missed.push(format!("{file}: {:?}", check.failures));
         }
     }
-    for file in MET_END_TO_END {
-        assert!(
-            met.contains(file),
-            "{file} no longer meets its bounds (met: {met:?})"
-        );
-    }
+    assert!(missed.is_empty(), "bounds not met: {missed:?}");
+}
+
+/// Every scenario file is in the library, so every one states bounds the tests check.
+#[test]
+fn every_scenario_file_is_in_the_library() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("scenarios/ exists")
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = LIBRARY.iter().map(|(f, _)| f.to_string()).collect();
+    listed.sort();
+    assert_eq!(files, listed);
 }
 
 /// drift.toml lowers the acceptance threshold (its maps bend); with the merge's default
