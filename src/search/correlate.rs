@@ -360,6 +360,26 @@ mod tests {
         }
     }
 
+    /// The AVX2 build of the body gives the same bits as the portable one.
+    #[test]
+    fn avx2_and_portable_correlations_are_identical() {
+        let res = 0.1;
+        let world = rooms(40, 36, res, 5);
+        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
+        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
+        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
+            .crop_to_known(0)
+            .unwrap();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let tables = clamped_tables(&fast).unwrap();
+        let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+        for k in (0..lattice.ntheta).step_by(5) {
+            let bx = TranslationBox::all(&lattice);
+            let portable = correlate_body(&fast, &tables, &lattice, k, bx, 1);
+            assert_eq!(correlate(&fast, &tables, &lattice, k, bx, 1), portable);
+        }
+    }
+
     /// Without an unknown cap there is no table (off-grid cells are not all at the cap).
     #[test]
     fn no_tables_for_a_psi_that_is_not_overlap_aware() {
