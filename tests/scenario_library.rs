@@ -36,6 +36,21 @@ fn load(name: &str) -> Scenario {
     .unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// `mapmerge run scenarios/FILE` with the scenario's own options.
+fn run_options(file: &str) -> mapmerge::run::RunOptions {
+    mapmerge::run::RunOptions {
+        scenario: Some(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("scenarios")
+                .join(file),
+        ),
+        algorithm: None,
+        seed: None,
+        rrd: None,
+        out: None,
+    }
+}
+
 #[test]
 fn library_states_its_expectations() {
     for (file, bounds) in LIBRARY {
@@ -121,16 +136,7 @@ fn library_bounds_are_achievable() {
 fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
     let mut missed = Vec::new();
     for (file, bounds) in LIBRARY {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("scenarios")
-            .join(file);
-        let options = mapmerge::run::RunOptions {
-            scenario: Some(path),
-            algorithm: None,
-            seed: None,
-            rrd: None,
-            out: None,
-        };
+        let options = run_options(file);
         let report =
             mapmerge::run::run(&options, &mut NoObserver).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(
@@ -182,14 +188,7 @@ fn every_scenario_file_is_in_the_library() {
 /// acceptance its drifted map is declined: the tool notices maps that disagree.
 #[test]
 fn drift_is_declined_with_the_default_acceptance() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/drift.toml");
-    let options = mapmerge::run::RunOptions {
-        scenario: Some(path),
-        algorithm: None,
-        seed: None,
-        rrd: None,
-        out: None,
-    };
+    let options = run_options("drift.toml");
     let scenario = mapmerge::run::load_scenario(&options).expect("drift.toml loads");
     let lowered = mapmerge::run::merge_options(&scenario, &options).expect("valid [merge]");
     let defaults = mapmerge::merge::MergeOptions {

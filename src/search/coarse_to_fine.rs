@@ -445,19 +445,12 @@ pub fn search_with(
 mod tests {
     use super::*;
     use crate::metric::DistanceKind;
-    use crate::synthetic::{keep_window, moved_copy, rooms};
 
     /// The translation scan computes the fast ψ of the lattice poses (up to landing cells
     /// within rounding of a cell edge, and sum order).
     #[test]
     fn scan_rotation_matches_the_fast_psi() {
-        let res = 0.1;
-        let world = rooms(40, 36, res, 5);
-        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
-        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
-        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
-            .crop_to_known(0)
-            .unwrap();
+        let (m1, m2) = crate::search::testing::views_of_rooms();
         for (weights, unknown) in [([1.0, 1.0], None), ([0.0, 1.0], Some(2.0))] {
             let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, unknown)
                 .unwrap()

@@ -310,19 +310,13 @@ mod tests {
     use super::*;
     use crate::metric::{DistanceKind, Objective};
     use crate::search::SearchSpace;
-    use crate::synthetic::{keep_window, moved_copy, rooms};
+    use crate::synthetic::rooms;
 
     /// The correlation computes the fast ψ of the lattice poses (up to landing cells within
     /// rounding of a cell edge), on the whole lattice and on a box inside it.
     #[test]
     fn correlation_matches_the_fast_psi() {
-        let res = 0.1;
-        let world = rooms(40, 36, res, 5);
-        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
-        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
-        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
-            .crop_to_known(0)
-            .unwrap();
+        let (m1, m2) = crate::search::testing::views_of_rooms();
         for weights in [[1.0, 1.0], [0.0, 1.0]] {
             let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0))
                 .unwrap()
@@ -363,13 +357,7 @@ mod tests {
     /// The AVX2 build of the body gives the same bits as the portable one.
     #[test]
     fn avx2_and_portable_correlations_are_identical() {
-        let res = 0.1;
-        let world = rooms(40, 36, res, 5);
-        let m1 = keep_window(&world, 0, 0, 28, 36).crop_to_known(0).unwrap();
-        let truth = crate::geometry::Pose2::new(0.3, -0.2, 0.4);
-        let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
-            .crop_to_known(0)
-            .unwrap();
+        let (m1, m2) = crate::search::testing::views_of_rooms();
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let tables = clamped_tables(&fast).unwrap();
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);

@@ -6,6 +6,21 @@ use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, Search
 use crate::geometry::Pose2;
 use crate::metric::Evaluation;
 
+/// Two partial views of a 40 × 36-cell room layout (0.1 m cells), the second (the east
+/// part) seen from a frame moved by (0.3 m, −0.2 m, 0.4 rad): the scans' test pair.
+pub fn views_of_rooms() -> (crate::grid::BeliefGrid, crate::grid::BeliefGrid) {
+    use crate::synthetic::{keep_window, moved_copy, rooms};
+    let world = rooms(40, 36, 0.1, 5);
+    let m1 = keep_window(&world, 0, 0, 28, 36)
+        .crop_to_known(0)
+        .expect("known cells");
+    let truth = Pose2::new(0.3, -0.2, 0.4);
+    let m2 = keep_window(&moved_copy(&world, &truth), 12, 0, 40, 36)
+        .crop_to_known(0)
+        .expect("known cells");
+    (m1, m2)
+}
+
 /// The standard case `i`.
 pub fn case(i: usize) -> Case {
     cases::standard(i)
