@@ -526,8 +526,8 @@ fn placement(p: &PairMatch, transforms: &[Option<Pose2>]) -> Option<(usize, Pose
 }
 
 /// Where the N-map merge puts each map: per map its pose in map 0's frame (if merged), the
-/// match that placed it, the order maps joined, and the maps declined as ambiguous (the
-/// placement, why, the match); `centres[k]` is map k's centre in its own frame, where the
+/// match that placed it, the order maps joined, and the maps refused although a merged map
+/// accepts them — ambiguous or contradicted (the placement, why, the match); `centres[k]` is map k's centre in its own frame, where the
 /// placements two matches imply are compared (see the module docs).
 type Placements = (
     Vec<Option<Pose2>>,
@@ -582,14 +582,15 @@ fn place(
     let mut placed_by: Vec<Option<usize>> = vec![None; n];
     transforms[0] = Some(Pose2::IDENTITY);
     let mut order = vec![0];
-    // Maps two merged maps place differently: (the placement, why, the match), never merged.
-    let mut ambiguous: Vec<Option<(Pose2, String, usize)>> = vec![None; n];
+    // Maps refused although a merged map accepts them (placed differently by two merged maps,
+    // or contradicted by one): (the placement, why, the match), never merged.
+    let mut refused: Vec<Option<(Pose2, String, usize)>> = vec![None; n];
     loop {
         // The most confident accepted match between a merged and an unmerged map.
         let open = |p: &&PairMatch| {
             let (a, b) = (transforms[p.i].is_some(), transforms[p.j].is_some());
             let unmerged = if a { p.j } else { p.i };
-            p.accepted && a != b && ambiguous[unmerged].is_none()
+            p.accepted && a != b && refused[unmerged].is_none()
         };
         let next = pairs
             .iter()
@@ -621,7 +622,7 @@ fn place(
         if conflicts.is_empty() {
             if let Some((m, omega, cells)) = disagreement(new, &t, &transforms, check, acc) {
                 let partner = if p.i == new { p.j } else { p.i };
-                ambiguous[new] = Some((
+                refused[new] = Some((
                     t,
                     format!(
                         "contradicted: map {partner} accepts it, but there it disagrees with merged map {m} (ω {omega:.3} over {cells} cells)"
@@ -651,7 +652,7 @@ fn place(
                 } else {
                     "both agree with every merged map"
                 };
-                ambiguous[new] = Some((
+                refused[new] = Some((
                     t,
                     format!(
                         "ambiguous: maps {partner} and {other} both accept it but place it {d:.2} m and {angle:.1}° apart, and {verdict}"
@@ -665,7 +666,7 @@ fn place(
         placed_by[new] = Some(chosen.0);
         order.push(new);
     }
-    (transforms, placed_by, order, ambiguous)
+    (transforms, placed_by, order, refused)
 }
 
 /// Merges `maps` into the frame of the first: every pair searched, maps added in the order
@@ -705,7 +706,7 @@ pub fn merge_maps(
     let check = |i: usize, j: usize, pose: &Pose2| {
         pair_agreement(maps, i, j, pose, options).unwrap_or((0.0, 0.0, 0))
     };
-    let (transforms, placed_by, order, ambiguous) =
+    let (transforms, placed_by, order, refused) =
         place(&pairs, &centres, &options.acceptance, &check);
     let mut outcomes = Vec::with_capacity(n);
     for k in 0..n {
@@ -736,7 +737,7 @@ pub fn merge_maps(
             });
             continue;
         }
-        if let Some((transform, why, pk)) = &ambiguous[k] {
+        if let Some((transform, why, pk)) = &refused[k] {
             outcomes.push(declined(&pairs[*pk], *transform, why.clone()));
             continue;
         }

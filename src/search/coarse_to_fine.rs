@@ -23,9 +23,10 @@
 //!    caller's objective is used and the winner is refined below the lattice.
 //!
 //! The result is the optimum within the final windows (up to correlation landing cells within
-//! rounding of a cell edge), not over the whole space (that is [`branch_and_bound`]); the runner-up margin is the finest ψ of the best finalist far
-//! from the winner minus the winner's, capped at [`Options::margin_cap`] (reported at the cap
-//! when every finalist converged to the winner). Deterministic: no random choice is made,
+//! rounding of a cell edge), not over the whole space (that is [`branch_and_bound`]); the
+//! runner-up margin is the finest ψ of the best finalist far from the winner minus the
+//! winner's, capped at [`Options::margin_cap`] (reported at the cap when every finalist
+//! converged to the winner). Deterministic: no random choice is made,
 //! and parallel results are collected in lattice order.
 
 use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
