@@ -115,10 +115,12 @@ fn level_objective(
 /// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
 ///
-/// With `clamped` ([`clamped_tables`] of `fast`), by [`correlate`].
+/// With `clamped` ([`clamped_tables`] of `fast`), by [`correlate`], adding in f32: the scan
+/// only ranks poses (twice the lanes per addition; its sums are rounded, relative error below
+/// 10⁻⁵), and the candidates are re-scored exactly at the finer levels.
 fn scan_rotation(
     fast: &FastPsi,
-    clamped: Option<&ClampedTables>,
+    clamped: Option<&ClampedTables<f32>>,
     lattice: &Lattice,
     k: usize,
     stride: usize,
@@ -247,7 +249,7 @@ const RESCORED: usize = 4;
 fn scan_window(
     problem: &Problem,
     fast: &FastPsi,
-    tables: &ClampedTables,
+    tables: &ClampedTables<f64>,
     space: &SearchSpace,
     finest: bool,
     observer: Option<&mut dyn SearchObserver>,
@@ -311,7 +313,7 @@ pub fn search_with(
         ..request.space
     };
     let lattice = Lattice::new(&space, a, b);
-    let clamped = clamped_tables(&coarse);
+    let clamped = clamped_tables::<f32>(&coarse);
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
         .collect();
@@ -378,7 +380,7 @@ pub fn search_with(
             ..window_options
         };
         let fast = objective.as_fast_psi();
-        let tables = fast.and_then(clamped_tables);
+        let tables = fast.and_then(clamped_tables::<f64>);
         let refine = |c: &Candidate, obs: Option<&mut dyn SearchObserver>| {
             let space = branch_and_bound::window(
                 request.space,
@@ -461,12 +463,12 @@ mod tests {
             let lattice = Lattice::new(&space, &m1, &m2);
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
-                let clamped = clamped_tables(&fast);
+                let clamped = clamped_tables::<f32>(&fast);
                 assert_eq!(clamped.is_some(), unknown.is_some());
                 for (psi, k, a, b) in scan_rotation(&fast, clamped.as_ref(), &lattice, k, 1) {
                     let exact = fast.psi_only(&lattice.pose(k, a, b));
                     total += 1;
-                    if (psi - exact).abs() <= 1e-9 * exact.max(1.0) {
+                    if (psi - exact).abs() <= 1e-5 * exact.max(1.0) {
                         close += 1;
                     } else {
                         assert!(

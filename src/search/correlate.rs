@@ -15,21 +15,54 @@
 //!
 //! Summing slices into per-translation accumulators costs one vector addition per cell and
 //! several translations, instead of one scattered load per cell and translation. Sums of f32
-//! distances in f64 are exact, so the order of the additions does not change them; landing
-//! cells are those of exact arithmetic (`⌊t(z)⌋` in f64), which can differ from
-//! [`FastPsi`]'s fixed-point walk where a position falls within rounding of a cell edge, so a
-//! pose chosen from a scan is evaluated with the objective before it is reported.
+//! distances in f64 are exact, so the order of the additions does not change them (in f32,
+//! [`Sum`], they are rounded: for scans that only rank poses); landing cells are computed in
+//! f64 (`⌊t(z)⌋`, stepped along rows), which can differ from [`FastPsi`]'s fixed-point walk
+//! where a position falls within rounding of a cell edge, so a pose chosen from a scan is
+//! evaluated with the objective before it is reported.
 
 use crate::metric::psi::CellTransform;
 use crate::metric::{DistanceMap, FastPsi};
 
 use super::branch_and_bound::Lattice;
 
+/// The number type a correlation adds in: `f64` (sums of f32 distances in f64 are exact: the
+/// fast ψ's values) or `f32` (twice the lanes per vector addition, rounded: what a coarse scan
+/// that only ranks poses uses).
+pub trait Sum: Copy + Default + std::ops::AddAssign + Send + Sync + 'static {
+    /// A distance in this type.
+    fn of(d: f32) -> Self;
+    /// The sum as f64.
+    fn to_f64(self) -> f64;
+}
+
+impl Sum for f64 {
+    #[inline(always)]
+    fn of(d: f32) -> f64 {
+        d as f64
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Sum for f32 {
+    #[inline(always)]
+    fn of(d: f32) -> f32 {
+        d
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
 /// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
 /// `cap + 1` cells on every side, so that the outermost ring holds the outside cap, which is
 /// what every cell beyond it costs; a lookup clamps its cell into the table.
-pub struct ClampedTable {
-    values: Vec<f64>,
+pub struct ClampedTable<T> {
+    values: Vec<T>,
     /// Width of the table.
     width: i64,
     /// The lowest column (and row) of the table, in the grid's cells.
@@ -38,10 +71,10 @@ pub struct ClampedTable {
     hi: [i64; 2],
 }
 
-impl ClampedTable {
+impl<T: Sum> ClampedTable<T> {
     /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
     /// the grid costs its distance, which no ring holds).
-    pub fn new(map: &DistanceMap) -> Option<ClampedTable> {
+    pub fn new(map: &DistanceMap) -> Option<ClampedTable<T>> {
         let cap = map.outside_cap();
         if !cap.is_finite() {
             return None;
@@ -49,7 +82,7 @@ impl ClampedTable {
         let ring = cap.ceil().max(0.0) as i64 + 1;
         let (w, h) = (map.width() as i64, map.height() as i64);
         let values = (-ring..h + ring)
-            .flat_map(|j| (-ring..w + ring).map(move |i| map.get_extended(i, j) as f64))
+            .flat_map(|j| (-ring..w + ring).map(move |i| T::of(map.get_extended(i, j))))
             .collect();
         Some(ClampedTable {
             values,
@@ -61,7 +94,7 @@ impl ClampedTable {
 
     /// The extended distance of cell `(i, j)`.
     #[inline(always)]
-    pub fn get(&self, i: i64, j: i64) -> f64 {
+    pub fn get(&self, i: i64, j: i64) -> T {
         let x = i.clamp(self.lo, self.hi[0]) - self.lo;
         let y = j.clamp(self.lo, self.hi[1]) - self.lo;
         self.values[(y * self.width + x) as usize]
@@ -70,7 +103,7 @@ impl ClampedTable {
     /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells
     /// left and right of the table cost what its first and last columns hold (the cap).
     #[inline(always)]
-    fn add_row(&self, acc: &mut [f64], x0: i64, y: i64) {
+    fn add_row(&self, acc: &mut [T], x0: i64, y: i64) {
         let n = acc.len() as i64;
         let yy = y.clamp(self.lo, self.hi[1]) - self.lo;
         let row = &self.values[(yy * self.width) as usize..][..self.width as usize];
@@ -83,7 +116,7 @@ impl ClampedTable {
         }
         if !middle.is_empty() {
             let start = (x0 + left - self.lo) as usize;
-            for (s, v) in middle.iter_mut().zip(&row[start..]) {
+            for (s, &v) in middle.iter_mut().zip(&row[start..]) {
                 *s += v;
             }
         }
@@ -95,14 +128,14 @@ impl ClampedTable {
 }
 
 /// Per class, the [`ClampedTable`]s of map 1's and map 2's distance maps.
-pub type ClampedTables = [[ClampedTable; 2]; 2];
+pub type ClampedTables<T> = [[ClampedTable<T>; 2]; 2];
 
 /// The tables [`correlate`] looks up, made once per fast ψ: `None` unless `fast` is an
 /// overlap-aware ψ with capped distances (every cell counts, off the grid at most the cap).
-pub fn clamped_tables(fast: &FastPsi) -> Option<ClampedTables> {
+pub fn clamped_tables<T: Sum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
     fast.unknown_cap()?;
     let (m1, m2) = (fast.map1(), fast.map2());
-    let class = |c: usize| -> Option<[ClampedTable; 2]> {
+    let class = |c: usize| -> Option<[ClampedTable<T>; 2]> {
         Some([
             ClampedTable::new(&m1.classes[c].distance)?,
             ClampedTable::new(&m2.classes[c].distance)?,
@@ -147,9 +180,9 @@ impl TranslationBox {
 ///
 /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (chosen at run time): the
 /// additions are the same, element by element, so the result is bit-identical.
-pub fn correlate(
+pub fn correlate<T: Sum>(
     fast: &FastPsi,
-    tables: &ClampedTables,
+    tables: &ClampedTables<T>,
     lattice: &Lattice,
     k: usize,
     bx: TranslationBox,
@@ -169,9 +202,9 @@ pub fn correlate(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn correlate_avx2(
+unsafe fn correlate_avx2<T: Sum>(
     fast: &FastPsi,
-    tables: &ClampedTables,
+    tables: &ClampedTables<T>,
     lattice: &Lattice,
     k: usize,
     bx: TranslationBox,
@@ -182,9 +215,9 @@ unsafe fn correlate_avx2(
 
 /// The body of [`correlate`].
 #[inline(always)]
-fn correlate_body(
+fn correlate_body<T: Sum>(
     fast: &FastPsi,
-    tables: &ClampedTables,
+    tables: &ClampedTables<T>,
     lattice: &Lattice,
     k: usize,
     bx: TranslationBox,
@@ -197,7 +230,7 @@ fn correlate_body(
     let (na, nb) = (bx.na(), bx.nb());
     let (a0, b0) = (bx.a[0] as i64, bx.b[0] as i64);
     let mut psi = vec![0.0f64; na * nb];
-    let mut acc = vec![0.0f64; na * nb];
+    let mut acc = vec![T::default(); na * nb];
     let stride = stride.max(1);
     let cells = |runs: &[crate::metric::psi::Run]| -> Vec<[i64; 2]> {
         runs.iter()
@@ -211,7 +244,7 @@ fn correlate_body(
         }
         let [into_m1, into_m2] = &tables[c];
         // Map 2 → map 1: a slice of m1's table per cell and row.
-        acc.fill(0.0);
+        acc.fill(T::default());
         let from2 = cells(&m2.classes[c].runs);
         for &[i, j] in &from2 {
             let u = t21.apply(i as f64, j as f64);
@@ -221,24 +254,24 @@ fn correlate_body(
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s, from2.len(), m1.classes[c].count);
+            *p += w * fast.class_term(s.to_f64(), from2.len(), m1.classes[c].count);
         }
         // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed.
-        acc.fill(0.0);
+        acc.fill(T::default());
         let from1 = cells(&m1.classes[c].runs);
         if let Some(f) = OffsetTable::new(&from1, bx, &t12, into_m2) {
             for &[i, j] in &from1 {
                 for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
                     let z_y = j - b0 - row as i64;
                     let start = f.index(i - a0, z_y);
-                    for (s, v) in slot.iter_mut().zip(&f.values[start..start + na]) {
+                    for (s, &v) in slot.iter_mut().zip(&f.values[start..start + na]) {
                         *s += v;
                     }
                 }
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s, from1.len(), m2.classes[c].count);
+            *p += w * fast.class_term(s.to_f64(), from1.len(), m2.classes[c].count);
         }
     }
     psi
@@ -253,21 +286,21 @@ fn floor(x: f64) -> i64 {
 
 /// `F[z] = D2(⌊t(z)⌋)` over the offsets `z = q − (a, b)` of the cells `q` and the box's
 /// translations, row-major in `z_y`, reversed in `z_x` (see the module docs).
-struct OffsetTable {
-    values: Vec<f64>,
+struct OffsetTable<T> {
+    values: Vec<T>,
     width: usize,
     /// The largest `z_x` and the smallest `z_y`.
     zx_max: i64,
     zy_min: i64,
 }
 
-impl OffsetTable {
+impl<T: Sum> OffsetTable<T> {
     fn new(
         cells: &[[i64; 2]],
         bx: TranslationBox,
         t: &CellTransform,
-        table: &ClampedTable,
-    ) -> Option<OffsetTable> {
+        table: &ClampedTable<T>,
+    ) -> Option<OffsetTable<T>> {
         let (i_lo, i_hi) = cells.iter().fold((i64::MAX, i64::MIN), |(lo, hi), c| {
             (lo.min(c[0]), hi.max(c[0]))
         });
@@ -284,9 +317,13 @@ impl OffsetTable {
         let width = (zx_max - zx_min + 1) as usize;
         let mut values = Vec::with_capacity(width * (zy_max - zy_min + 1) as usize);
         for zy in zy_min..=zy_max {
-            for zx in (zx_min..=zx_max).rev() {
-                let u = t.apply(zx as f64, zy as f64);
+            // Along a row z_x falls by one per entry, so the landing position moves by
+            // −(cos, sin): stepped, not recomputed.
+            let mut u = t.apply(zx_max as f64, zy as f64);
+            for _ in zx_min..=zx_max {
                 values.push(table.get(floor(u[0]), floor(u[1])));
+                u[0] -= t.cos;
+                u[1] -= t.sin;
             }
         }
         Some(OffsetTable {
@@ -322,7 +359,8 @@ mod tests {
                 .unwrap()
                 .with_class_weights(weights)
                 .unwrap();
-            let tables = clamped_tables(&fast).expect("overlap-aware and capped");
+            let tables = clamped_tables::<f64>(&fast).expect("overlap-aware and capped");
+            let rounded = clamped_tables::<f32>(&fast).expect("overlap-aware and capped");
             let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
             let inner = TranslationBox {
                 a: [3, 3 + lattice.nx / 3],
@@ -333,6 +371,11 @@ mod tests {
                 for bx in [TranslationBox::all(&lattice), inner] {
                     let psi = correlate(&fast, &tables, &lattice, k, bx, 1);
                     assert_eq!(psi.len(), bx.na() * bx.nb());
+                    // Adding in f32 rounds, by less than 10⁻⁵ of ψ.
+                    let psi32 = correlate(&fast, &rounded, &lattice, k, bx, 1);
+                    for (a, b) in psi.iter().zip(&psi32) {
+                        assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
+                    }
                     for b in bx.b[0]..=bx.b[1] {
                         for a in bx.a[0]..=bx.a[1] {
                             let got = psi[(b - bx.b[0]) * bx.na() + a - bx.a[0]];
@@ -359,12 +402,15 @@ mod tests {
     fn avx2_and_portable_correlations_are_identical() {
         let (m1, m2) = crate::search::testing::views_of_rooms();
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
-        let tables = clamped_tables(&fast).unwrap();
+        let tables = clamped_tables::<f64>(&fast).unwrap();
+        let rounded = clamped_tables::<f32>(&fast).unwrap();
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         for k in (0..lattice.ntheta).step_by(5) {
             let bx = TranslationBox::all(&lattice);
             let portable = correlate_body(&fast, &tables, &lattice, k, bx, 1);
             assert_eq!(correlate(&fast, &tables, &lattice, k, bx, 1), portable);
+            let portable = correlate_body(&fast, &rounded, &lattice, k, bx, 1);
+            assert_eq!(correlate(&fast, &rounded, &lattice, k, bx, 1), portable);
         }
     }
 
@@ -373,6 +419,6 @@ mod tests {
     fn no_tables_for_a_psi_that_is_not_overlap_aware() {
         let world = rooms(20, 20, 0.1, 3);
         let fast = FastPsi::truncated(&world, &world, DistanceKind::Euclidean, 4.0).unwrap();
-        assert!(clamped_tables(&fast).is_none());
+        assert!(clamped_tables::<f64>(&fast).is_none());
     }
 }
