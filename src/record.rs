@@ -297,38 +297,58 @@ impl SearchRecorder<'_> {
     }
 }
 
-impl SearchObserver for SearchRecorder<'_> {
-    fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored) {
+impl SearchRecorder<'_> {
+    /// Logs search step `k`: ψ of `pose` as the current value, its place, and the best so far
+    /// with its place when there is one to show.
+    fn log_step(&mut self, k: usize, pose: &Pose2, psi: f64, best: Option<(&Pose2, f64)>) {
         if self.failed.is_some() {
             return;
         }
         let rec = &self.recorder.rec;
         rec.set_time_sequence("search_step", k as i64);
+        let mut points = vec![xy(pose)];
+        let mut radii = vec![0.04];
+        let mut colors = vec![rerun::Color::from_rgb(160, 160, 160)];
         let r = rec
             .log(
                 format!("{}/psi/current", self.base),
-                &rerun::Scalars::single(evaluation.psi),
+                &rerun::Scalars::single(psi),
             )
-            .and_then(|_| {
-                rec.log(
-                    format!("{}/psi/best", self.base),
-                    &rerun::Scalars::single(best.evaluation.psi),
-                )
+            .and_then(|_| match best {
+                Some((best_pose, best_psi)) => {
+                    points.push(xy(best_pose));
+                    radii.push(0.08);
+                    colors.push(rerun::Color::from_rgb(230, 60, 40));
+                    rec.log(
+                        format!("{}/psi/best", self.base),
+                        &rerun::Scalars::single(best_psi),
+                    )
+                }
+                None => Ok(()),
             })
             .and_then(|_| {
                 rec.log(
                     format!("{}/candidate", self.base),
-                    &rerun::Points2D::new([xy(pose), xy(&best.pose)])
-                        .with_radii([0.04, 0.08])
-                        .with_colors([
-                            rerun::Color::from_rgb(160, 160, 160),
-                            rerun::Color::from_rgb(230, 60, 40),
-                        ]),
+                    &rerun::Points2D::new(points)
+                        .with_radii(radii)
+                        .with_colors(colors),
                 )
             });
         if let Err(e) = r {
             self.failed = Some(self.recorder.err(e));
         }
+    }
+}
+
+impl SearchObserver for SearchRecorder<'_> {
+    fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored) {
+        let best = (&best.pose, best.evaluation.psi);
+        self.log_step(k, pose, evaluation.psi, Some(best));
+    }
+
+    /// A scanned pose: its ψ as the current value and its place, without a new best.
+    fn scanned(&mut self, k: usize, pose: &Pose2, psi: f64) {
+        self.log_step(k, pose, psi, None);
     }
 }
 

@@ -31,7 +31,9 @@
 
 use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
 use super::correlate::{ClampedTables, TranslationBox, clamped_tables, correlate};
-use super::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use super::{
+    Evaluator, Numbered, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace,
+};
 use crate::grid::BeliefGrid;
 use crate::metric::psi::CellTransform;
 use crate::metric::{FastPsi, Objective};
@@ -266,8 +268,19 @@ fn scan_window(
         }
     }
     let scanned = scored.len();
+    // An observer sees the scanned poses in lattice order, then the evaluations after them.
+    let mut numbered = observer.map(|inner| {
+        for (n, &(psi, k, a, b)) in scored.iter().enumerate() {
+            inner.scanned(n, &lattice.pose(k, a, b), psi);
+        }
+        Numbered {
+            inner,
+            offset: scanned,
+        }
+    });
     let keep = if finest { RESCORED } else { 1 };
     scored.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let observer = numbered.as_mut().map(|n| n as &mut dyn SearchObserver);
     let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
     for &(_, k, a, b) in scored.iter().take(keep) {
         evaluator.evaluate(lattice.pose(k, a, b));
@@ -403,10 +416,21 @@ pub fn search_with(
         // The windows are independent: in parallel, unless an observer must see them (in
         // order); either way the results are taken in candidate order.
         let results: Vec<_> = match observer {
-            Some(ref mut ob) if level == 0 => candidates
-                .iter()
-                .map(|c| refine(c, Some(&mut **ob)))
-                .collect(),
+            Some(ref mut ob) if level == 0 => {
+                // One timeline: each window's poses numbered after everything before them.
+                let mut first = used;
+                let mut out = Vec::with_capacity(candidates.len());
+                for c in &candidates {
+                    let mut numbered = Numbered {
+                        inner: &mut **ob,
+                        offset: first,
+                    };
+                    let r = refine(c, Some(&mut numbered));
+                    first += r.0.evaluations;
+                    out.push(r);
+                }
+                out
+            }
             _ => candidates.par_iter().map(|c| refine(c, None)).collect(),
         };
         let mut next = Vec::with_capacity(candidates.len());
@@ -483,5 +507,49 @@ mod tests {
                 "{close} of {total} equal"
             );
         }
+    }
+
+    /// What an observer saw: `(k, scanned)` per call, in order.
+    #[derive(Default)]
+    struct Timeline(Vec<(usize, bool)>);
+
+    impl SearchObserver for Timeline {
+        fn candidate(
+            &mut self,
+            k: usize,
+            _: &crate::geometry::Pose2,
+            _: &crate::metric::Evaluation,
+            _: &Scored,
+        ) {
+            self.0.push((k, false));
+        }
+        fn scanned(&mut self, k: usize, _: &crate::geometry::Pose2, _: f64) {
+            self.0.push((k, true));
+        }
+    }
+
+    /// An observer changes nothing; it sees the final windows' scanned poses and then the
+    /// evaluations, numbered on one increasing timeline within the search's evaluation count.
+    #[test]
+    fn an_observer_sees_the_final_windows_on_one_timeline() {
+        let case = crate::search::cases::standard(0);
+        let objective = crate::merge::MergeOptions::default()
+            .objective(&case.m1, &case.m2)
+            .unwrap();
+        let problem = case.problem(&objective);
+        let request = case.request(2000, 0);
+        let quiet = search(&problem, &request, None);
+        let mut seen = Timeline::default();
+        let watched = search(&problem, &request, Some(&mut seen));
+        assert_eq!(quiet.best, watched.best);
+        assert_eq!(quiet.evaluations, watched.evaluations);
+        let scans = seen.0.iter().filter(|s| s.1).count();
+        assert!(
+            scans > 100 && seen.0.len() > scans,
+            "{scans} of {}",
+            seen.0.len()
+        );
+        assert!(seen.0.windows(2).all(|w| w[0].0 < w[1].0));
+        assert!(seen.0.last().unwrap().0 < watched.evaluations);
     }
 }

@@ -113,6 +113,28 @@ fn known_box(g: &BeliefGrid) -> ([f64; 2], [f64; 2]) {
 pub trait SearchObserver {
     /// Called after evaluation number `k` (0-based) of `pose`, with the best so far.
     fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored);
+
+    /// Called for pose number `k` of a scan that scored it with ψ alone, no ω (the
+    /// correlation windows of [`coarse_to_fine`]); by default nothing is done.
+    fn scanned(&mut self, _k: usize, _pose: &Pose2, _psi: f64) {}
+}
+
+/// An observer that numbers what it forwards from `offset` on: searches made of several
+/// searches (coarse-to-fine's windows) number their poses on one timeline.
+pub(crate) struct Numbered<'a> {
+    pub(crate) inner: &'a mut dyn SearchObserver,
+    pub(crate) offset: usize,
+}
+
+impl SearchObserver for Numbered<'_> {
+    fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored) {
+        self.inner
+            .candidate(self.offset + k, pose, evaluation, best);
+    }
+
+    fn scanned(&mut self, k: usize, pose: &Pose2, psi: f64) {
+        self.inner.scanned(self.offset + k, pose, psi);
+    }
 }
 
 /// A pose with its evaluation.
