@@ -8,6 +8,7 @@ mod walk;
 
 pub use distance::{DistanceKind, DistanceMap};
 pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, ReferencePsi, psi_reference};
+pub(crate) use walk::floor_to_i64;
 
 use crate::grid::BeliefGrid;
 use thiserror::Error;

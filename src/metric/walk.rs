@@ -22,8 +22,8 @@ const UNCAPPED_PAD: usize = 64;
 
 /// `v.floor() as i64` (saturating, NaN → 0) without the call to libm's `floor` that the
 /// baseline x86-64 target makes of `f64::floor`.
-#[inline]
-pub(super) fn floor_to_i64(v: f64) -> i64 {
+#[inline(always)]
+pub(crate) fn floor_to_i64(v: f64) -> i64 {
     let t = v as i64;
     t.saturating_sub(i64::from(t as f64 > v))
 }

@@ -49,7 +49,7 @@ use super::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchRes
 use crate::geometry::{Pose2, wrap_angle};
 use crate::grid::BeliefGrid;
 use crate::metric::psi::CellTransform;
-use crate::metric::{DistanceKind, DistanceMap, Evaluation, FastPsi, PreparedMap};
+use crate::metric::{DistanceKind, DistanceMap, Evaluation, FastPsi, PreparedMap, floor_to_i64};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -558,13 +558,6 @@ impl Near {
 /// arithmetic, so that the landing cell the evaluator computes is always inside the window.
 const EPS: f64 = 1e-3;
 
-/// `⌊x⌋` as an integer, without a libm call (|x| is far below 2⁶³ here).
-#[inline(always)]
-fn ifloor(x: f64) -> i64 {
-    let t = x as i64;
-    t - i64::from((t as f64) > x)
-}
-
 /// A min pyramid (sparse table) over a distance map: `levels[k][y·w + x]` is the minimum over
 /// the `2^k × 2^k` window with lower-left cell `(x, y)`, defined where it fits in the grid.
 #[derive(Debug, Clone)]
@@ -892,10 +885,10 @@ impl BoundContext {
                 .map(|bx| {
                     let h = hull(&t21, bx);
                     [
-                        ifloor(h[0] - h[2] - EPS) as i32,
-                        ifloor(h[0] + h[2] + EPS) as i32,
-                        ifloor(h[1] - h[3] - EPS) as i32,
-                        ifloor(h[1] + h[3] + EPS) as i32,
+                        floor_to_i64(h[0] - h[2] - EPS) as i32,
+                        floor_to_i64(h[0] + h[2] + EPS) as i32,
+                        floor_to_i64(h[1] - h[3] - EPS) as i32,
+                        floor_to_i64(h[1] + h[3] + EPS) as i32,
                     ]
                 })
                 .collect()
@@ -1000,7 +993,7 @@ impl BoundContext {
         *terms += windows.len() as u64;
         let grow = |i: usize| -> i64 {
             if delta > 0.0 {
-                -ifloor(-(rho[i] as f64 * delta + EPS))
+                -floor_to_i64(-(rho[i] as f64 * delta + EPS))
             } else {
                 0
             }
@@ -1103,10 +1096,10 @@ impl BoundContext {
                     0.0
                 };
                 let (gx, gy) = (v[2] + hx + e + EPS, v[3] + hy + e + EPS);
-                let x0 = ifloor(vx - gx);
-                let x1 = ifloor(vx + gx);
-                let y0 = ifloor(vy - gy);
-                let y1 = ifloor(vy + gy);
+                let x0 = floor_to_i64(vx - gx);
+                let x1 = floor_to_i64(vx + gx);
+                let y0 = floor_to_i64(vy - gy);
+                let y1 = floor_to_i64(vy + gy);
                 let l = self.window_bound(pyr, [x0, x1, y0, y1], w2, h2);
                 sum += l as f64 * counts[i] as f64;
             }

@@ -22,7 +22,7 @@
 //! evaluated with the objective before it is reported.
 
 use crate::metric::psi::CellTransform;
-use crate::metric::{DistanceMap, FastPsi};
+use crate::metric::{DistanceMap, FastPsi, floor_to_i64};
 
 use super::branch_and_bound::Lattice;
 
@@ -248,7 +248,7 @@ fn correlate_body<T: Sum>(
         let from2 = cells(&m2.classes[c].runs);
         for &[i, j] in &from2 {
             let u = t21.apply(i as f64, j as f64);
-            let (x, y) = (floor(u[0]) + a0, floor(u[1]) + b0);
+            let (x, y) = (floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0);
             for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
                 into_m1.add_row(slot, x, y + row as i64);
             }
@@ -275,13 +275,6 @@ fn correlate_body<T: Sum>(
         }
     }
     psi
-}
-
-/// ⌊x⌋ for |x| < 2⁶³ without a libm call.
-#[inline(always)]
-fn floor(x: f64) -> i64 {
-    let t = x as i64;
-    t - i64::from((t as f64) > x)
 }
 
 /// `F[z] = D2(⌊t(z)⌋)` over the offsets `z = q − (a, b)` of the cells `q` and the box's
@@ -321,7 +314,7 @@ impl<T: Sum> OffsetTable<T> {
             // −(cos, sin): stepped, not recomputed.
             let mut u = t.apply(zx_max as f64, zy as f64);
             for _ in zx_min..=zx_max {
-                values.push(table.get(floor(u[0]), floor(u[1])));
+                values.push(table.get(floor_to_i64(u[0]), floor_to_i64(u[1])));
                 u[0] -= t.cos;
                 u[1] -= t.sin;
             }
