@@ -30,7 +30,7 @@
 //! and parallel results are collected in lattice order.
 
 use super::branch_and_bound::{self, BnbOptions, Lattice, halved, levels_for};
-use super::correlate::{ClampedTables, TranslationBox, clamped_tables, correlate};
+use super::correlate::{ClampedTables, Scan, TranslationBox, clamped_tables, correlate};
 use super::{
     Evaluator, Numbered, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace,
 };
@@ -129,7 +129,14 @@ fn scan_rotation(
 ) -> Vec<(f64, usize, usize, usize)> {
     if let Some(tables) = clamped {
         let bx = TranslationBox::all(lattice);
-        let psi = correlate(fast, tables, lattice, k, bx, stride);
+        let psi = correlate(&Scan {
+            fast,
+            tables,
+            lattice,
+            k,
+            bx,
+            stride,
+        });
         return (0..lattice.nx)
             .flat_map(|a| (0..lattice.ny).map(move |b| (a, b)))
             .map(|(a, b)| (psi[b * bx.na() + a], k, a, b))
@@ -260,7 +267,14 @@ fn scan_window(
     let bx = TranslationBox::all(&lattice);
     let mut scored: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(lattice.len() as usize);
     for k in 0..lattice.ntheta {
-        let psi = correlate(fast, tables, &lattice, k, bx, 1);
+        let psi = correlate(&Scan {
+            fast,
+            tables,
+            lattice: &lattice,
+            k,
+            bx,
+            stride: 1,
+        });
         for b in 0..lattice.ny {
             for a in 0..lattice.nx {
                 scored.push((psi[b * bx.na() + a], k, a, b));

@@ -173,27 +173,37 @@ impl TranslationBox {
     }
 }
 
-/// ψ of `fast` (overlap-aware, capped: `tables` from [`clamped_tables`] of it) at lattice
-/// rotation `k` and every translation of `bx`, indexed `(b − b0)·na + (a − a0)`, each class
+/// One rotation's scan: ψ of `fast` (overlap-aware, capped: `tables` from
+/// [`clamped_tables`] of it) at lattice rotation `k` and every translation of `bx`, each class
 /// term from every `stride`-th cell of each map (1: all of them, the function [`FastPsi`]
 /// computes up to landing cells within rounding of a cell edge).
+#[derive(Clone, Copy)]
+pub struct Scan<'a, T> {
+    /// The objective.
+    pub fast: &'a FastPsi,
+    /// Its clamped tables.
+    pub tables: &'a ClampedTables<T>,
+    /// The pose lattice.
+    pub lattice: &'a Lattice,
+    /// The lattice rotation.
+    pub k: usize,
+    /// The translations.
+    pub bx: TranslationBox,
+    /// Every this-many-th cell counts.
+    pub stride: usize,
+}
+
+/// ψ of `scan` at every translation of its box, indexed `(b − b0)·na + (a − a0)`.
 ///
 /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (chosen at run time): the
 /// additions are the same, element by element, so the result is bit-identical.
-pub fn correlate<T: Sum>(
-    fast: &FastPsi,
-    tables: &ClampedTables<T>,
-    lattice: &Lattice,
-    k: usize,
-    bx: TranslationBox,
-    stride: usize,
-) -> Vec<f64> {
+pub fn correlate<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2, the only requirement of `correlate_avx2`.
-        return unsafe { correlate_avx2(fast, tables, lattice, k, bx, stride) };
+        return unsafe { correlate_avx2(scan) };
     }
-    correlate_body(fast, tables, lattice, k, bx, stride)
+    correlate_body(scan)
 }
 
 /// [`correlate_body`] compiled for AVX2.
@@ -202,27 +212,21 @@ pub fn correlate<T: Sum>(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn correlate_avx2<T: Sum>(
-    fast: &FastPsi,
-    tables: &ClampedTables<T>,
-    lattice: &Lattice,
-    k: usize,
-    bx: TranslationBox,
-    stride: usize,
-) -> Vec<f64> {
-    correlate_body(fast, tables, lattice, k, bx, stride)
+unsafe fn correlate_avx2<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
+    correlate_body(scan)
 }
 
 /// The body of [`correlate`].
 #[inline(always)]
-fn correlate_body<T: Sum>(
-    fast: &FastPsi,
-    tables: &ClampedTables<T>,
-    lattice: &Lattice,
-    k: usize,
-    bx: TranslationBox,
-    stride: usize,
-) -> Vec<f64> {
+fn correlate_body<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
+    let &Scan {
+        fast,
+        tables,
+        lattice,
+        k,
+        bx,
+        stride,
+    } = scan;
     let (m1, m2) = (fast.map1(), fast.map2());
     let pose = lattice.pose(k, 0, 0);
     let t21 = CellTransform::new(m2, m1, &pose);
@@ -342,6 +346,24 @@ mod tests {
     use crate::search::SearchSpace;
     use crate::synthetic::rooms;
 
+    /// The scan of rotation `k` over `bx`, from every cell.
+    fn scan<'a, T>(
+        fast: &'a FastPsi,
+        tables: &'a ClampedTables<T>,
+        lattice: &'a Lattice,
+        k: usize,
+        bx: TranslationBox,
+    ) -> Scan<'a, T> {
+        Scan {
+            fast,
+            tables,
+            lattice,
+            k,
+            bx,
+            stride: 1,
+        }
+    }
+
     /// The correlation computes the fast ψ of the lattice poses (up to landing cells within
     /// rounding of a cell edge), on the whole lattice and on a box inside it.
     #[test]
@@ -362,10 +384,10 @@ mod tests {
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
                 for bx in [TranslationBox::all(&lattice), inner] {
-                    let psi = correlate(&fast, &tables, &lattice, k, bx, 1);
+                    let psi = correlate(&scan(&fast, &tables, &lattice, k, bx));
                     assert_eq!(psi.len(), bx.na() * bx.nb());
                     // Adding in f32 rounds, by less than 10⁻⁵ of ψ.
-                    let psi32 = correlate(&fast, &rounded, &lattice, k, bx, 1);
+                    let psi32 = correlate(&scan(&fast, &rounded, &lattice, k, bx));
                     for (a, b) in psi.iter().zip(&psi32) {
                         assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
                     }
@@ -400,10 +422,10 @@ mod tests {
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         for k in (0..lattice.ntheta).step_by(5) {
             let bx = TranslationBox::all(&lattice);
-            let portable = correlate_body(&fast, &tables, &lattice, k, bx, 1);
-            assert_eq!(correlate(&fast, &tables, &lattice, k, bx, 1), portable);
-            let portable = correlate_body(&fast, &rounded, &lattice, k, bx, 1);
-            assert_eq!(correlate(&fast, &rounded, &lattice, k, bx, 1), portable);
+            let portable = correlate_body(&scan(&fast, &tables, &lattice, k, bx));
+            assert_eq!(correlate(&scan(&fast, &tables, &lattice, k, bx)), portable);
+            let portable = correlate_body(&scan(&fast, &rounded, &lattice, k, bx));
+            assert_eq!(correlate(&scan(&fast, &rounded, &lattice, k, bx)), portable);
         }
     }
 
