@@ -400,7 +400,7 @@ fn pair_agreement(
 }
 
 /// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
-/// passed [`check_maps`] (equal resolutions, something known).
+/// passed `check_maps` (equal resolutions, something known).
 pub fn match_pair(
     maps: &[BeliefGrid],
     i: usize,

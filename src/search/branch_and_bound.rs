@@ -1,6 +1,13 @@
 //! Branch-and-bound: the exact optimum of the fast ψ over a pose lattice, refined below it
 //! (beyond the paper; the model is Cartographer's `fast_correlative_scan_matcher_2d`).
 //!
+//! **Two ways to bound.** For the merge's ψ (an overlap-aware [`FastPsi`] with capped
+//! distances) the search bounds boxes of one rotation eight at a time from min-pooled tables
+//! and runs in three phases (dense top level, a beam for the incumbent, descent at a fixed
+//! threshold): `scanned` (on the built-in 200 × 200 pair 0.6 s, against 42 s node by node).
+//! Otherwise, or with [`BnbOptions::scanned`] false or a budget to honour, it bounds node by
+//! node as described below; both return the lattice optimum and the same runner-up margin.
+//!
 //! **The lattice** ([`Lattice`]). Candidates `(cx, cy, θ)` of the [`SearchSpace`]: `cx`, `cy`
 //! step by one cell, anchored so that at θ = 0 the centres of map 2's cells land exactly on
 //! centres of map 1's cells (maps stored in one common frame are matched without resampling);
@@ -19,7 +26,7 @@
 //! growing with `L`, so that coarse nodes cost few operations.
 //!
 //! **The search.** Best-first: the open nodes of lowest bound are expanded a few at a time
-//! ([`EXPAND`]), their children bounded in parallel (rayon) and kept only when their bound
+//! (`EXPAND`), their children bounded in parallel (rayon) and kept only when their bound
 //! is below the best ψ found (the incumbent); the poses of level-1 nodes are evaluated.
 //! The search ends when no open node's bound is below the incumbent. The control is
 //! sequential and ties are broken by creation order, so the result and every count are the
@@ -54,6 +61,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::Arc;
+
+mod scanned;
 
 /// Options of the branch-and-bound search; `Default` gives the documented values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -98,6 +107,11 @@ pub struct BnbOptions {
     pub rotation_shift: u8,
     /// The largest rotation group, as a power of two (default 5: 32 rotations per root).
     pub max_group: u8,
+    /// Bound eight boxes at a time from min-pooled tables when the objective is an
+    /// overlap-aware fast ψ with capped distances (the merge's ψ; default true: on the
+    /// built-in pair 0.6 s against 42 s, same optimum). False forces the node-by-node bounds
+    /// (`block_shift`, `rotation_shift` and `max_group` apply only to those).
+    pub scanned: bool,
 }
 
 impl Default for BnbOptions {
@@ -114,6 +128,7 @@ impl Default for BnbOptions {
             block_shift: [1, 2],
             rotation_shift: 3,
             max_group: 5,
+            scanned: true,
         }
     }
 }
@@ -127,9 +142,10 @@ pub struct BnbStats {
     pub lattice_dims: [usize; 3],
     /// The rotation step, radians.
     pub rotation_step: f64,
-    /// ψ evaluations of lattice poses in the main search.
+    /// ψ evaluations of lattice poses in the main search (the scanned search's one pass:
+    /// main search and runner-up together).
     pub leaf_evaluations: usize,
-    /// ψ evaluations of the runner-up search.
+    /// ψ evaluations of the runner-up search (0 for the scanned search).
     pub runner_up_evaluations: usize,
     /// ψ evaluations of the refinement below the lattice.
     pub refine_evaluations: usize,
@@ -151,6 +167,28 @@ pub struct BnbStats {
     pub runner_up: Option<Scored>,
     /// False when [`BnbOptions::honour_budget`] stopped the search early.
     pub exact: bool,
+}
+
+impl BnbStats {
+    /// Nothing done yet on `lattice`.
+    fn empty(lattice: &Lattice) -> BnbStats {
+        BnbStats {
+            lattice_size: lattice.len(),
+            lattice_dims: [lattice.nx, lattice.ny, lattice.ntheta],
+            rotation_step: lattice.dtheta,
+            leaf_evaluations: 0,
+            runner_up_evaluations: 0,
+            refine_evaluations: 0,
+            bound_evaluations: 0,
+            bound_terms: 0,
+            per_level: Vec::new(),
+            bound_seconds: 0.0,
+            leaf_seconds: 0.0,
+            lattice_best: None,
+            runner_up: None,
+            exact: true,
+        }
+    }
 }
 
 /// The pose lattice branch-and-bound (and a brute force wanting the same optimum) scans.
@@ -284,6 +322,16 @@ pub fn search_with(
         return coarse_to_fine(problem, request, options, observer);
     }
     let lattice = Lattice::new(&request.space, problem.m1, problem.m2);
+    // The merge's ψ (overlap-aware, capped): bounds from pooled tables, eight boxes at once.
+    if options.scanned
+        && !options.honour_budget
+        && let Some(scan) = problem
+            .objective
+            .as_fast_psi()
+            .and_then(|f| scanned::tables(f, &lattice))
+    {
+        return scanned::search(problem, &scan, &lattice, options, observer);
+    }
     // Bound exactly the objective when it is a fast ψ (its distance and truncation).
     let ctx = match problem.objective.as_fast_psi() {
         Some(f) => BoundContext::of(f, request.space.pivot),
@@ -301,22 +349,7 @@ pub fn search_with(
         usize::MAX
     };
     let mut evaluator = Evaluator::new(problem.objective, budget, observer);
-    let mut stats = BnbStats {
-        lattice_size: lattice.len(),
-        lattice_dims: [lattice.nx, lattice.ny, lattice.ntheta],
-        rotation_step: lattice.dtheta,
-        leaf_evaluations: 0,
-        runner_up_evaluations: 0,
-        refine_evaluations: 0,
-        bound_evaluations: 0,
-        bound_terms: 0,
-        per_level: Vec::new(),
-        bound_seconds: 0.0,
-        leaf_seconds: 0.0,
-        lattice_best: None,
-        runner_up: None,
-        exact: true,
-    };
+    let mut stats = BnbStats::empty(&lattice);
     let searcher = Searcher::new(&ctx, &lattice, problem, options);
     // Main search.
     let before = evaluator.used();
@@ -537,6 +570,13 @@ impl Near {
         }
     }
 
+    /// Whether lattice pose `pose` is near: centre within the radius, rotation within the
+    /// angle.
+    fn pose_near(&self, lattice: &Lattice, pose: &Pose2) -> bool {
+        let c = lattice.space.candidate(pose);
+        self.rotation_near(c[2]) && (c[0] - self.c[0]).hypot(c[1] - self.c[1]) <= self.radius
+    }
+
     fn rotation_near(&self, theta: f64) -> bool {
         wrap_angle(theta - self.theta).abs() <= self.angle
     }
@@ -561,13 +601,13 @@ const EPS: f64 = 1e-3;
 /// A min pyramid (sparse table) over a distance map: `levels[k][y·w + x]` is the minimum over
 /// the `2^k × 2^k` window with lower-left cell `(x, y)`, defined where it fits in the grid.
 #[derive(Debug, Clone)]
-struct Pyramid {
+pub(crate) struct Pyramid {
     w: usize,
     levels: Vec<Vec<f32>>,
 }
 
 impl Pyramid {
-    fn new(d: &DistanceMap) -> Pyramid {
+    pub(crate) fn new(d: &DistanceMap) -> Pyramid {
         let (w, h) = (d.width(), d.height());
         let mut levels = vec![d.values().to_vec()];
         let mut k = 0;
@@ -709,7 +749,7 @@ struct RotSpan {
 ///    of m1's distance map). The landing cell of an m2 cell at translation `(a, b)` is its
 ///    landing cell at `(0, 0)` shifted by `(a, b)` (translations are whole cells in m1's
 ///    frame); a block's landing cells over the box lie in the integer window
-///    `[x_lo + a0, x_hi + a1] × [y_lo + b0, y_hi + b1]`, widened by [`EPS`] against
+///    `[x_lo + a0, x_hi + a1] × [y_lo + b0, y_hi + b1]`, widened by `EPS` against
 ///    rounding. Every cell's distance is ≥ ℓ, the exact minimum of the distance map over
 ///    the window ∩ grid (min pyramid). Blocks whose window lies inside the grid are inside
 ///    at every pose (set A); blocks whose window misses the grid never count; the rest (P)
@@ -954,20 +994,8 @@ impl BoundContext {
     /// window clamped to the grid, plus the gap to the grid, at most the outside cap (which
     /// may be below the cap inside) wherever a position may lie off the grid.
     #[inline]
-    fn window_bound(&self, pyr: &Pyramid, [x0, x1, y0, y1]: [i64; 4], w: i64, h: i64) -> f32 {
-        let l = pyr.rect_min(
-            x0.clamp(0, w - 1),
-            x1.clamp(0, w - 1),
-            y0.clamp(0, h - 1),
-            y1.clamp(0, h - 1),
-        );
-        if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
-            let gapx = (-x1).max(x0 - (w - 1)).max(0);
-            let gapy = (-y1).max(y0 - (h - 1)).max(0);
-            (l + self.kind.of(gapx as f32, gapy as f32)).min(self.outside_cap)
-        } else {
-            l
-        }
+    fn window_bound(&self, pyr: &Pyramid, win: [i64; 4], w: i64, h: i64) -> f32 {
+        window_bound(pyr, self.kind, self.outside_cap, win, w, h)
     }
 
     /// Lower bound of the m2 → m1 term of class `c` (see the type docs, item 1).
@@ -1108,6 +1136,30 @@ impl BoundContext {
             }
         }
         (sum / n1, false)
+    }
+}
+
+#[inline]
+pub(crate) fn window_bound(
+    pyr: &Pyramid,
+    kind: DistanceKind,
+    outside_cap: f32,
+    [x0, x1, y0, y1]: [i64; 4],
+    w: i64,
+    h: i64,
+) -> f32 {
+    let l = pyr.rect_min(
+        x0.clamp(0, w - 1),
+        x1.clamp(0, w - 1),
+        y0.clamp(0, h - 1),
+        y1.clamp(0, h - 1),
+    );
+    if x0 < 0 || y0 < 0 || x1 >= w || y1 >= h {
+        let gapx = (-x1).max(x0 - (w - 1)).max(0);
+        let gapy = (-y1).max(y0 - (h - 1)).max(0);
+        (l + kind.of(gapx as f32, gapy as f32)).min(outside_cap)
+    } else {
+        l
     }
 }
 
@@ -1849,6 +1901,60 @@ mod tests {
                     bf
                 );
                 assert!(stats.leaf_evaluations as u64 * 10 < stats.lattice_size);
+            }
+        }
+    }
+
+    /// The scanned search (overlap-aware ψ) finds the lattice optimum and the runner-up margin
+    /// the node-by-node search finds, for both class weightings, and gives the same result and
+    /// counts on one thread as on several.
+    #[test]
+    fn scanned_and_node_searches_agree() {
+        for (seed, shift, theta) in [(31, [0.2, -0.1], 0.7), (32, [-0.4, 0.3], -2.2)] {
+            let (m1, m2, _) = pair(30, seed, shift, theta);
+            for weights in [[1.0, 1.0], [0.0, 1.0]] {
+                let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 6.0, Some(3.0))
+                    .unwrap()
+                    .with_class_weights(weights)
+                    .unwrap();
+                let problem = Problem {
+                    m1: &m1,
+                    m2: &m2,
+                    objective: &fast,
+                };
+                let request = SearchRequest {
+                    space: SearchSpace::for_maps(&m1, &m2),
+                    budget: 2000,
+                    seed: 0,
+                };
+                let scanned = BnbOptions::default();
+                let node = BnbOptions {
+                    scanned: false,
+                    ..scanned
+                };
+                let (a, sa) = search_with(&problem, &request, &scanned, None);
+                let (b, sb) = search_with(&problem, &request, &node, None);
+                let (wa, wb) = (sa.lattice_best.unwrap(), sb.lattice_best.unwrap());
+                assert_eq!(
+                    wa.evaluation.psi, wb.evaluation.psi,
+                    "seed {seed} {weights:?}"
+                );
+                let (ma, mb) = (a.runner_up_margin.unwrap(), b.runner_up_margin.unwrap());
+                assert!((ma - mb).abs() < 1e-12, "margins {ma} vs {mb}");
+                // Far fewer evaluations than the lattice has poses.
+                assert!((sa.leaf_evaluations as u64) * 100 < sa.lattice_size);
+                // The top level prunes, and so does every level below it.
+                assert!(sa.per_level.iter().all(|l| l[2] > 0), "{:?}", sa.per_level);
+                let one = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .build()
+                    .unwrap();
+                let (c, sc) = one.install(|| search_with(&problem, &request, &scanned, None));
+                assert_eq!(
+                    (c.best, c.evaluations, c.trace),
+                    (a.best, a.evaluations, a.trace)
+                );
+                assert_eq!(sc.per_level, sa.per_level);
             }
         }
     }

@@ -17,7 +17,7 @@
 //!    window around it (± [`branch_and_bound::COARSE_WINDOW_CELLS`] coarse cells, ±
 //!    [`branch_and_bound::COARSE_WINDOW_STEPS`] coarse rotation steps): for an overlap-aware
 //!    capped ψ every window pose is scored by [`correlate`](super::correlate) (50–100× cheaper
-//!    than evaluating it) and the best evaluated with the objective ([`RESCORED`] of them at
+//!    than evaluating it) and the best evaluated with the objective (`RESCORED` of them at
 //!    the finest level); for any other objective by exact branch-and-bound. After each level
 //!    only the better half (at least [`Options::finalists`]) goes on. At the finest level the
 //!    caller's objective is used and the winner is refined below the lattice.

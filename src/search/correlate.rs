@@ -69,6 +69,8 @@ pub struct ClampedTable<T> {
     lo: i64,
     /// The highest column and row of the table, in the grid's cells.
     hi: [i64; 2],
+    /// What the outermost ring (and every cell beyond it) holds: the outside cap.
+    outside: T,
 }
 
 impl<T: Sum> ClampedTable<T> {
@@ -89,7 +91,19 @@ impl<T: Sum> ClampedTable<T> {
             width: w + 2 * ring,
             lo: -ring,
             hi: [w + ring - 1, h + ring - 1],
+            outside: T::of(cap),
         })
+    }
+
+    /// The lowest and highest cell (column, row) inside the outermost ring: every cell
+    /// outside this rectangle costs [`ClampedTable::outside`].
+    pub fn inner_range(&self) -> ([i64; 2], [i64; 2]) {
+        ([self.lo + 1; 2], [self.hi[0] - 1, self.hi[1] - 1])
+    }
+
+    /// The outside cap: what every cell beyond the grid's ring costs.
+    pub fn outside(&self) -> T {
+        self.outside
     }
 
     /// The extended distance of cell `(i, j)`.
@@ -98,6 +112,13 @@ impl<T: Sum> ClampedTable<T> {
         let x = i.clamp(self.lo, self.hi[0]) - self.lo;
         let y = j.clamp(self.lo, self.hi[1]) - self.lo;
         self.values[(y * self.width + x) as usize]
+    }
+
+    /// Writes the distances of cells `(x0 + n, y)`, `n = 0 .. out.len()`, to `out` (cells left
+    /// and right of the table cost what its first and last columns hold, the cap).
+    pub fn copy_row(&self, out: &mut [T], x0: i64, y: i64) {
+        out.fill(T::default());
+        self.add_row(out, x0, y);
     }
 
     /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells

@@ -260,6 +260,7 @@ impl<'a, 'o> Evaluator<'a, 'o> {
 
 pub mod adaptive_walk;
 pub mod annealing;
+pub mod bound_scan;
 pub mod branch_and_bound;
 pub mod brute_force;
 pub mod cases;

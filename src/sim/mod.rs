@@ -4,7 +4,7 @@
 //! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid), [`robot`]
 //! (bodies, drive, controllers), [`sensors`] (odometry, compass, laser), [`mapping`] (scans →
 //! belief grid), [`output`] (files of `mapmerge simulate`). [`simulate`] runs a
-//! [`Scenario`](crate::scenario::Scenario):
+//! [`Scenario`]:
 //!
 //! * physics at `physics_hz` (fixed step `1/physics_hz` s); per step every active robot's body
 //!   gets its commanded velocity, the world steps, and each robot's odometry integrates the

@@ -1,0 +1,743 @@
+//! Lower bounds of the overlap-aware ψ over boxes of lattice translations at one rotation,
+//! eight boxes at a time, from min-pooled distance tables (beyond the paper): what the exact
+//! branch-and-bound bounds with when the objective is the merge's ψ (overlap-aware, capped).
+//!
+//! At lattice rotation `k` a *box* of level `L` is the `s × s` translations
+//! `[s·i, s·i + s) × [s·j, s·j + s)` (`s = 2^L`; boxes at the lattice's edge may reach past
+//! it, which only lowers their bound). An overlap-aware [`FastPsi`] is a weighted sum of four
+//! class terms with fixed denominators (every known cell of each map counts), each a sum of
+//! per-cell distances looked up in the other map's distance map (off its grid: the distance
+//! to the grid plus the edge value, at most the unknown cap: a [`ClampedTable`]). A sum of
+//! per-cell minima over the box bounds such a sum below; so does a sum of minima over larger
+//! windows, and cells grouped into `g × g` blocks (`g = 2^G ≤ s`, per class and level) can
+//! share one window: a block's count times the minimum over a window holding every cell its
+//! cells land in, anywhere in the box.
+//!
+//! - **Map 2 → map 1.** At translation `(a, b)` an m2 cell lands in m1 cell `e + (a, b)`,
+//!   `e` its landing cell at `(0, 0)`. Cells are grouped by `⌊e / g⌋ = E`; over box `(i, j)`
+//!   a group lands in `g·E + s·(i, j) + [0, g + s − 1)²`, so its term is its count times
+//!   `P[g·E + s·(i, j)]`, `P` m1's table min-pooled over `(g + s − 1)`-wide windows:
+//!   a lookup at a fixed offset per box.
+//! - **Map 1 → map 2.** At `(a, b)` an m1 cell lands at `p + o(a, b)` in map 2, `p` its
+//!   position at `(0, 0)` and `o(a, b) = −Rᵀ(a, b)` (the inverse pose). Over box `(i, j)`,
+//!   `o` lies in an axis-aligned hull `[o_lo, o_hi]` of width `(s − 1)(|cos θ| + |sin θ|)`
+//!   per axis; with `e = ⌊p⌋` grouped by `⌊e / g⌋ = E`, every landing cell lies in
+//!   `g·E + ⌊o_lo − ε⌋ + [0, W)²` with `W = g + 1 + ⌈(s − 1)(|cos θ| + |sin θ|) + 2ε⌉`
+//!   (because `⌊e + f + o⌋ ≥ e + ⌊o⌋` and `≤ e + ⌊o⌋ + 1` for `f ∈ [0, 1)`), so its term
+//!   is its count times `Q_W[g·E + ⌊o_lo(i, j) − ε⌋]`, `Q_W` m2's table min-pooled over
+//!   `W`-wide windows: again one lookup per group, at an offset per box.
+//!
+//! Both are `Σ_groups count · table[index(group) + offset(box)]`: for eight boxes the same
+//! group indices with eight offsets (`accumulate`), in f32.
+//!
+//! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk, which can differ from
+//! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
+//! within [`EPS`] of an edge are put in *wide* groups, whose windows are one cell larger,
+//! and the m1 → m2 hulls are widened by `EPS`. An f32 sum of `n` non-negative products is
+//! within a relative `(n + 1)·2⁻²⁴` of the exact sum; every bound is lowered by
+//! `(n + 2)·2⁻²³` of itself ([`RotationLevel::bounds`]), so it never exceeds the ψ [`FastPsi`]
+//! computes at any pose of its box.
+use crate::metric::psi::{CellTransform, PreparedMap};
+use crate::metric::{FastPsi, floor_to_i64};
+
+use super::branch_and_bound::Lattice;
+use super::correlate::ClampedTable;
+use rayon::prelude::*;
+
+/// How close (cells) to a cell edge a landing position must be to count as either side.
+pub const EPS: f64 = 1e-3;
+
+/// Boxes bounded together: the lanes of one gather.
+pub const LANES: usize = 8;
+
+/// Window widths of map 2's tables per level and class (the m1 → m2 windows grow with
+/// `|cos θ| + |sin θ|`; each rotation reads the narrowest table wide enough).
+const WIDTHS12: usize = 4;
+
+/// One level of the scan: box side `2^level`, and the block side exponent per class (free,
+/// occupied), at most `level`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LevelShape {
+    /// Box side exponent.
+    pub level: u32,
+    /// Block side exponent per class.
+    pub group: [u32; 2],
+}
+
+/// A min-pooled table over a rectangle of window origins: `values[y·width + x]` is the
+/// minimum of a [`ClampedTable`] over the `w × w` window with lower-left cell `lo + (x, y)`.
+#[derive(Debug, Clone)]
+struct Pooled {
+    values: Vec<f32>,
+    lo: [i64; 2],
+    dims: [i64; 2],
+}
+
+impl LevelShape {
+    /// Boxes of side `2^level`, blocks of side `2^free` (free cells) and `2^occupied`.
+    pub const fn new(level: u32, free: u32, occupied: u32) -> LevelShape {
+        LevelShape {
+            level,
+            group: [free, occupied],
+        }
+    }
+}
+
+impl Pooled {
+    /// The table of `base` over origins `[lo, hi]` (inclusive), windows `w` wide: separable,
+    /// each pass by [`sliding_min`] (rows, then whole rows at a time along y).
+    fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
+        let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+        let (nx, ny) = (dims[0] as usize, dims[1] as usize);
+        let wu = w as usize;
+        // Rows lo_y .. hi_y + w − 1, each pooled along x.
+        let rows = ny + wu - 1;
+        let mut values = vec![0f32; rows * nx];
+        let mut line = vec![0f32; nx + wu - 1];
+        for (r, out) in values.chunks_exact_mut(nx).enumerate() {
+            base.copy_row(&mut line, lo[0], lo[1] + r as i64);
+            sliding_min(&mut line, wu);
+            out.copy_from_slice(&line[..nx]);
+        }
+        // Along y: the same doubling, on whole rows.
+        let mut p = 1;
+        while 2 * p <= wu {
+            for y in 0..rows - p {
+                let (head, tail) = values.split_at_mut((y + p) * nx);
+                for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
+                    *a = a.min(b);
+                }
+            }
+            p *= 2;
+        }
+        if p < wu {
+            let d = wu - p;
+            for y in 0..ny {
+                let (head, tail) = values.split_at_mut((y + d) * nx);
+                for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
+                    *a = a.min(b);
+                }
+            }
+        }
+        values.truncate(ny * nx);
+        Pooled { values, lo, dims }
+    }
+
+    /// The flat index of origin `p` (which must lie inside the table).
+    #[inline(always)]
+    fn flat(&self, p: [i64; 2]) -> i64 {
+        (p[1] - self.lo[1]) * self.dims[0] + (p[0] - self.lo[0])
+    }
+
+    /// Whether origin `p` lies inside the table.
+    #[inline(always)]
+    fn contains(&self, p: [i64; 2]) -> bool {
+        (0..2).all(|a| p[a] >= self.lo[a] && p[a] < self.lo[a] + self.dims[a])
+    }
+}
+
+/// In place, `v[n] = min(v[n .. n + w])` for every `n` with `n + w <= v.len()` (the rest is
+/// left partly pooled): by doubling, `log₂ w + 1` passes of pairwise minima.
+fn sliding_min(v: &mut [f32], w: usize) {
+    let n = v.len();
+    let mut p = 1;
+    while 2 * p <= w {
+        for i in 0..n - p {
+            v[i] = v[i].min(v[i + p]);
+        }
+        p *= 2;
+    }
+    if p < w {
+        let d = w - p;
+        for i in 0..n + 1 - w {
+            v[i] = v[i].min(v[i + d]);
+        }
+    }
+}
+
+/// The tables of one level of one class: map 1's for m2 → m1 (narrow and wide windows) and
+/// map 2's for m1 → m2 (a few window widths; a rotation reads the narrowest that is wide
+/// enough).
+struct ClassTables {
+    into1: [Pooled; 2],
+    /// `(width, table)`, widths increasing.
+    into2: Vec<(i64, Pooled)>,
+}
+
+/// Rotation-independent data of one level.
+struct Level {
+    shape: LevelShape,
+    /// Per class (`None` for a class of weight 0).
+    classes: [Option<ClassTables>; 2],
+}
+
+/// The bounds of one pair on one lattice: the pooled tables of every level.
+pub struct BoundScan<'a> {
+    fast: &'a FastPsi,
+    lattice: &'a Lattice,
+    levels: Vec<Level>,
+}
+
+/// One group list: the table it reads, each group's flat index in it and its count.
+struct Groups<'t> {
+    table: &'t Pooled,
+    entries: Vec<(i64, f32)>,
+    /// The smallest and largest group origin (cells), to check a chunk's offsets.
+    span: [[i64; 2]; 2],
+    /// The smallest and largest entry index.
+    index_range: [i64; 2],
+}
+
+/// One class's cells at one rotation: m2's landing cells in map 1 at translation `(0, 0)`
+/// (the lower of the two candidates, split by whether the position is within [`EPS`] of a
+/// cell edge) and m1's landing cells in map 2.
+#[derive(Debug, Clone, Default)]
+struct ClassLanding {
+    narrow: Vec<[i64; 2]>,
+    wide: Vec<[i64; 2]>,
+    from1: Vec<[i64; 2]>,
+}
+
+/// Where both maps' cells land at one rotation ([`BoundScan::landing`]).
+pub struct Landing {
+    classes: [ClassLanding; 2],
+    /// The inverse pose's linear part.
+    cos: f64,
+    sin: f64,
+}
+
+/// One rotation at one level: the group lists of every class and direction, and what the
+/// per-box offsets need.
+pub struct RotationLevel<'t> {
+    shape: LevelShape,
+    /// Per class: m2 → m1 narrow, m2 → m1 wide, m1 → m2; with the class's weight and
+    /// denominators.
+    lists: Vec<(usize, [Groups<'t>; 3])>,
+    weights: [f64; 2],
+    counts: [[usize; 2]; 2],
+    /// The inverse pose's linear part (for `o(a, b)`).
+    cos: f64,
+    sin: f64,
+    /// Terms summed per box (the largest over classes and directions), for the rounding.
+    terms: usize,
+}
+
+/// Where the cells of `runs` land under `t`: `visit(position)` per cell, stepped along runs.
+fn for_each_landing(
+    runs: &[crate::metric::psi::Run],
+    t: &CellTransform,
+    mut visit: impl FnMut([f64; 2]),
+) {
+    for r in runs {
+        let mut u = t.apply(r.i0 as f64, r.j as f64);
+        for _ in 0..r.len {
+            visit(u);
+            u[0] += t.cos;
+            u[1] += t.sin;
+        }
+    }
+}
+
+/// The extreme landing cells of the cells of `map` under `t` over every rotation of the
+/// lattice, found from the corners of the cells' bounding box (the transform is affine).
+fn landing_range(
+    map: &PreparedMap,
+    class: usize,
+    transform: impl Fn(usize) -> CellTransform,
+    ntheta: usize,
+) -> ([i64; 2], [i64; 2]) {
+    let runs = &map.classes[class].runs;
+    let (mut i0, mut i1, mut j0, mut j1) = (u32::MAX, 0u32, u32::MAX, 0u32);
+    for r in runs {
+        i0 = i0.min(r.i0);
+        i1 = i1.max(r.i0 + r.len);
+        j0 = j0.min(r.j);
+        j1 = j1.max(r.j + 1);
+    }
+    let mut lo = [i64::MAX; 2];
+    let mut hi = [i64::MIN; 2];
+    for k in 0..ntheta {
+        let t = transform(k);
+        for (i, j) in [(i0, j0), (i1, j0), (i0, j1), (i1, j1)] {
+            // Cell centres lie inside the box of corners [i0, i1] × [j0, j1] (minus a half).
+            let u = t.apply(i as f64 - 0.5, j as f64 - 0.5);
+            for a in 0..2 {
+                lo[a] = lo[a].min(u[a].floor() as i64);
+                hi[a] = hi[a].max(u[a].floor() as i64);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+impl<'a> BoundScan<'a> {
+    /// The tables of `fast` on `lattice` for `shapes`, or `None` unless `fast` is overlap-aware
+    /// with capped distances and every class of positive weight has cells in both maps.
+    pub fn new(fast: &'a FastPsi, lattice: &'a Lattice, shapes: &[LevelShape]) -> Option<Self> {
+        fast.unknown_cap()?;
+        let (m1, m2) = (fast.map1(), fast.map2());
+        let weights = fast.class_weights();
+        let missing = |c: usize| m1.classes[c].count == 0 || m2.classes[c].count == 0;
+        if (0..2).any(|c| weights[c] != 0.0 && missing(c)) {
+            return None;
+        }
+        let t21 = |k: usize| CellTransform::new(m2, m1, &lattice.pose(k, 0, 0));
+        let t12 = |k: usize| CellTransform::new(m1, m2, &lattice.pose(k, 0, 0).inverse());
+        let (nx, ny) = (lattice.nx as u64, lattice.ny as u64);
+        let build = |&shape: &LevelShape| -> Option<Level> {
+            let s = 1i64 << shape.level;
+            let classes = [0, 1].map(|c| -> Option<ClassTables> {
+                if weights[c] == 0.0 {
+                    return None;
+                }
+                let g = 1i64 << shape.group[c];
+                let base1 = ClampedTable::<f32>::new(&m1.classes[c].distance)?;
+                let base2 = ClampedTable::<f32>::new(&m2.classes[c].distance)?;
+                // m2 → m1: group origins g·⌊e/g⌋ ∈ [lo − g, hi], plus s·(i, j) up to the
+                // last box.
+                let (lo, hi) = landing_range(m2, c, t21, lattice.ntheta);
+                let su = s as u64;
+                let reach = [(nx.div_ceil(su) * su) as i64, (ny.div_ceil(su) * su) as i64];
+                let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
+                let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
+                let into1 = [
+                    Pooled::new(&base1, g + s - 1, o_lo, o_hi),
+                    Pooled::new(&base1, g + s, o_lo, o_hi),
+                ];
+                // m1 → m2: origins g·E + ⌊o_lo − ε⌋, E from the landing cells at (0, 0)
+                // and o over the lattice's corners, per rotation (their sum is where m1's
+                // cells land at some lattice pose: a much smaller range than either).
+                let (mut o_lo, mut o_hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+                for k in 0..lattice.ntheta {
+                    let t = t12(k);
+                    let (lo, hi) = landing_range(m1, c, |_| t, 1);
+                    for (a, b) in [(0, 0), (reach[0], 0), (0, reach[1]), (reach[0], reach[1])] {
+                        let (a, b) = (a as f64, b as f64);
+                        let o = [-(t.cos * a - t.sin * b), -(t.sin * a + t.cos * b)];
+                        for x in 0..2 {
+                            o_lo[x] = o_lo[x].min(lo[x] - g + o[x].floor() as i64 - 2);
+                            o_hi[x] = o_hi[x].max(hi[x] + o[x].ceil() as i64 + 2);
+                        }
+                    }
+                }
+                let span = (s - 1) as f64;
+                let w_min = window12(g, span);
+                let w_max = window12(g, span * std::f64::consts::SQRT_2);
+                let step = ((w_max - w_min) as f64 / (WIDTHS12 - 1) as f64)
+                    .ceil()
+                    .max(1.0);
+                let mut widths: Vec<i64> = (0..WIDTHS12)
+                    .map(|n| (w_min + (n as f64 * step) as i64).min(w_max))
+                    .collect();
+                widths.dedup();
+                let into2: Vec<(i64, Pooled)> = widths
+                    .into_iter()
+                    .map(|w| (w, Pooled::new(&base2, w, o_lo, o_hi)))
+                    .collect();
+                Some(ClassTables { into1, into2 })
+            });
+            if (0..2).any(|c| weights[c] != 0.0 && classes[c].is_none()) {
+                return None;
+            }
+            Some(Level { shape, classes })
+        };
+        let levels = shapes.par_iter().map(build).collect::<Option<Vec<_>>>()?;
+        Some(BoundScan {
+            fast,
+            lattice,
+            levels,
+        })
+    }
+
+    /// Number of levels.
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// The shape of level index `l`.
+    pub fn shape(&self, l: usize) -> LevelShape {
+        self.levels[l].shape
+    }
+
+    /// Where the cells of both maps land at rotation `k` (what every level groups).
+    pub fn landing(&self, k: usize) -> Landing {
+        let (m1, m2) = (self.fast.map1(), self.fast.map2());
+        let pose = self.lattice.pose(k, 0, 0);
+        let t21 = CellTransform::new(m2, m1, &pose);
+        let t12 = CellTransform::new(m1, m2, &pose.inverse());
+        let weights = self.fast.class_weights();
+        let classes = [0, 1].map(|c| {
+            if weights[c] == 0.0 {
+                return ClassLanding::default();
+            }
+            let mut out = ClassLanding::default();
+            for_each_landing(&m2.classes[c].runs, &t21, |u| {
+                let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
+                let hi = [floor_to_i64(u[0] + EPS), floor_to_i64(u[1] + EPS)];
+                if lo == hi {
+                    &mut out.narrow
+                } else {
+                    &mut out.wide
+                }
+                .push(lo);
+            });
+            for_each_landing(&m1.classes[c].runs, &t12, |u| {
+                out.from1.push([floor_to_i64(u[0]), floor_to_i64(u[1])]);
+            });
+            out
+        });
+        Landing {
+            classes,
+            cos: t12.cos,
+            sin: t12.sin,
+        }
+    }
+
+    /// Rotation `landing` at level index `l`: the cells of both maps grouped in blocks.
+    pub fn rotation(&self, landing: &Landing, l: usize) -> RotationLevel<'_> {
+        let (m1, m2) = (self.fast.map1(), self.fast.map2());
+        let level = &self.levels[l];
+        let shape = level.shape;
+        let s = 1i64 << shape.level;
+        let weights = self.fast.class_weights();
+        let mut lists = Vec::new();
+        let mut terms = 0;
+        for (c, tables) in level.classes.iter().enumerate() {
+            let Some(tables) = tables else { continue };
+            let g = 1i64 << shape.group[c];
+            let cells = &landing.classes[c];
+            let span = (s - 1) as f64 * (landing.cos.abs() + landing.sin.abs());
+            let w2 = window12(g, span);
+            let into2 = tables
+                .into2
+                .iter()
+                .find(|(w, _)| *w >= w2)
+                .map(|(_, t)| t)
+                .expect("the widest table covers 45°");
+            let lists_c = [
+                groups(&tables.into1[0], &cells.narrow, shape.group[c]),
+                groups(&tables.into1[1], &cells.wide, shape.group[c]),
+                groups(into2, &cells.from1, shape.group[c]),
+            ];
+            terms += lists_c.iter().map(|g| g.entries.len()).sum::<usize>();
+            lists.push((c, lists_c));
+        }
+        RotationLevel {
+            shape,
+            lists,
+            weights,
+            counts: [0, 1].map(|c| [m1.classes[c].count, m2.classes[c].count]),
+            cos: landing.cos,
+            sin: landing.sin,
+            terms,
+        }
+    }
+}
+
+/// The m1 → m2 window width for blocks of side `g` and a hull of width `span` (module docs;
+/// `1e-9` covers the rounding of `span` itself, so that the widest table, for `span` at 45°,
+/// is wide enough for every rotation).
+fn window12(g: i64, span: f64) -> i64 {
+    g + 1 + -floor_to_i64(-(span + 2.0 * EPS + 1e-9))
+}
+
+/// The group list of the blocks of side `g` holding `cells` in `table`: a block's origin is
+/// `g·⌊cell / g⌋`. Single cells (`g = 1`) are one entry each, in the order given; larger
+/// blocks are counted in a grid over their bounding box, in row-major order.
+fn groups<'t>(table: &'t Pooled, cells: &[[i64; 2]], shift: u32) -> Groups<'t> {
+    let g = 1i64 << shift;
+    // ⌊c / g⌋·g by arithmetic shifts (which round towards −∞).
+    let origin = |c: &[i64; 2]| [(c[0] >> shift) << shift, (c[1] >> shift) << shift];
+    let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
+    for c in cells {
+        let k = origin(c);
+        for a in 0..2 {
+            span[0][a] = span[0][a].min(k[a]);
+            span[1][a] = span[1][a].max(k[a]);
+        }
+    }
+    let mut entries: Vec<(i64, f32)> = Vec::with_capacity(cells.len());
+    if g == 1 || cells.is_empty() {
+        entries.extend(cells.iter().map(|c| (table.flat(*c), 1.0)));
+    } else {
+        let dims = [0, 1].map(|a| (((span[1][a] - span[0][a]) >> shift) + 1) as usize);
+        let mut counts = vec![0u32; dims[0] * dims[1]];
+        for c in cells {
+            let k = origin(c);
+            let x = ((k[0] - span[0][0]) >> shift) as usize;
+            let y = ((k[1] - span[0][1]) >> shift) as usize;
+            counts[y * dims[0] + x] += 1;
+        }
+        for (n, &count) in counts.iter().enumerate() {
+            if count > 0 {
+                let key = [
+                    span[0][0] + (n % dims[0]) as i64 * g,
+                    span[0][1] + (n / dims[0]) as i64 * g,
+                ];
+                entries.push((table.flat(key), count as f32));
+            }
+        }
+    }
+    let index_range = entries
+        .iter()
+        .fold([i64::MAX, i64::MIN], |r, e| [r[0].min(e.0), r[1].max(e.0)]);
+    Groups {
+        table,
+        entries,
+        span,
+        index_range,
+    }
+}
+
+impl RotationLevel<'_> {
+    /// The level's shape.
+    pub fn shape(&self) -> LevelShape {
+        self.shape
+    }
+
+    /// Terms summed per box bound (both maps, every class): a measure of the cost.
+    pub fn terms_per_box(&self) -> usize {
+        self.lists
+            .iter()
+            .map(|(_, l)| l.iter().map(|g| g.entries.len()).sum::<usize>())
+            .sum()
+    }
+
+    /// The m2 → m1 and m1 → m2 window offsets of box `(i, j)` (cells).
+    fn offsets(&self, i: i64, j: i64) -> [[i64; 2]; 2] {
+        let s = 1i64 << self.shape.level;
+        let (a0, b0) = ((s * i) as f64, (s * j) as f64);
+        let e = (s - 1) as f64;
+        let mut lo = [f64::INFINITY; 2];
+        for (a, b) in [(a0, b0), (a0 + e, b0), (a0, b0 + e), (a0 + e, b0 + e)] {
+            let o = [
+                -(self.cos * a - self.sin * b),
+                -(self.sin * a + self.cos * b),
+            ];
+            for x in 0..2 {
+                lo[x] = lo[x].min(o[x]);
+            }
+        }
+        [
+            [s * i, s * j],
+            [floor_to_i64(lo[0] - EPS), floor_to_i64(lo[1] - EPS)],
+        ]
+    }
+
+    /// Lower bounds of ψ over the boxes `boxes` (at most [`LANES`]; level indices `(i, j)`;
+    /// the first `boxes.len()` entries). A box whose windows would leave the tables (not on
+    /// the lattice) gets 0, which bounds anything.
+    pub fn bounds(&self, boxes: &[(i64, i64)]) -> [f64; LANES] {
+        assert!(boxes.len() <= LANES && !boxes.is_empty());
+        let mut offs = [[[0i64; 2]; 2]; LANES];
+        for (n, &(i, j)) in boxes.iter().enumerate() {
+            offs[n] = self.offsets(i, j);
+        }
+        // Lanes whose windows leave a table get 0; they (and unused lanes) read as a lane
+        // that stays inside.
+        let mut outside = [false; LANES];
+        for (n, o) in offs.iter().enumerate() {
+            outside[n] = self.lists.iter().any(|(_, lists)| {
+                lists.iter().enumerate().any(|(d, list)| {
+                    let o = o[usize::from(d == 2)];
+                    !list.entries.is_empty()
+                        && !list
+                            .span
+                            .iter()
+                            .all(|corner| list.table.contains([corner[0] + o[0], corner[1] + o[1]]))
+                })
+            });
+        }
+        let mut out = [0.0f64; LANES];
+        let Some(safe) = (0..boxes.len()).find(|&n| !outside[n]) else {
+            return out;
+        };
+        for n in 0..LANES {
+            if n >= boxes.len() || outside[n] {
+                offs[n] = offs[safe];
+            }
+        }
+        for (c, lists) in &self.lists {
+            let [n1, n2] = self.counts[*c];
+            let mut sums = [[0f32; LANES]; 2];
+            for (d, list) in lists.iter().enumerate() {
+                let side = usize::from(d == 2);
+                let width = list.table.dims[0];
+                let flat = offs.map(|o| o[side][1] * width + o[side][0]);
+                accumulate(&mut sums[side], list, &flat);
+            }
+            let w = self.weights[*c];
+            for n in 0..LANES {
+                out[n] += w * (sums[0][n] as f64 / n2 as f64 + sums[1][n] as f64 / n1 as f64);
+            }
+        }
+        let slack = 1.0 - (self.terms as f64 + 2.0) * f64::powi(2.0, -23);
+        for (o, &off) in out.iter_mut().zip(&outside) {
+            *o = if off { 0.0 } else { *o * slack };
+        }
+        out
+    }
+}
+
+/// `acc[n] += count · table[index + offset[n]]` over the groups `(index, count)` of `list`.
+///
+/// # Panics
+/// If an index leaves the table (the callers check the group spans first).
+fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
+    let (table, groups) = (&list.table.values, &list.entries);
+    if groups.is_empty() {
+        return;
+    }
+    let lo = offset.iter().min().expect("lanes") + list.index_range[0];
+    let hi = offset.iter().max().expect("lanes") + list.index_range[1];
+    assert!(lo >= 0 && hi < table.len() as i64 && table.len() < i32::MAX as usize);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA, and every index lies in `table` (checked above
+        // from the smallest and largest entry index and offset).
+        unsafe { accumulate_avx2(acc, table, groups, offset) };
+        return;
+    }
+    for &(index, count) in groups {
+        for n in 0..LANES {
+            acc[n] += count * table[(index + offset[n]) as usize];
+        }
+    }
+}
+
+/// [`accumulate`] by AVX2 gathers.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `index + offset[n]` must lie in `table` for every
+/// group and lane.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accumulate_avx2(
+    acc: &mut [f32; LANES],
+    table: &[f32],
+    groups: &[(i64, f32)],
+    offset: &[i64; LANES],
+) {
+    use std::arch::x86_64::*;
+    let off = offset.map(|o| o as i32);
+    // SAFETY (whole body): loads and stores of 8 f32 / i32 from arrays of 8; gathers at
+    // indices the caller guarantees inside `table`.
+    unsafe {
+        let lanes = _mm256_loadu_si256(off.as_ptr().cast());
+        let mut sum = _mm256_loadu_ps(acc.as_ptr());
+        for &(index, count) in groups {
+            let at = _mm256_add_epi32(lanes, _mm256_set1_epi32(index as i32));
+            let v = _mm256_i32gather_ps::<4>(table.as_ptr(), at);
+            sum = _mm256_fmadd_ps(_mm256_set1_ps(count), v, sum);
+        }
+        _mm256_storeu_ps(acc.as_mut_ptr(), sum);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::{DistanceKind, Objective};
+    use crate::search::SearchSpace;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn sliding_min_is_the_window_minimum() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for w in 1..12 {
+            let src: Vec<f32> = (0..40).map(|_| rng.random_range(0..9) as f32).collect();
+            let mut v = src.clone();
+            sliding_min(&mut v, w);
+            for n in 0..=src.len() - w {
+                let m = src[n..n + w].iter().copied().fold(f32::INFINITY, f32::min);
+                assert_eq!(v[n], m, "w {w} n {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn pooled_tables_hold_window_minima() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
+        for w in [1, 2, 5, 9] {
+            let t = Pooled::new(&base, w, [-20, -15], [50, 45]);
+            for (x, y) in [(-20, -15), (0, 0), (13, 7), (50, 45), (31, -3)] {
+                let mut m = f32::INFINITY;
+                for dy in 0..w {
+                    for dx in 0..w {
+                        m = m.min(base.get(x + dx, y + dy));
+                    }
+                }
+                assert_eq!(t.values[t.flat([x, y]) as usize], m, "w {w} at ({x}, {y})");
+            }
+        }
+    }
+
+    /// Every level's bound is at most the fast ψ of every lattice pose of its box, for both
+    /// class weightings, at random rotations, boxes and lane counts (boxes reaching past the
+    /// lattice included).
+    #[test]
+    fn bounds_are_below_psi_everywhere_in_the_box() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let shapes = [
+            LevelShape::new(3, 2, 1),
+            LevelShape::new(2, 1, 0),
+            LevelShape::new(1, 0, 0),
+            LevelShape::new(0, 0, 0),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (mut checked, mut tight) = (0, 0.0);
+        for weights in [[1.0, 1.0], [0.0, 1.0]] {
+            let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0))
+                .unwrap()
+                .with_class_weights(weights)
+                .unwrap();
+            let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+            let scan = BoundScan::new(&fast, &lattice, &shapes).expect("overlap-aware");
+            for (l, shape) in shapes.iter().enumerate() {
+                let s = 1i64 << shape.level;
+                let ni = (lattice.nx as i64 + s - 1) / s;
+                let nj = (lattice.ny as i64 + s - 1) / s;
+                for _ in 0..12 {
+                    let k = rng.random_range(0..lattice.ntheta);
+                    let rotation = scan.rotation(&scan.landing(k), l);
+                    let lanes = rng.random_range(1..=LANES);
+                    let boxes: Vec<(i64, i64)> = (0..lanes)
+                        .map(|_| (rng.random_range(0..ni), rng.random_range(0..nj)))
+                        .collect();
+                    let bounds = rotation.bounds(&boxes);
+                    for (n, &(i, j)) in boxes.iter().enumerate() {
+                        let mut least = f64::INFINITY;
+                        for b in j * s..((j + 1) * s).min(lattice.ny as i64) {
+                            for a in i * s..((i + 1) * s).min(lattice.nx as i64) {
+                                let pose = lattice.pose(k, a as usize, b as usize);
+                                least = least.min(fast.evaluate(&pose).psi);
+                            }
+                        }
+                        assert!(bounds[n] <= least, "level {l}: {} > {least}", bounds[n]);
+                        checked += 1;
+                        tight += bounds[n] / least;
+                    }
+                }
+            }
+        }
+        // Not vacuous: the bounds are close to ψ on average.
+        assert!(
+            tight / checked as f64 > 0.8,
+            "mean bound / ψ {}",
+            tight / checked as f64
+        );
+    }
+
+    /// Without an unknown cap (off-grid cells not all at one cap) there are no tables.
+    #[test]
+    fn no_tables_for_a_psi_that_is_not_overlap_aware() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::truncated(&m1, &m2, DistanceKind::Euclidean, 4.0).unwrap();
+        let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+        let shapes = [LevelShape::new(1, 0, 0)];
+        assert!(BoundScan::new(&fast, &lattice, &shapes).is_none());
+    }
+}

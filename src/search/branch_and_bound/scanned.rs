@@ -1,0 +1,332 @@
+//! Branch-and-bound by scanned bounds: the exact lattice search for overlap-aware ψ with
+//! capped distances (the merge's ψ), bounding eight boxes at a time from min-pooled tables
+//! ([`crate::search::bound_scan`]) instead of one node at a time from min pyramids.
+//!
+//! Every node covers one lattice rotation (the pooled tables make single-rotation bounds
+//! cheap, and rotation groups prune little with capped distances). The search runs in
+//! three phases:
+//!
+//! 1. **Top level.** The bound of every box of the coarsest level ([`SHAPES`]`[0]`) at every
+//!    rotation (in parallel over rotations).
+//! 2. **Incumbent.** A beam: the [`BEAM`]`[0]` top-level boxes of lowest bound, then level
+//!    after level the [`BEAM`]`[l]` of lowest bound among their children, down to single
+//!    poses, which are evaluated; the best is the incumbent `U`, an upper bound of the
+//!    lattice optimum (only its quality, not the result, depends on the beam).
+//! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
+//!    [`super::BnbOptions::margin_cap`] when the runner-up margin is wanted) is split, level
+//!    after level, keeping the children whose bound is at most `T`; the poses left at
+//!    level 0 are evaluated (in parallel over rotations, recorded in rotation order).
+//!
+//! Every lattice pose of ψ ≤ `T` is evaluated, because a box's bound is at most the ψ of
+//! each of its poses. So the winner (the least ψ evaluated, the first of equal ones in the
+//! order of recording) is the lattice optimum, and the best pose far from it with ψ within
+//! `margin_cap` of it, if any, is the runner-up the two-search path would find. The
+//! threshold is fixed before the descent, so the result and every count are the same on any
+//! number of threads.
+use super::{BnbOptions, BnbStats, Lattice, Near, refine};
+use crate::geometry::Pose2;
+use crate::metric::{Evaluation, FastPsi};
+use crate::search::bound_scan::{BoundScan, LANES, LevelShape, RotationLevel};
+use crate::search::{Evaluator, Problem, Scored, SearchObserver, SearchResult};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// The levels, coarsest first: box side exponent and block side exponents (free, occupied).
+/// Measured (`cargo run --release --example bnb_profile`, per level from 64 × 64 boxes down
+/// to poses, the share of the boxes bounded that are pruned): on the built-in 200 × 200 pair
+/// 56 %, 27 %, 25 %, 83 %, 99.8 %, 93 %, 61 %; on the real pair robot0/robot1 (1.1 × 10⁹
+/// lattice poses) 87 %, 70 %, 99.5 %, 95 %, …. A coarse top level keeps the dense phase 1
+/// cheap on large lattices; single-cell blocks from level 2 (occupied cells) make the bounds
+/// tight where most boxes are decided.
+pub const SHAPES: [LevelShape; 7] = [
+    LevelShape::new(6, 5, 4),
+    LevelShape::new(5, 4, 3),
+    LevelShape::new(4, 3, 2),
+    LevelShape::new(3, 2, 1),
+    LevelShape::new(2, 1, 0),
+    LevelShape::new(1, 0, 0),
+    LevelShape::new(0, 0, 0),
+];
+
+/// A box of one level: level indices `(i, j)`.
+type BoxIndex = (i64, i64);
+
+/// Boxes of level `shape` along x and y on `lattice`.
+fn boxes_along(lattice: &Lattice, shape: LevelShape) -> (i64, i64) {
+    let s = 1u64 << shape.level;
+    (
+        (lattice.nx as u64).div_ceil(s) as i64,
+        (lattice.ny as u64).div_ceil(s) as i64,
+    )
+}
+
+/// The children of `parents` at the next level that lie on the lattice, sorted by row.
+fn children(lattice: &Lattice, next: LevelShape, parents: &[BoxIndex]) -> Vec<BoxIndex> {
+    let (ni, nj) = boxes_along(lattice, next);
+    let mut out: Vec<BoxIndex> = parents
+        .iter()
+        .flat_map(|&(i, j)| {
+            [
+                (2 * i, 2 * j),
+                (2 * i + 1, 2 * j),
+                (2 * i, 2 * j + 1),
+                (2 * i + 1, 2 * j + 1),
+            ]
+        })
+        .filter(|&(i, j)| i < ni && j < nj)
+        .collect();
+    out.sort_unstable_by_key(|&(i, j)| (j, i));
+    out
+}
+
+/// Bounds of `boxes` at one rotation and level, [`LANES`] at a time.
+fn bounds_of(rotation: &RotationLevel, boxes: &[BoxIndex]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(boxes.len());
+    for chunk in boxes.chunks(LANES) {
+        out.extend_from_slice(&rotation.bounds(chunk)[..chunk.len()]);
+    }
+    out
+}
+
+/// What one rotation's descent did.
+#[derive(Default)]
+struct Descent {
+    /// Lattice poses `(a, b)` left at level 0, in order.
+    poses: Vec<(usize, usize)>,
+    /// Per level of [`SHAPES`]: boxes bounded, terms summed, boxes pruned.
+    per_level: Vec<[u64; 3]>,
+}
+
+/// Phase 3 at rotation `k`: the boxes of the top level kept at `threshold`, split down to
+/// level 0.
+fn descend(
+    scan: &BoundScan,
+    lattice: &Lattice,
+    k: usize,
+    top: Vec<BoxIndex>,
+    threshold: f64,
+) -> Descent {
+    let mut out = Descent {
+        per_level: vec![[0; 3]; SHAPES.len()],
+        ..Descent::default()
+    };
+    let mut kept = top;
+    let landing = (!kept.is_empty()).then(|| scan.landing(k));
+    for (l, &shape) in SHAPES.iter().enumerate().skip(1) {
+        let Some(landing) = landing.as_ref().filter(|_| !kept.is_empty()) else {
+            break;
+        };
+        let boxes = children(lattice, shape, &kept);
+        let rotation = scan.rotation(landing, l);
+        let bounds = bounds_of(&rotation, &boxes);
+        kept = boxes
+            .iter()
+            .zip(&bounds)
+            .filter(|(_, b)| **b <= threshold)
+            .map(|(x, _)| *x)
+            .collect();
+        let pl = &mut out.per_level[l];
+        pl[0] += boxes.len() as u64;
+        pl[1] += (boxes.len() * rotation.terms_per_box()) as u64;
+        pl[2] += (boxes.len() - kept.len()) as u64;
+    }
+    out.poses = kept
+        .into_iter()
+        .map(|(a, b)| (a as usize, b as usize))
+        .collect();
+    out
+}
+
+/// Boxes kept per level of [`SHAPES`] by the beam of phase 2 (the top level's from phase 1).
+/// On the built-in pair the optimum's box ranks 27 000th of 462 000 at the top level, 2 300th
+/// at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
+/// 4 096 top boxes the incumbent was 5.2 against the optimum's 4.18, and the descent at that
+/// threshold took minutes).
+pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
+
+/// A box of some level at rotation `k`, with its bound.
+#[derive(Debug, Clone, Copy)]
+struct Ranked {
+    bound: f64,
+    k: usize,
+    at: BoxIndex,
+}
+
+/// The best `n` of `boxes` by bound (ties by rotation, row, column), in that order.
+fn best_of(mut boxes: Vec<Ranked>, n: usize) -> Vec<Ranked> {
+    let order = |x: &Ranked, y: &Ranked| {
+        x.bound
+            .total_cmp(&y.bound)
+            .then((x.k, x.at.1, x.at.0).cmp(&(y.k, y.at.1, y.at.0)))
+    };
+    if boxes.len() > n && n > 0 {
+        boxes.select_nth_unstable_by(n - 1, order);
+        boxes.truncate(n);
+    }
+    boxes.truncate(n);
+    boxes.sort_unstable_by(order);
+    boxes
+}
+
+/// Phase 2's beam: from the top level's best boxes, the best children level after level;
+/// the lattice poses `(k, a, b)` it ends on.
+fn beam(scan: &BoundScan, lattice: &Lattice, top: Vec<Ranked>) -> Vec<(usize, usize, usize)> {
+    let mut kept = best_of(top, BEAM[0]);
+    for l in 1..SHAPES.len() {
+        kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
+        let mut groups: Vec<(usize, Vec<BoxIndex>)> = Vec::new();
+        for r in &kept {
+            match groups.last_mut() {
+                Some((k, boxes)) if *k == r.k => boxes.push(r.at),
+                _ => groups.push((r.k, vec![r.at])),
+            }
+        }
+        let next: Vec<Ranked> = groups
+            .par_iter()
+            .flat_map_iter(|(k, boxes)| {
+                let kids = children(lattice, SHAPES[l], boxes);
+                let bounds = bounds_of(&scan.rotation(&scan.landing(*k), l), &kids);
+                kids.into_iter()
+                    .zip(bounds)
+                    .map(|(at, bound)| Ranked { bound, k: *k, at })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        kept = best_of(next, BEAM[l]);
+    }
+    kept.iter()
+        .map(|r| (r.k, r.at.0 as usize, r.at.1 as usize))
+        .collect()
+}
+
+/// The tables of the scanned search for `fast` on `lattice`, or `None` when it has none
+/// (not overlap-aware, or a class of positive weight missing from a map).
+pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<BoundScan<'a>> {
+    BoundScan::new(fast, lattice, &SHAPES)
+}
+
+/// The scanned search (see the module docs) with the tables of [`tables`].
+pub(super) fn search(
+    problem: &Problem,
+    scan: &BoundScan,
+    lattice: &Lattice,
+    options: &BnbOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> (SearchResult, BnbStats) {
+    let t0 = Instant::now();
+    let mut stats = BnbStats::empty(lattice);
+    stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
+    // Phase 1: every top-level box at every rotation.
+    let (ni, nj) = boxes_along(lattice, SHAPES[0]);
+    let all: Vec<BoxIndex> = (0..nj).flat_map(|j| (0..ni).map(move |i| (i, j))).collect();
+    let top: Vec<(Vec<f64>, usize)> = (0..lattice.ntheta)
+        .into_par_iter()
+        .map(|k| {
+            let rotation = scan.rotation(&scan.landing(k), 0);
+            (bounds_of(&rotation, &all), rotation.terms_per_box())
+        })
+        .collect();
+    // Phase 2: the incumbent, from the beam's poses.
+    let ranked: Vec<Ranked> = top
+        .iter()
+        .enumerate()
+        .flat_map(|(k, (bounds, _))| {
+            all.iter()
+                .zip(bounds)
+                .map(move |(&at, &bound)| Ranked { bound, k, at })
+        })
+        .collect();
+    let dive_poses = beam(scan, lattice, ranked);
+    stats.bound_seconds = t0.elapsed().as_secs_f64();
+    let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
+    let t_leaf = Instant::now();
+    let mut evaluated: Vec<(Pose2, Evaluation)> = dive_poses
+        .par_iter()
+        .map(|&(k, a, b)| {
+            let pose = lattice.pose(k, a, b);
+            (pose, problem.objective.evaluate(&pose))
+        })
+        .collect();
+    for &(pose, e) in &evaluated {
+        evaluator.record(pose, e);
+    }
+    let incumbent = evaluator
+        .best()
+        .expect("a dive evaluates a pose")
+        .evaluation
+        .psi;
+    stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
+    // Phase 3: every box within the threshold, down to level 0.
+    let threshold = incumbent
+        + if options.runner_up {
+            options.margin_cap
+        } else {
+            0.0
+        };
+    let t_descent = Instant::now();
+    let descents: Vec<(Descent, Vec<(Pose2, Evaluation)>)> = (0..lattice.ntheta)
+        .into_par_iter()
+        .map(|k| {
+            let kept: Vec<BoxIndex> = all
+                .iter()
+                .zip(&top[k].0)
+                .filter(|(_, b)| **b <= threshold)
+                .map(|(x, _)| *x)
+                .collect();
+            let mut d = descend(scan, lattice, k, kept, threshold);
+            let pl = &mut d.per_level[0];
+            pl[0] = all.len() as u64;
+            pl[1] = (all.len() * top[k].1) as u64;
+            pl[2] = top[k].0.iter().filter(|b| **b > threshold).count() as u64;
+            let evaluations = d
+                .poses
+                .iter()
+                .map(|&(a, b)| {
+                    let pose = lattice.pose(k, a, b);
+                    (pose, problem.objective.evaluate(&pose))
+                })
+                .collect();
+            (d, evaluations)
+        })
+        .collect();
+    stats.leaf_evaluations = evaluated.len();
+    for (d, evaluations) in descents {
+        for (l, shape) in SHAPES.iter().enumerate() {
+            let s = &mut stats.per_level[shape.level as usize];
+            for (total, add) in s.iter_mut().zip(d.per_level[l]) {
+                *total += add;
+            }
+        }
+        for &(pose, e) in &evaluations {
+            evaluator.record(pose, e);
+        }
+        stats.leaf_evaluations += evaluations.len();
+        evaluated.extend(evaluations);
+    }
+    stats.bound_evaluations = stats.per_level.iter().map(|l| l[0]).sum();
+    stats.bound_terms = stats.per_level.iter().map(|l| l[1]).sum();
+    stats.bound_seconds += t_descent.elapsed().as_secs_f64();
+    let win = *evaluator.best().expect("the incumbent was evaluated");
+    stats.lattice_best = Some(win);
+    // The runner-up: the best evaluated pose far from the winner.
+    let mut margin = None;
+    if options.runner_up {
+        let near = Near::new(lattice, &win.pose, options);
+        let cap = win.evaluation.psi + options.margin_cap;
+        stats.runner_up = evaluated
+            .iter()
+            .filter(|(pose, e)| e.psi <= cap && !near.pose_near(lattice, pose))
+            .min_by(|x, y| x.1.psi.total_cmp(&y.1.psi))
+            .map(|&(pose, evaluation)| Scored { pose, evaluation });
+        margin = Some(stats.runner_up.map_or(options.margin_cap, |r| {
+            (r.evaluation.psi - win.evaluation.psi).min(options.margin_cap)
+        }));
+    }
+    if options.refine {
+        let before = evaluator.used();
+        refine(&mut evaluator, lattice, &win);
+        stats.refine_evaluations = evaluator.used() - before;
+    }
+    let result = evaluator.finish(margin).expect("poses were evaluated");
+    (result, stats)
+}
