@@ -2,7 +2,8 @@
 //! 200 × 200 pair of the tests ([`cases::paper_size_pair`], the paper's ψ) and on robot0
 //! against a moved robot1 from the real maps (truncated ψ, when `../shared` is present).
 //! `cargo bench --bench search`. Also the merge's default, coarse-to-fine on the merge's
-//! overlap-aware ψ, on both pairs.
+//! overlap-aware ψ, and the exact branch-and-bound on that ψ (the lattice optimum brute force
+//! would return, with the runner-up margin), on both pairs.
 //!
 //! Brute force appears twice: with its lattice coarsened to fit the budget (comparable with
 //! the others), and the paper's 1 cell × 4° lattice on a 40 × 40-cell, one-rotation slice of
@@ -16,7 +17,8 @@ use mapmerge::merge::MergeOptions;
 use mapmerge::metric::{DEFAULT_TRUNCATION_CELLS, FastPsi};
 use mapmerge::search::cases::{self, Case};
 use mapmerge::search::{
-    adaptive_walk, annealing, brute_force, coarse_to_fine, hill_climb, random_walk,
+    adaptive_walk, annealing, branch_and_bound, brute_force, coarse_to_fine, hill_climb,
+    random_walk,
 };
 use std::hint::black_box;
 
@@ -70,7 +72,8 @@ fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
     g.finish();
 }
 
-/// The merge's default: coarse-to-fine on the merge's objective (overlap-aware ψ).
+/// The merge's default, coarse-to-fine, and the exact branch-and-bound on the merge's
+/// objective (overlap-aware ψ).
 fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
     let objective = MergeOptions::default()
         .objective(&case.m1, &case.m2)
@@ -81,6 +84,9 @@ fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
     g.sample_size(10);
     g.bench_function("coarse-to-fine/merge-objective", |b| {
         b.iter(|| coarse_to_fine::search(&problem, black_box(&request), None))
+    });
+    g.bench_function("branch-and-bound/merge-objective", |b| {
+        b.iter(|| branch_and_bound::search(&problem, black_box(&request), None))
     });
     g.finish();
 }

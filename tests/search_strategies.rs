@@ -18,11 +18,14 @@
 use mapmerge::grid::{BeliefGrid, ros};
 use mapmerge::merge::MergeOptions;
 use mapmerge::metric::DEFAULT_TRUNCATION_CELLS;
+use mapmerge::search::branch_and_bound::{self, BnbOptions, Lattice};
 use mapmerge::search::cases::{self, Case};
+use mapmerge::search::correlate::{Scan, TranslationBox, clamped_tables, correlate};
 use mapmerge::search::{
     Problem, SearchObserver, SearchRequest, SearchResult, adaptive_walk, annealing, brute_force,
     coarse_to_fine, hill_climb, random_walk,
 };
+use rayon::prelude::*;
 use std::path::PathBuf;
 
 type Strategy = fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult;
@@ -127,6 +130,99 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
             r.evaluations
         );
     }
+}
+
+/// Exact branch-and-bound on the merge's objective: the real cases (when present) and the
+/// 200 × 200 pair, within 2 cells and 1°, with a runner-up margin, and with at least 1000
+/// times fewer ψ evaluations than its lattice has poses.
+#[test]
+fn branch_and_bound_recovers_real_and_built_poses() {
+    let mut all: Vec<(String, Case)> = real_cases()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(n, c)| (n.to_string(), c))
+        .collect();
+    all.push(("paper-size pair".into(), cases::paper_size_pair()));
+    let options = MergeOptions::default();
+    for (name, case) in &all {
+        let objective = options.objective(&case.m1, &case.m2).unwrap();
+        let problem = case.problem(&objective);
+        let request = case.request(2000, 0);
+        let (r, stats) =
+            branch_and_bound::search_with(&problem, &request, &BnbOptions::default(), None);
+        assert!(
+            case.is_recovered(&r.best.pose, 2.0, 1.0),
+            "{name}: found {:?}, truth {:?}",
+            r.best.pose,
+            case.truth
+        );
+        assert!(r.runner_up_margin.is_some());
+        assert!(
+            r.evaluations as u64 * 1000 < stats.lattice_size,
+            "{name}: {} evaluations, {} poses",
+            r.evaluations,
+            stats.lattice_size
+        );
+        eprintln!(
+            "branch-and-bound: {name}: {} evaluations of {} lattice poses, margin {:.3}",
+            r.evaluations,
+            stats.lattice_size,
+            r.runner_up_margin.unwrap()
+        );
+    }
+}
+
+/// The lattice optimum of branch-and-bound is the least ψ over its whole lattice: every
+/// pose of the 200 × 200 pair's lattice (115 M) scored by correlation.
+#[test]
+#[ignore = "every pose of a 112 M-pose lattice: 80 s in release on two cores, minutes in the dev profile"]
+fn branch_and_bound_equals_the_exhaustive_scan_on_the_paper_size_pair() {
+    let case = cases::paper_size_pair();
+    let objective = MergeOptions::default()
+        .objective(&case.m1, &case.m2)
+        .unwrap();
+    let problem = case.problem(&objective);
+    let request = case.request(2000, 0);
+    let (_, stats) =
+        branch_and_bound::search_with(&problem, &request, &BnbOptions::default(), None);
+    let best = stats.lattice_best.expect("a lattice winner").evaluation.psi;
+    let lattice = Lattice::new(&request.space, &case.m1, &case.m2);
+    let tables = clamped_tables::<f32>(&objective).expect("overlap-aware");
+    let all = TranslationBox::all(&lattice);
+    // The scan's least ψ per rotation, and where.
+    let minima: Vec<(f64, usize, usize)> = (0..lattice.ntheta)
+        .into_par_iter()
+        .map(|k| {
+            let scan = Scan {
+                fast: &objective,
+                tables: &tables,
+                lattice: &lattice,
+                k,
+                bx: all,
+                stride: 1,
+            };
+            let psi = correlate(&scan);
+            let (n, &v) = psi
+                .iter()
+                .enumerate()
+                .min_by(|x, y| x.1.total_cmp(y.1))
+                .expect("poses");
+            (v, k, n)
+        })
+        .collect();
+    let &(scanned, k, n) = minima
+        .iter()
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .expect("rotations");
+    let pose = lattice.pose(k, n % all.na(), n / all.na());
+    let exact = mapmerge::metric::Objective::evaluate(&objective, &pose).psi;
+    eprintln!(
+        "branch-and-bound lattice optimum {best}, exhaustive scan {scanned} (its pose: {exact})"
+    );
+    // No lattice pose beats the branch-and-bound optimum, and the scan agrees with it (the
+    // scan adds in f32 and may land a cell within rounding of an edge differently).
+    assert!(best <= exact, "{best} > {exact}");
+    assert!((best - scanned).abs() < 1e-3, "{best} vs {scanned}");
 }
 
 #[test]

@@ -51,8 +51,11 @@ pub const EPS: f64 = 1e-3;
 pub const LANES: usize = 8;
 
 /// Window widths of map 2's tables per level and class (the m1 → m2 windows grow with
-/// `|cos θ| + |sin θ|`; each rotation reads the narrowest table wide enough).
-const WIDTHS12: usize = 4;
+/// `|cos θ| + |sin θ|`; each rotation reads the narrowest table wide enough): the axis-aligned
+/// width and the 45° one. Measured (`bnb_profile`): four widths instead of two cut the
+/// built-in pair's evaluations from 452 to 381 at the same time, and cost 30 % more memory
+/// (125 against 96 MB; real pair 374 against 288 MB).
+const WIDTHS12: usize = 2;
 
 /// One level of the scan: box side `2^level`, and the block side exponent per class (free,
 /// occupied), at most `level`.
