@@ -132,29 +132,55 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
     }
 }
 
-/// Exact branch-and-bound on the merge's objective: the real cases (when present) and the
-/// 200 × 200 pair, within 2 cells and 1°, with a runner-up margin, and with at least 1000
-/// times fewer ψ evaluations than its lattice has poses.
+/// Exact branch-and-bound on the merge's objective: the real cases (when present), the
+/// 200 × 200 pair and the spurious scenario's simulated pair (a flat ψ landscape, where an
+/// incumbent from the bounds alone was 0.6 above the optimum and the search did not end in
+/// minutes), within 2 cells and 1° (3 cells and 2° for the spurious pair), with a runner-up margin, and
+/// with at least 1000 times fewer ψ evaluations than its lattice has poses.
 #[test]
 fn branch_and_bound_recovers_real_and_built_poses() {
-    let mut all: Vec<(String, Case)> = real_cases()
+    // (name, case, tolerance: cells and degrees)
+    let mut all: Vec<(String, Case, [f64; 2])> = real_cases()
         .unwrap_or_default()
         .into_iter()
-        .map(|(n, c)| (n.to_string(), c))
+        .map(|(n, c)| (n.to_string(), c, [2.0, 1.0]))
         .collect();
-    all.push(("paper-size pair".into(), cases::paper_size_pair()));
+    all.push((
+        "paper-size pair".into(),
+        cases::paper_size_pair(),
+        [2.0, 1.0],
+    ));
+    // The spurious scenario's pair, prepared as the merge prepares its maps.
+    let spurious = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/spurious.toml");
+    let simulated = mapmerge::bench::cases_from_scenario(std::path::Path::new(spurious))
+        .expect("the library's scenario simulates");
+    let merge = MergeOptions::default();
+    let prepared = |m: &BeliefGrid| merge.prepared(&m.crop_to_known(0).expect("known cells"));
+    let first = &simulated[0];
+    // Its spurious returns put ψ's optimum 2.2 cells and 0.4° off the truth (where map 2's
+    // centre lands): the bench's tolerance, 3 cells and 2°.
+    all.push((
+        "spurious scenario".into(),
+        Case {
+            m1: prepared(&first.m1),
+            m2: prepared(&first.m2),
+            truth: first.truth,
+        },
+        [3.0, 2.0],
+    ));
     let options = MergeOptions::default();
-    for (name, case) in &all {
+    for (name, case, [cells, degrees]) in &all {
         let objective = options.objective(&case.m1, &case.m2).unwrap();
         let problem = case.problem(&objective);
         let request = case.request(2000, 0);
         let (r, stats) =
             branch_and_bound::search_with(&problem, &request, &BnbOptions::default(), None);
         assert!(
-            case.is_recovered(&r.best.pose, 2.0, 1.0),
-            "{name}: found {:?}, truth {:?}",
+            case.is_recovered(&r.best.pose, *cells, *degrees),
+            "{name}: found {:?}, truth {:?}, off by {:?} (cells, radians)",
             r.best.pose,
-            case.truth
+            case.truth,
+            case.space().pose_error(&r.best.pose, &case.truth)
         );
         assert!(r.runner_up_margin.is_some());
         assert!(

@@ -149,6 +149,11 @@ pub struct BnbStats {
     pub runner_up_evaluations: usize,
     /// ψ evaluations of the refinement below the lattice.
     pub refine_evaluations: usize,
+    /// Poses of the coarsest halved maps scored by coarse-to-fine's first steps, whose
+    /// distinct best poses seed the scanned search's incumbent (ψ of those maps, 1/16 of the
+    /// cells or fewer: not counted as evaluations).
+    #[serde(default)]
+    pub coarse_scored: usize,
     /// Lower bounds computed (nodes), both searches.
     pub bound_evaluations: u64,
     /// Block terms summed by those bounds (a measure of their cost; one ψ evaluation sums
@@ -179,6 +184,7 @@ impl BnbStats {
             leaf_evaluations: 0,
             runner_up_evaluations: 0,
             refine_evaluations: 0,
+            coarse_scored: 0,
             bound_evaluations: 0,
             bound_terms: 0,
             per_level: Vec::new(),
@@ -330,7 +336,7 @@ pub fn search_with(
             .as_fast_psi()
             .and_then(|f| scanned::tables(f, &lattice))
     {
-        return scanned::search(problem, &scan, &lattice, options, observer);
+        return scanned::search(problem, request, &scan, &lattice, options, observer);
     }
     // Bound exactly the objective when it is a fast ψ (its distance and truncation).
     let ctx = match problem.objective.as_fast_psi() {

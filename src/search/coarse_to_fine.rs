@@ -243,9 +243,11 @@ fn sort_prefix(scored: &mut [(f64, usize, usize, usize)], n: usize) -> usize {
 /// A candidate on its way down the levels: its pose, the rotation step it was found at,
 /// and its ψ at that level.
 #[derive(Debug, Clone, Copy)]
-struct Candidate {
-    best: Scored,
-    step: f64,
+pub(crate) struct Candidate {
+    /// The pose and its evaluation (with the level's objective).
+    pub best: Scored,
+    /// The rotation step of the level it was found at, radians.
+    pub step: f64,
 }
 
 /// Poses of a window re-scored with the objective at the finest level, best scan ψ first.
@@ -312,19 +314,34 @@ fn scan_window(
     (r, lattice.dtheta)
 }
 
-/// The strategy with explicit options.
-///
-/// # Panics
-/// If the maps cannot be compared (callers check the pair first, as every objective does).
-pub fn search_with(
+/// Steps 1–3: the maps halved down to the coarsest level (`pyramid[0]` the maps themselves),
+/// every coarse lattice pose scored, and the best distinct modes; `None` when the maps are
+/// small enough to search at full resolution (no halving).
+pub(crate) struct Coarse {
+    /// The maps at every level, finest first.
+    pub pyramid: Vec<(BeliefGrid, BeliefGrid)>,
+    /// The best distinct coarse poses, best first, with the coarse rotation step.
+    pub candidates: Vec<Candidate>,
+    /// Coarse poses scored (ψ of the coarsest maps).
+    pub scored: usize,
+}
+
+/// Whether two poses are "far apart" at the coarsest level (`space` its resolution).
+fn far_apart(space: &SearchSpace, options: &Options, p: &super::Pose2, q: &super::Pose2) -> bool {
+    let (cp, cq) = (space.candidate(p), space.candidate(q));
+    (cp[0] - cq[0]).hypot(cp[1] - cq[1]) > options.far_cells * space.resolution
+        || p.rotation_distance(q) > options.far_degrees.to_radians()
+}
+
+/// Steps 1–3 of the search (see [`Coarse`]).
+pub(crate) fn coarse_modes(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
-    mut observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
+) -> Option<Coarse> {
     let levels = levels_for(problem.m1, problem.m2, options.coarse_known_cells);
     if levels == 0 {
-        return branch_and_bound::search(problem, request, observer);
+        return None;
     }
     let mut pyramid = vec![(problem.m1.clone(), problem.m2.clone())];
     for _ in 0..levels {
@@ -351,13 +368,9 @@ pub fn search_with(
             scan_rotation(&coarse, clamped.as_ref(), &lattice, k, stride)
         })
         .collect();
-    let mut used = scored.len();
+    let used = scored.len();
     // Step 3: the best distinct modes.
-    let far = |p: &super::Pose2, q: &super::Pose2| {
-        let (cp, cq) = (space.candidate(p), space.candidate(q));
-        (cp[0] - cq[0]).hypot(cp[1] - cq[1]) > options.far_cells * space.resolution
-            || p.rotation_distance(q) > options.far_degrees.to_radians()
-    };
+    let far = |p: &super::Pose2, q: &super::Pose2| far_apart(&space, options, p, q);
     let mut candidates: Vec<Candidate> = Vec::new();
     let mut sorted = 0;
     for next in 0..scored.len() {
@@ -379,7 +392,33 @@ pub fn search_with(
             }
         }
     }
-    drop(scored);
+    Some(Coarse {
+        pyramid,
+        candidates,
+        scored: used,
+    })
+}
+
+/// The strategy with explicit options.
+///
+/// # Panics
+/// If the maps cannot be compared (callers check the pair first, as every objective does).
+pub fn search_with(
+    problem: &Problem,
+    request: &SearchRequest,
+    options: &Options,
+    mut observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    let Some(Coarse {
+        pyramid,
+        candidates,
+        scored: mut used,
+    }) = coarse_modes(problem, request, options)
+    else {
+        return branch_and_bound::search(problem, request, observer);
+    };
+    let levels = pyramid.len() - 1;
+    let mut candidates = candidates;
     // Step 4: down the levels.
     let window_options = BnbOptions {
         refine: false,
@@ -388,7 +427,7 @@ pub fn search_with(
     };
     let mut trace = Vec::new();
     let mut found_at = used;
-    for level in (0..levels as usize).rev() {
+    for level in (0..levels).rev() {
         let (a, b) = &pyramid[level];
         let own;
         let objective: &dyn Objective = if level == 0 {
@@ -467,9 +506,13 @@ pub fn search_with(
         candidates = next;
     }
     let win = candidates[0].best;
+    let coarsest = SearchSpace {
+        resolution: pyramid[levels].0.resolution(),
+        ..request.space
+    };
     let margin = candidates[1..]
         .iter()
-        .filter(|c| far(&c.best.pose, &win.pose))
+        .filter(|c| far_apart(&coarsest, options, &c.best.pose, &win.pose))
         .map(|c| c.best.evaluation.psi - win.evaluation.psi)
         .fold(options.margin_cap, f64::min)
         .max(0.0);

@@ -8,10 +8,14 @@
 //!
 //! 1. **Top level.** The bound of every box of the coarsest level ([`SHAPES`]`[0]`) at every
 //!    rotation (in parallel over rotations).
-//! 2. **Incumbent.** A beam: the [`BEAM`]`[0]` top-level boxes of lowest bound, then level
-//!    after level the [`BEAM`]`[l]` of lowest bound among their children, down to single
-//!    poses, which are evaluated; the best is the incumbent `U`, an upper bound of the
-//!    lattice optimum (only its quality, not the result, depends on the beam).
+//! 2. **Incumbent.** Beams: from the [`BEAM`]`[0]` top-level boxes of lowest bound, then
+//!    level after level the [`BEAM`]`[l]` of lowest bound among their children, down to
+//!    single poses; and, where the maps are large enough to be halved, from the level-3 boxes
+//!    around each distinct coarse mode of coarse-to-fine's first steps (its coarse scan of
+//!    the halved maps, [`coarse_to_fine`]). The poses they end on are evaluated; the best is
+//!    the incumbent `U`, an upper bound of the lattice optimum. Only the search's time, not
+//!    its result, depends on how good `U` is: a threshold near ψ of no overlap at all would
+//!    keep most of the lattice.
 //! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
 //!    [`super::BnbOptions::margin_cap`] when the runner-up margin is wanted) is split, level
 //!    after level, keeping the children whose bound is at most `T`; the poses left at
@@ -27,7 +31,9 @@ use super::{BnbOptions, BnbStats, Lattice, Near, refine};
 use crate::geometry::Pose2;
 use crate::metric::{Evaluation, FastPsi};
 use crate::search::bound_scan::{BoundScan, LANES, LevelShape, RotationLevel};
-use crate::search::{Evaluator, Problem, Scored, SearchObserver, SearchResult};
+use crate::search::{
+    Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, coarse_to_fine,
+};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -144,6 +150,13 @@ fn descend(
 /// threshold took minutes).
 pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
 
+/// The level (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from …
+const MODE_LEVEL: usize = 3;
+/// … with the boxes within this many coarse cells of a mode …
+const MODE_CELLS: f64 = 2.0;
+/// … and these widths from there down (every box of the start level kept).
+const MODE_BEAM: [usize; 4] = [usize::MAX, 256, 64, 16];
+
 /// A box of some level at rotation `k`, with its bound.
 #[derive(Debug, Clone, Copy)]
 struct Ranked {
@@ -168,35 +181,112 @@ fn best_of(mut boxes: Vec<Ranked>, n: usize) -> Vec<Ranked> {
     boxes
 }
 
-/// Phase 2's beam: from the top level's best boxes, the best children level after level;
-/// the lattice poses `(k, a, b)` it ends on.
-fn beam(scan: &BoundScan, lattice: &Lattice, top: Vec<Ranked>) -> Vec<(usize, usize, usize)> {
-    let mut kept = best_of(top, BEAM[0]);
-    for l in 1..SHAPES.len() {
+/// Phase 2's beam: from the boxes `start` of level index `level` (with their bounds), the
+/// `widths[0]` of lowest bound, then level after level the `widths[n]` of lowest bound among
+/// their children; the lattice poses `(k, a, b)` it ends on.
+fn beam(
+    scan: &BoundScan,
+    lattice: &Lattice,
+    level: usize,
+    start: Vec<Ranked>,
+    widths: &[usize],
+) -> Vec<(usize, usize, usize)> {
+    let mut kept = best_of(start, widths[0]);
+    for (l, &width) in (level + 1..SHAPES.len()).zip(&widths[1..]) {
         kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
-        let mut groups: Vec<(usize, Vec<BoxIndex>)> = Vec::new();
-        for r in &kept {
-            match groups.last_mut() {
-                Some((k, boxes)) if *k == r.k => boxes.push(r.at),
-                _ => groups.push((r.k, vec![r.at])),
-            }
-        }
-        let next: Vec<Ranked> = groups
-            .par_iter()
-            .flat_map_iter(|(k, boxes)| {
-                let kids = children(lattice, SHAPES[l], boxes);
-                let bounds = bounds_of(&scan.rotation(&scan.landing(*k), l), &kids);
-                kids.into_iter()
-                    .zip(bounds)
-                    .map(|(at, bound)| Ranked { bound, k: *k, at })
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        kept = best_of(next, BEAM[l]);
+        let groups = by_rotation(kept.iter().map(|r| (r.k, r.at)));
+        let next = bound_groups(scan, l, &groups, |boxes| {
+            children(lattice, SHAPES[l], boxes)
+        });
+        kept = best_of(next, width);
     }
     kept.iter()
         .map(|r| (r.k, r.at.0 as usize, r.at.1 as usize))
         .collect()
+}
+
+/// `(rotation, box)` pairs sorted by rotation, grouped: one list of boxes per rotation.
+fn by_rotation(boxes: impl Iterator<Item = (usize, BoxIndex)>) -> Vec<(usize, Vec<BoxIndex>)> {
+    let mut groups: Vec<(usize, Vec<BoxIndex>)> = Vec::new();
+    for (k, at) in boxes {
+        match groups.last_mut() {
+            Some((g, list)) if *g == k => list.push(at),
+            _ => groups.push((k, vec![at])),
+        }
+    }
+    groups
+}
+
+/// The boxes `expand(boxes)` of level index `l` for every group, with their bounds (in
+/// parallel over the groups, in group order).
+fn bound_groups(
+    scan: &BoundScan,
+    l: usize,
+    groups: &[(usize, Vec<BoxIndex>)],
+    expand: impl Fn(&[BoxIndex]) -> Vec<BoxIndex> + Sync,
+) -> Vec<Ranked> {
+    groups
+        .par_iter()
+        .flat_map_iter(|(k, boxes)| {
+            let boxes = expand(boxes);
+            let bounds = bounds_of(&scan.rotation(&scan.landing(*k), l), &boxes);
+            boxes
+                .into_iter()
+                .zip(bounds)
+                .map(|(at, bound)| Ranked { bound, k: *k, at })
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The level-3 boxes around each of `modes` (coarse-to-fine's distinct coarse poses, with
+/// their rotation steps): translations within [`MODE_CELLS`] coarse cells of `cell` cells
+/// and rotations within one coarse step, by rotation.
+fn around_modes(
+    lattice: &Lattice,
+    modes: &[(Pose2, f64)],
+    coarse_cell: f64,
+) -> Vec<(usize, Vec<BoxIndex>)> {
+    let level = SHAPES[MODE_LEVEL];
+    let side = (1u64 << level.level) as f64;
+    let (ni, nj) = boxes_along(lattice, level);
+    let res = lattice.space.resolution;
+    let n = lattice.ntheta as i64;
+    let full = lattice.dtheta * lattice.ntheta as f64 >= 2.0 * std::f64::consts::PI - 1e-9;
+    let mut pairs: Vec<(usize, BoxIndex)> = Vec::new();
+    for (pose, step) in modes {
+        let c = lattice.space.candidate(pose);
+        let (a, b) = ((c[0] - lattice.x0) / res, (c[1] - lattice.y0) / res);
+        let reach = MODE_CELLS * coarse_cell;
+        let span = |x: f64, nb: i64| {
+            let lo = ((x - reach) / side).floor().max(0.0) as i64;
+            let hi = (((x + reach) / side).floor() as i64).min(nb - 1);
+            lo..=hi
+        };
+        let dk = (step / lattice.dtheta).ceil() as i64;
+        let k = if full {
+            (crate::geometry::wrap_angle(c[2] - lattice.theta0)
+                .rem_euclid(2.0 * std::f64::consts::PI)
+                / lattice.dtheta)
+                .round() as i64
+        } else {
+            ((c[2] - lattice.theta0) / lattice.dtheta).round() as i64
+        };
+        for kk in k - dk..=k + dk {
+            let kk = if full { kk.rem_euclid(n) } else { kk };
+            if !(0..n).contains(&kk) {
+                continue;
+            }
+            for j in span(b, nj) {
+                for i in span(a, ni) {
+                    pairs.push((kk as usize, (i, j)));
+                }
+            }
+        }
+    }
+    pairs.sort_unstable_by_key(|&(k, (i, j))| (k, j, i));
+    pairs.dedup();
+    by_rotation(pairs.into_iter())
 }
 
 /// The tables of the scanned search for `fast` on `lattice`, or `None` when it has none
@@ -208,6 +298,7 @@ pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<Boun
 /// The scanned search (see the module docs) with the tables of [`tables`].
 pub(super) fn search(
     problem: &Problem,
+    request: &SearchRequest,
     scan: &BoundScan,
     lattice: &Lattice,
     options: &BnbOptions,
@@ -236,7 +327,26 @@ pub(super) fn search(
                 .map(move |(&at, &bound)| Ranked { bound, k, at })
         })
         .collect();
-    let dive_poses = beam(scan, lattice, ranked);
+    let mut dive_poses = beam(scan, lattice, 0, ranked, &BEAM);
+    // … and from beams around coarse-to-fine's distinct coarse modes, where the maps are large
+    // enough to be halved (the top-level bounds rank boxes too loosely to find the optimum
+    // alone: on the spurious scenario's pair the global beam's best pose had ψ 5.51, the
+    // optimum 4.86).
+    let c2f = coarse_to_fine::Options::default();
+    if let Some(coarse) = coarse_to_fine::coarse_modes(problem, request, &c2f) {
+        let modes: Vec<(Pose2, f64)> = coarse
+            .candidates
+            .iter()
+            .map(|c| (c.best.pose, c.step))
+            .collect();
+        let levels = coarse.pyramid.len() - 1;
+        let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
+        let start = bound_groups(scan, MODE_LEVEL, &groups, |boxes: &[BoxIndex]| {
+            boxes.to_vec()
+        });
+        dive_poses.extend(beam(scan, lattice, MODE_LEVEL, start, &MODE_BEAM));
+        stats.coarse_scored = coarse.scored;
+    }
     stats.bound_seconds = t0.elapsed().as_secs_f64();
     let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
     let t_leaf = Instant::now();
