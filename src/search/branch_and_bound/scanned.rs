@@ -150,6 +150,9 @@ fn descend(
 /// threshold took minutes).
 pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
 
+/// [`BEAM`] where the beams around coarse-to-fine's modes also seed the incumbent.
+pub const NARROW_BEAM: [usize; 7] = [4096, 4096, 4096, 1024, 64, 16, 16];
+
 /// The level (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from …
 const MODE_LEVEL: usize = 3;
 /// … with the boxes within this many coarse cells of a mode …
@@ -327,13 +330,19 @@ pub(super) fn search(
                 .map(move |(&at, &bound)| Ranked { bound, k, at })
         })
         .collect();
-    let mut dive_poses = beam(scan, lattice, 0, ranked, &BEAM);
     // … and from beams around coarse-to-fine's distinct coarse modes, where the maps are large
     // enough to be halved (the top-level bounds rank boxes too loosely to find the optimum
     // alone: on the spurious scenario's pair the global beam's best pose had ψ 5.51, the
-    // optimum 4.86).
+    // optimum 4.86); then the global beam is narrow.
     let c2f = coarse_to_fine::Options::default();
-    if let Some(coarse) = coarse_to_fine::coarse_modes(problem, request, &c2f) {
+    let coarse = coarse_to_fine::coarse_modes(problem, request, &c2f);
+    let widths = if coarse.is_some() {
+        &NARROW_BEAM
+    } else {
+        &BEAM
+    };
+    let mut dive_poses = beam(scan, lattice, 0, ranked, widths);
+    if let Some(coarse) = coarse {
         let modes: Vec<(Pose2, f64)> = coarse
             .candidates
             .iter()
