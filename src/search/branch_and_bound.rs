@@ -4,7 +4,7 @@
 //! **Two ways to bound.** For the merge's ψ (an overlap-aware [`FastPsi`] with capped
 //! distances) the search bounds boxes of one rotation eight at a time from min-pooled tables
 //! and runs in three phases (dense top level, a beam for the incumbent, descent at a fixed
-//! threshold): `scanned` (on the built-in 200 × 200 pair 0.6 s, against 42 s node by node).
+//! threshold): `scanned` (on the built-in 200 × 200 pair 0.5 s, against 42 s node by node).
 //! Otherwise, or with [`BnbOptions::scanned`] false or a budget to honour, it bounds node by
 //! node as described below; both return the lattice optimum and the same runner-up margin.
 //!
@@ -109,7 +109,7 @@ pub struct BnbOptions {
     pub max_group: u8,
     /// Bound eight boxes at a time from min-pooled tables when the objective is an
     /// overlap-aware fast ψ with capped distances (the merge's ψ; default true: on the
-    /// built-in pair 0.6 s against 42 s, same optimum). False forces the node-by-node bounds
+    /// built-in pair 0.5 s against 42 s, same optimum). False forces the node-by-node bounds
     /// (`block_shift`, `rotation_shift` and `max_group` apply only to those).
     pub scanned: bool,
 }
