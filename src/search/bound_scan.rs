@@ -33,7 +33,9 @@
 //! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk, which can differ from
 //! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
 //! within [`EPS`] of an edge are put in *wide* groups, whose windows are one cell larger,
-//! and the m1 → m2 hulls are widened by `EPS`. An f32 sum of `n` non-negative products is
+//! and the m1 → m2 hulls are widened by `EPS`. The tables hold their minima rounded down to
+//! 16-bit fixed point (a power-of-two step, 2⁻¹³ cells for distances capped at 6), which only
+//! lowers the bounds, by at most that step per cell. An f32 sum of `n` non-negative products is
 //! within a relative `(n + 1)·2⁻²⁴` of the exact sum; every bound is lowered by
 //! `(n + 2)·2⁻²³` of itself ([`RotationLevel::bounds`]), so it never exceeds the ψ [`FastPsi`]
 //! computes at any pose of its box.
@@ -67,11 +69,15 @@ pub struct LevelShape {
     pub group: [u32; 2],
 }
 
-/// A min-pooled table over a rectangle of window origins: `values[y·width + x]` is the
-/// minimum of a [`ClampedTable`] over the `w × w` window with lower-left cell `lo + (x, y)`.
+/// A min-pooled table over a rectangle of window origins: `values[y·width + x]·step` is the
+/// minimum of a [`ClampedTable`] over the `w × w` window with lower-left cell `lo + (x, y)`,
+/// rounded down to a multiple of `step` (a power of two: 16-bit fixed point, half the memory
+/// of f32; rounding down keeps every bound a lower bound). One more entry pads the end, so
+/// that a 32-bit load at any entry stays inside.
 #[derive(Debug, Clone)]
 struct Pooled {
-    values: Vec<f32>,
+    values: Vec<u16>,
+    step: f32,
     lo: [i64; 2],
     dims: [i64; 2],
 }
@@ -88,19 +94,31 @@ impl LevelShape {
 
 impl Pooled {
     /// The table of `base` over origins `[lo, hi]` (inclusive), windows `w` wide: separable,
-    /// each pass by [`sliding_min`] (rows, then whole rows at a time along y).
+    /// each pass by [`sliding_min`] (rows in f32, then, rounded down to fixed point, which
+    /// commutes with the minimum, whole rows at a time along y).
     fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
-        // Rows lo_y .. hi_y + w − 1, each pooled along x.
+        // The finest power-of-two step that holds the largest value in 16 bits.
+        let largest = base.largest() as f32;
+        let mut scale = 1f32;
+        while largest * scale * 2.0 <= u16::MAX as f32 && scale < 65536.0 {
+            scale *= 2.0;
+        }
+        while largest * scale > u16::MAX as f32 {
+            scale *= 0.5;
+        }
+        // Rows lo_y .. hi_y + w − 1, each pooled along x; one padding entry at the end.
         let rows = ny + wu - 1;
-        let mut values = vec![0f32; rows * nx];
+        let mut values = vec![0u16; rows * nx + 1];
         let mut line = vec![0f32; nx + wu - 1];
-        for (r, out) in values.chunks_exact_mut(nx).enumerate() {
+        for (r, out) in values.chunks_exact_mut(nx).take(rows).enumerate() {
             base.copy_row(&mut line, lo[0], lo[1] + r as i64);
             sliding_min(&mut line, wu);
-            out.copy_from_slice(&line[..nx]);
+            for (o, v) in out.iter_mut().zip(&line) {
+                *o = (v * scale).floor() as u16;
+            }
         }
         // Along y: the same doubling, on whole rows.
         let mut p = 1;
@@ -108,7 +126,7 @@ impl Pooled {
             for y in 0..rows - p {
                 let (head, tail) = values.split_at_mut((y + p) * nx);
                 for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
-                    *a = a.min(b);
+                    *a = (*a).min(b);
                 }
             }
             p *= 2;
@@ -118,12 +136,25 @@ impl Pooled {
             for y in 0..ny {
                 let (head, tail) = values.split_at_mut((y + d) * nx);
                 for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
-                    *a = a.min(b);
+                    *a = (*a).min(b);
                 }
             }
         }
         values.truncate(ny * nx);
-        Pooled { values, lo, dims }
+        values.push(0);
+        values.shrink_to_fit();
+        Pooled {
+            values,
+            step: 1.0 / scale,
+            lo,
+            dims,
+        }
+    }
+
+    /// The value of entry `n` (a lower bound of the window's minimum, within `step` of it).
+    #[cfg(test)]
+    fn value(&self, n: usize) -> f32 {
+        self.values[n] as f32 * self.step
     }
 
     /// The flat index of origin `p` (which must lie inside the table).
@@ -181,7 +212,8 @@ pub struct BoundScan<'a> {
     levels: Vec<Level>,
 }
 
-/// One group list: the table it reads, each group's flat index in it and its count.
+/// One group list: the table it reads, each group's flat index in it and its count times the
+/// table's step (exact: the step is a power of two).
 struct Groups<'t> {
     table: &'t Pooled,
     entries: Vec<(i64, f32)>,
@@ -461,7 +493,7 @@ fn groups<'t>(table: &'t Pooled, cells: &[[i64; 2]], shift: u32) -> Groups<'t> {
     }
     let mut entries: Vec<(i64, f32)> = Vec::with_capacity(cells.len());
     if g == 1 || cells.is_empty() {
-        entries.extend(cells.iter().map(|c| (table.flat(*c), 1.0)));
+        entries.extend(cells.iter().map(|c| (table.flat(*c), table.step)));
     } else {
         let dims = [0, 1].map(|a| (((span[1][a] - span[0][a]) >> shift) + 1) as usize);
         let mut counts = vec![0u32; dims[0] * dims[1]];
@@ -477,7 +509,7 @@ fn groups<'t>(table: &'t Pooled, cells: &[[i64; 2]], shift: u32) -> Groups<'t> {
                     span[0][0] + (n % dims[0]) as i64 * g,
                     span[0][1] + (n / dims[0]) as i64 * g,
                 ];
-                entries.push((table.flat(key), count as f32));
+                entries.push((table.flat(key), count as f32 * table.step));
             }
         }
     }
@@ -582,7 +614,7 @@ impl RotationLevel<'_> {
     }
 }
 
-/// `acc[n] += count · table[index + offset[n]]` over the groups `(index, count)` of `list`.
+/// `acc[n] += weight · table[index + offset[n]]` over the groups `(index, weight)` of `list`.
 ///
 /// # Panics
 /// If an index leaves the table (the callers check the group spans first).
@@ -593,45 +625,49 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
     }
     let lo = offset.iter().min().expect("lanes") + list.index_range[0];
     let hi = offset.iter().max().expect("lanes") + list.index_range[1];
-    assert!(lo >= 0 && hi < table.len() as i64 && table.len() < i32::MAX as usize);
+    // The last entry is padding: a 32-bit load at `hi` stays inside.
+    assert!(lo >= 0 && hi + 1 < table.len() as i64 && table.len() < i32::MAX as usize);
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA, and every index lies in `table` (checked above
-        // from the smallest and largest entry index and offset).
+        // SAFETY: the CPU has AVX2 and FMA, and every index and the one after it lie in
+        // `table` (checked above from the smallest and largest entry index and offset).
         unsafe { accumulate_avx2(acc, table, groups, offset) };
         return;
     }
-    for &(index, count) in groups {
+    for &(index, weight) in groups {
         for n in 0..LANES {
-            acc[n] += count * table[(index + offset[n]) as usize];
+            acc[n] += weight * table[(index + offset[n]) as usize] as f32;
         }
     }
 }
 
-/// [`accumulate`] by AVX2 gathers.
+/// [`accumulate`] by AVX2 gathers: 32 bits at each 16-bit entry, the upper half masked off.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `index + offset[n]` must lie in `table` for every
-/// group and lane.
+/// The CPU must have AVX2 and FMA, and `index + offset[n]` and the entry after it must lie
+/// in `table` for every group and lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn accumulate_avx2(
     acc: &mut [f32; LANES],
-    table: &[f32],
+    table: &[u16],
     groups: &[(i64, f32)],
     offset: &[i64; LANES],
 ) {
     use std::arch::x86_64::*;
     let off = offset.map(|o| o as i32);
-    // SAFETY (whole body): loads and stores of 8 f32 / i32 from arrays of 8; gathers at
-    // indices the caller guarantees inside `table`.
+    // SAFETY (whole body): loads and stores of 8 f32 / i32 from arrays of 8; gathers of 32
+    // bits at 2-byte steps from indices the caller guarantees inside `table` with the entry
+    // after them (x86 is little-endian: the low half is the entry itself).
     unsafe {
         let lanes = _mm256_loadu_si256(off.as_ptr().cast());
+        let low = _mm256_set1_epi32(0xFFFF);
+        let base = table.as_ptr().cast::<i32>();
         let mut sum = _mm256_loadu_ps(acc.as_ptr());
-        for &(index, count) in groups {
+        for &(index, weight) in groups {
             let at = _mm256_add_epi32(lanes, _mm256_set1_epi32(index as i32));
-            let v = _mm256_i32gather_ps::<4>(table.as_ptr(), at);
-            sum = _mm256_fmadd_ps(_mm256_set1_ps(count), v, sum);
+            let v = _mm256_and_si256(_mm256_i32gather_epi32::<2>(base, at), low);
+            sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
         }
         _mm256_storeu_ps(acc.as_mut_ptr(), sum);
     }
@@ -673,7 +709,8 @@ mod tests {
                         m = m.min(base.get(x + dx, y + dy));
                     }
                 }
-                assert_eq!(t.values[t.flat([x, y]) as usize], m, "w {w} at ({x}, {y})");
+                let v = t.value(t.flat([x, y]) as usize);
+                assert!(v <= m && v > m - t.step, "w {w} at ({x}, {y}): {v} vs {m}");
             }
         }
     }

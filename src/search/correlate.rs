@@ -106,6 +106,11 @@ impl<T: Sum> ClampedTable<T> {
         self.outside
     }
 
+    /// The largest distance in the table (every lookup is at most this).
+    pub fn largest(&self) -> f64 {
+        self.values.iter().map(|v| v.to_f64()).fold(0.0, f64::max)
+    }
+
     /// The extended distance of cell `(i, j)`.
     #[inline(always)]
     pub fn get(&self, i: i64, j: i64) -> T {
