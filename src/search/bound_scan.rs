@@ -634,6 +634,16 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
         unsafe { accumulate_avx2(acc, table, groups, offset) };
         return;
     }
+    accumulate_portable(acc, table, groups, offset);
+}
+
+/// [`accumulate`] without gathers (the same sums up to rounding: no fused multiply-add).
+fn accumulate_portable(
+    acc: &mut [f32; LANES],
+    table: &[u16],
+    groups: &[(i64, f32)],
+    offset: &[i64; LANES],
+) {
     for &(index, weight) in groups {
         for n in 0..LANES {
             acc[n] += weight * table[(index + offset[n]) as usize] as f32;
@@ -769,6 +779,42 @@ mod tests {
             "mean bound / ψ {}",
             tight / checked as f64
         );
+    }
+
+    /// The gather path and the portable path add the same values (up to the rounding of the
+    /// fused multiply-add).
+    #[test]
+    fn gathers_and_portable_sums_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let table: Vec<u16> = (0..5000).map(|_| rng.random_range(0..50000u16)).collect();
+        let groups: Vec<(i64, f32)> = (0..700)
+            .map(|_| {
+                (
+                    rng.random_range(0..4000i64),
+                    rng.random_range(1..9) as f32 / 8192.0,
+                )
+            })
+            .collect();
+        let offset: [i64; LANES] = std::array::from_fn(|n| (n as i64) * 97);
+        let mut portable = [0f32; LANES];
+        accumulate_portable(&mut portable, &table, &groups, &offset);
+        let mut dispatched = [0f32; LANES];
+        let list = Groups {
+            table: &Pooled {
+                values: table.clone(),
+                step: 1.0,
+                lo: [0, 0],
+                dims: [5000, 1],
+            },
+            entries: groups.clone(),
+            span: [[0, 0], [4000, 0]],
+            index_range: [0, 4000],
+        };
+        accumulate(&mut dispatched, &list, &offset);
+        for (a, b) in portable.iter().zip(&dispatched) {
+            assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} vs {b}");
+        }
+        assert!(portable.iter().all(|&v| v > 0.0));
     }
 
     /// Without an unknown cap (off-grid cells not all at one cap) there are no tables.
