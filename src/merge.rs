@@ -198,7 +198,8 @@ pub struct MergeOptions {
 /// 0.05 s per pair of 200 × 200 maps (0.22 s for the real 450 × 300 runs), and recovers the
 /// poses the adaptive walk recovers at the paper's budget of 2000 evaluations and more (the
 /// walk misses the narrow basin of the overlap-aware ψ on most scenario maps); exact
-/// branch-and-bound finds the same optimum on the built-in scenario but takes 42 s.
+/// branch-and-bound finds the same optimum on the built-in scenario but takes eight times as
+/// long (0.40 s; 1.0–1.2 s on the real runs, against the 0.3 s target of the default merge).
 pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::CoarseToFine;
 
 impl Default for MergeOptions {

@@ -101,9 +101,9 @@ pub struct BnbOptions {
     /// `[1, 2]`: free space is large blobs whose distance terms vary slowly, walls are thin).
     pub block_shift: [u8; 2],
     /// Nodes at level `L` cover `2^g` lattice rotations, `g = L − rotation_shift` (at most
-    /// `max_group`), so that coarse nodes bound several rotations at once (default 3: on the
-    /// built-in pair the main search takes 12.5 s, against 16.8 s with 2 and 21.9 s with 3
-    /// and single-cell blocks up to level 3).
+    /// `max_group`), so that coarse nodes bound several rotations at once (default 3: node by
+    /// node, on the built-in pair the main search takes 12.5 s, against 16.8 s with 2 and
+    /// 21.9 s with 3 and single-cell blocks up to level 3).
     pub rotation_shift: u8,
     /// The largest rotation group, as a power of two (default 5: 32 rotations per root).
     pub max_group: u8,
