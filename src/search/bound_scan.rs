@@ -273,33 +273,31 @@ fn for_each_landing(
     }
 }
 
-/// The extreme landing cells of the cells of `map` under `t` over every rotation of the
-/// lattice, found from the corners of the cells' bounding box (the transform is affine).
-fn landing_range(
-    map: &PreparedMap,
-    class: usize,
-    transform: impl Fn(usize) -> CellTransform,
-    ntheta: usize,
-) -> ([i64; 2], [i64; 2]) {
-    let runs = &map.classes[class].runs;
+/// The corners `[i0, i1] × [j0, j1]` of the box holding the centres of the cells of class
+/// `class` of `map` (cell centres lie half a cell inside it).
+fn cell_box(map: &PreparedMap, class: usize) -> [f64; 4] {
     let (mut i0, mut i1, mut j0, mut j1) = (u32::MAX, 0u32, u32::MAX, 0u32);
-    for r in runs {
+    for r in &map.classes[class].runs {
         i0 = i0.min(r.i0);
         i1 = i1.max(r.i0 + r.len);
         j0 = j0.min(r.j);
         j1 = j1.max(r.j + 1);
     }
+    [i0 as f64, i1 as f64, j0 as f64, j1 as f64]
+}
+
+/// The extreme landing cells under `t` of the cell centres inside `corners` ([`cell_box`]),
+/// from the box's corners (the transform is affine).
+fn landing_range(corners: [f64; 4], t: &CellTransform) -> ([i64; 2], [i64; 2]) {
+    let [i0, i1, j0, j1] = corners;
     let mut lo = [i64::MAX; 2];
     let mut hi = [i64::MIN; 2];
-    for k in 0..ntheta {
-        let t = transform(k);
-        for (i, j) in [(i0, j0), (i1, j0), (i0, j1), (i1, j1)] {
-            // Cell centres lie inside the box of corners [i0, i1] × [j0, j1] (minus a half).
-            let u = t.apply(i as f64 - 0.5, j as f64 - 0.5);
-            for a in 0..2 {
-                lo[a] = lo[a].min(u[a].floor() as i64);
-                hi[a] = hi[a].max(u[a].floor() as i64);
-            }
+    for (i, j) in [(i0, j0), (i1, j0), (i0, j1), (i1, j1)] {
+        // `apply` adds half a cell: these are the box's corners.
+        let u = t.apply(i - 0.5, j - 0.5);
+        for a in 0..2 {
+            lo[a] = lo[a].min(floor_to_i64(u[a]));
+            hi[a] = hi[a].max(floor_to_i64(u[a]));
         }
     }
     (lo, hi)
@@ -330,7 +328,15 @@ impl<'a> BoundScan<'a> {
                 let base2 = ClampedTable::<f32>::new(&m2.classes[c].distance)?;
                 // m2 → m1: group origins g·⌊e/g⌋ ∈ [lo − g, hi], plus s·(i, j) up to the
                 // last box.
-                let (lo, hi) = landing_range(m2, c, t21, lattice.ntheta);
+                let (corners2, corners1) = (cell_box(m2, c), cell_box(m1, c));
+                let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+                for k in 0..lattice.ntheta {
+                    let (l, h) = landing_range(corners2, &t21(k));
+                    for a in 0..2 {
+                        lo[a] = lo[a].min(l[a]);
+                        hi[a] = hi[a].max(h[a]);
+                    }
+                }
                 let su = s as u64;
                 let reach = [(nx.div_ceil(su) * su) as i64, (ny.div_ceil(su) * su) as i64];
                 let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
@@ -345,7 +351,7 @@ impl<'a> BoundScan<'a> {
                 let (mut o_lo, mut o_hi) = ([i64::MAX; 2], [i64::MIN; 2]);
                 for k in 0..lattice.ntheta {
                     let t = t12(k);
-                    let (lo, hi) = landing_range(m1, c, |_| t, 1);
+                    let (lo, hi) = landing_range(corners1, &t);
                     for (a, b) in [(0, 0), (reach[0], 0), (0, reach[1]), (reach[0], reach[1])] {
                         let (a, b) = (a as f64, b as f64);
                         let o = [-(t.cos * a - t.sin * b), -(t.sin * a + t.cos * b)];

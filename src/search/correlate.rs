@@ -69,8 +69,6 @@ pub struct ClampedTable<T> {
     lo: i64,
     /// The highest column and row of the table, in the grid's cells.
     hi: [i64; 2],
-    /// What the outermost ring (and every cell beyond it) holds: the outside cap.
-    outside: T,
 }
 
 impl<T: Sum> ClampedTable<T> {
@@ -91,19 +89,7 @@ impl<T: Sum> ClampedTable<T> {
             width: w + 2 * ring,
             lo: -ring,
             hi: [w + ring - 1, h + ring - 1],
-            outside: T::of(cap),
         })
-    }
-
-    /// The lowest and highest cell (column, row) inside the outermost ring: every cell
-    /// outside this rectangle costs [`ClampedTable::outside`].
-    pub fn inner_range(&self) -> ([i64; 2], [i64; 2]) {
-        ([self.lo + 1; 2], [self.hi[0] - 1, self.hi[1] - 1])
-    }
-
-    /// The outside cap: what every cell beyond the grid's ring costs.
-    pub fn outside(&self) -> T {
-        self.outside
     }
 
     /// The largest distance in the table (every lookup is at most this).
