@@ -159,9 +159,11 @@ pub struct BnbStats {
     /// Block terms summed by those bounds (a measure of their cost; one ψ evaluation sums
     /// about as many terms as the two maps have known cells).
     pub bound_terms: u64,
-    /// Wall time spent computing bounds, seconds.
+    /// Wall time spent computing bounds, seconds (the scanned search: its three phases, the
+    /// evaluations of its descent included).
     pub bound_seconds: f64,
-    /// Wall time spent evaluating lattice poses (both searches), seconds.
+    /// Wall time spent evaluating lattice poses (both searches), seconds (the scanned search:
+    /// the incumbent's evaluations' wall time plus the descent's summed over threads).
     pub leaf_seconds: f64,
     /// Per node level (index = level; level 0 = single poses, whose "bound" is the ψ
     /// evaluation itself): `[nodes bounded, block terms summed, nodes pruned]`.

@@ -101,6 +101,9 @@ struct Descent {
     poses: Vec<(usize, usize)>,
     /// Per level of [`SHAPES`]: boxes bounded, terms summed, boxes pruned.
     per_level: Vec<[u64; 3]>,
+    /// The poses evaluated (those not evaluated before), and the time that took.
+    evaluations: Vec<(Pose2, Evaluation)>,
+    seconds: f64,
 }
 
 /// Phase 3 at rotation `k`: the boxes of the top level kept at `threshold`, split down to
@@ -356,6 +359,9 @@ pub(super) fn search(
         dive_poses.extend(beam(scan, lattice, MODE_LEVEL, start, &MODE_BEAM));
         stats.coarse_scored = coarse.scored;
     }
+    // Each pose once (the beams may meet), in lattice order.
+    dive_poses.sort_unstable();
+    dive_poses.dedup();
     stats.bound_seconds = t0.elapsed().as_secs_f64();
     let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
     let t_leaf = Instant::now();
@@ -383,7 +389,9 @@ pub(super) fn search(
             0.0
         };
     let t_descent = Instant::now();
-    let descents: Vec<(Descent, Vec<(Pose2, Evaluation)>)> = (0..lattice.ntheta)
+    let already: std::collections::HashSet<(usize, usize, usize)> =
+        dive_poses.iter().copied().collect();
+    let descents: Vec<Descent> = (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
             let kept: Vec<BoxIndex> = all
@@ -397,30 +405,34 @@ pub(super) fn search(
             pl[0] = all.len() as u64;
             pl[1] = (all.len() * top[k].1) as u64;
             pl[2] = top[k].0.iter().filter(|b| **b > threshold).count() as u64;
-            let evaluations = d
+            let t = Instant::now();
+            d.evaluations = d
                 .poses
                 .iter()
+                .filter(|&&(a, b)| !already.contains(&(k, a, b)))
                 .map(|&(a, b)| {
                     let pose = lattice.pose(k, a, b);
                     (pose, problem.objective.evaluate(&pose))
                 })
                 .collect();
-            (d, evaluations)
+            d.seconds = t.elapsed().as_secs_f64();
+            d
         })
         .collect();
     stats.leaf_evaluations = evaluated.len();
-    for (d, evaluations) in descents {
+    for d in descents {
+        stats.leaf_seconds += d.seconds;
         for (l, shape) in SHAPES.iter().enumerate() {
             let s = &mut stats.per_level[shape.level as usize];
             for (total, add) in s.iter_mut().zip(d.per_level[l]) {
                 *total += add;
             }
         }
-        for &(pose, e) in &evaluations {
+        for &(pose, e) in &d.evaluations {
             evaluator.record(pose, e);
         }
-        stats.leaf_evaluations += evaluations.len();
-        evaluated.extend(evaluations);
+        stats.leaf_evaluations += d.evaluations.len();
+        evaluated.extend(d.evaluations);
     }
     stats.bound_evaluations = stats.per_level.iter().map(|l| l[0]).sum();
     stats.bound_terms = stats.per_level.iter().map(|l| l[1]).sum();
