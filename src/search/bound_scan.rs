@@ -32,7 +32,7 @@
 //!
 //! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk, which can differ from
 //! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
-//! within [`EPS`] of an edge are put in *wide* groups, whose windows are one cell larger,
+//! within `EPS` (10⁻³ cells) of an edge are put in *wide* groups, whose windows are one cell larger,
 //! and the m1 → m2 hulls are widened by `EPS`. The tables hold their minima rounded down to
 //! 16-bit fixed point (a power-of-two step, 2⁻¹³ cells for distances capped at 6), which only
 //! lowers the bounds, by at most that step per cell. An f32 sum of `n` non-negative products is
@@ -42,12 +42,9 @@
 use crate::metric::psi::{CellTransform, PreparedMap};
 use crate::metric::{FastPsi, floor_to_i64};
 
-use super::branch_and_bound::Lattice;
+use super::branch_and_bound::{EPS, Lattice};
 use super::correlate::ClampedTable;
 use rayon::prelude::*;
-
-/// How close (cells) to a cell edge a landing position must be to count as either side.
-pub const EPS: f64 = 1e-3;
 
 /// Boxes bounded together: the lanes of one gather.
 pub const LANES: usize = 8;
@@ -224,7 +221,7 @@ struct Groups<'t> {
 }
 
 /// One class's cells at one rotation: m2's landing cells in map 1 at translation `(0, 0)`
-/// (the lower of the two candidates, split by whether the position is within [`EPS`] of a
+/// (the lower of the two candidates, split by whether the position is within `EPS` of a
 /// cell edge) and m1's landing cells in map 2.
 #[derive(Debug, Clone, Default)]
 struct ClassLanding {
@@ -390,16 +387,6 @@ impl<'a> BoundScan<'a> {
         })
     }
 
-    /// Number of levels.
-    pub fn levels(&self) -> usize {
-        self.levels.len()
-    }
-
-    /// The shape of level index `l`.
-    pub fn shape(&self, l: usize) -> LevelShape {
-        self.levels[l].shape
-    }
-
     /// Where the cells of both maps land at rotation `k` (what every level groups).
     pub fn landing(&self, k: usize) -> Landing {
         let (m1, m2) = (self.fast.map1(), self.fast.map2());
@@ -531,11 +518,6 @@ fn groups<'t>(table: &'t Pooled, cells: &[[i64; 2]], shift: u32) -> Groups<'t> {
 }
 
 impl RotationLevel<'_> {
-    /// The level's shape.
-    pub fn shape(&self) -> LevelShape {
-        self.shape
-    }
-
     /// Terms summed per box bound (both maps, every class): a measure of the cost.
     pub fn terms_per_box(&self) -> usize {
         self.lists

@@ -283,6 +283,27 @@ impl Lattice {
         self.theta0 + k as f64 * self.dtheta
     }
 
+    /// Whether the rotations cover the whole circle (index `ntheta` is index 0 again).
+    pub fn wraps(&self) -> bool {
+        self.space.theta[1] - self.space.theta[0] >= 2.0 * PI - 1e-9
+    }
+
+    /// The rotation index nearest θ: in `0..ntheta` when the lattice wraps, else possibly
+    /// outside it.
+    pub fn nearest_rotation(&self, theta: f64) -> i64 {
+        let steps = if self.wraps() {
+            wrap_angle(theta - self.theta0).rem_euclid(2.0 * PI) / self.dtheta
+        } else {
+            (theta - self.theta0) / self.dtheta
+        };
+        let k = steps.round() as i64;
+        if self.wraps() {
+            k.rem_euclid(self.ntheta as i64)
+        } else {
+            k
+        }
+    }
+
     /// The pose (θ wrapped to (−π, π]) of lattice point `(k, a, b)`.
     pub fn pose(&self, k: usize, a: usize, b: usize) -> Pose2 {
         self.space
@@ -603,8 +624,9 @@ impl Near {
 
 /// Slack, in cells, added around every landing position: covers the rounding of the fast
 /// evaluator's fixed-point raster walk (at most `run length · 2⁻³²` cells) and of the pose
-/// arithmetic, so that the landing cell the evaluator computes is always inside the window.
-const EPS: f64 = 1e-3;
+/// arithmetic, so that the landing cell the evaluator computes is always inside the window
+/// (the scanned bounds' too, [`crate::search::bound_scan`]).
+pub(crate) const EPS: f64 = 1e-3;
 
 /// A min pyramid (sparse table) over a distance map: `levels[k][y·w + x]` is the minimum over
 /// the `2^k × 2^k` window with lower-left cell `(x, y)`, defined where it fits in the grid.
@@ -1919,22 +1941,15 @@ mod tests {
     #[test]
     fn scanned_and_node_searches_agree() {
         for (seed, shift, theta) in [(31, [0.2, -0.1], 0.7), (32, [-0.4, 0.3], -2.2)] {
-            let (m1, m2, _) = pair(30, seed, shift, theta);
+            let (m1, m2, truth) = pair(30, seed, shift, theta);
+            let case = crate::search::cases::Case { m1, m2, truth };
             for weights in [[1.0, 1.0], [0.0, 1.0]] {
-                let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 6.0, Some(3.0))
-                    .unwrap()
-                    .with_class_weights(weights)
-                    .unwrap();
-                let problem = Problem {
-                    m1: &m1,
-                    m2: &m2,
-                    objective: &fast,
-                };
-                let request = SearchRequest {
-                    space: SearchSpace::for_maps(&m1, &m2),
-                    budget: 2000,
-                    seed: 0,
-                };
+                let fast =
+                    FastPsi::build(&case.m1, &case.m2, DistanceKind::Euclidean, 6.0, Some(3.0))
+                        .unwrap()
+                        .with_class_weights(weights)
+                        .unwrap();
+                let (problem, request) = (case.problem(&fast), case.request(2000, 0));
                 let scanned = BnbOptions::default();
                 let node = BnbOptions {
                     scanned: false,

@@ -258,7 +258,6 @@ fn around_modes(
     let (ni, nj) = boxes_along(lattice, level);
     let res = lattice.space.resolution;
     let n = lattice.ntheta as i64;
-    let full = lattice.dtheta * lattice.ntheta as f64 >= 2.0 * std::f64::consts::PI - 1e-9;
     let mut pairs: Vec<(usize, BoxIndex)> = Vec::new();
     for (pose, step) in modes {
         let c = lattice.space.candidate(pose);
@@ -270,16 +269,13 @@ fn around_modes(
             lo..=hi
         };
         let dk = (step / lattice.dtheta).ceil() as i64;
-        let k = if full {
-            (crate::geometry::wrap_angle(c[2] - lattice.theta0)
-                .rem_euclid(2.0 * std::f64::consts::PI)
-                / lattice.dtheta)
-                .round() as i64
-        } else {
-            ((c[2] - lattice.theta0) / lattice.dtheta).round() as i64
-        };
+        let k = lattice.nearest_rotation(c[2]);
         for kk in k - dk..=k + dk {
-            let kk = if full { kk.rem_euclid(n) } else { kk };
+            let kk = if lattice.wraps() {
+                kk.rem_euclid(n)
+            } else {
+                kk
+            };
             if !(0..n).contains(&kk) {
                 continue;
             }
