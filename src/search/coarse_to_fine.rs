@@ -510,10 +510,16 @@ pub fn search_with(
         resolution: pyramid[levels].0.resolution(),
         ..request.space
     };
-    let margin = candidates[1..]
+    let mut alternatives: Vec<Scored> = Vec::new();
+    for c in &candidates[1..] {
+        let distinct = |p: &Scored| far_apart(&coarsest, options, &c.best.pose, &p.pose);
+        if distinct(&win) && alternatives.iter().all(distinct) {
+            alternatives.push(c.best);
+        }
+    }
+    let margin = alternatives
         .iter()
-        .filter(|c| far_apart(&coarsest, options, &c.best.pose, &win.pose))
-        .map(|c| c.best.evaluation.psi - win.evaluation.psi)
+        .map(|c| c.evaluation.psi - win.evaluation.psi)
         .fold(options.margin_cap, f64::min)
         .max(0.0);
     SearchResult {
@@ -522,6 +528,7 @@ pub fn search_with(
         found_at,
         trace,
         runner_up_margin: Some(margin),
+        alternatives,
     }
 }
 

@@ -171,6 +171,11 @@ pub struct SearchResult {
     /// ψ of the best pose far from the winner minus the winner's ψ, where the strategy knows
     /// it (branch-and-bound): a small margin means an ambiguous match.
     pub runner_up_margin: Option<f64>,
+    /// The best poses of other modes, far from the winner (best first), where the strategy
+    /// keeps several (coarse-to-fine's finalists); empty otherwise. The merge's acceptance
+    /// compares the winner with them ([`crate::merge::evidence`]).
+    #[serde(default)]
+    pub alternatives: Vec<Scored>,
 }
 
 /// Counts evaluations, keeps the best and the trace, and feeds the observer: every strategy
@@ -254,6 +259,7 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             found_at: self.found_at,
             trace: self.trace,
             runner_up_margin,
+            alternatives: Vec::new(),
         })
     }
 }
