@@ -103,3 +103,66 @@ pub fn padded(grid: &BeliefGrid, margin: usize) -> BeliefGrid {
     }
     out
 }
+
+/// An office floor that looks alike turned by 180°: a corridor along x with `rooms` rooms
+/// of equal width on each side, the room walls symmetric about the floor's centre, but each
+/// room's door at a random place along its corridor wall and a random desk in some rooms
+/// (what tells the floor from its turned self). `width × height` cells, fully known,
+/// occupied = -255, free = +255; the same seed gives the same floor on any machine.
+pub fn turnable_floor(
+    width: usize,
+    height: usize,
+    rooms: usize,
+    resolution: f64,
+    seed: u64,
+) -> BeliefGrid {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut occ = vec![false; width * height];
+    let fill = |occ: &mut Vec<bool>, v: bool, i0: usize, j0: usize, i1: usize, j1: usize| {
+        for j in j0.min(height - 1)..=j1.min(height - 1) {
+            for i in i0.min(width - 1)..=i1.min(width - 1) {
+                occ[j * width + i] = v;
+            }
+        }
+    };
+    let t = 2usize;
+    // Outer walls and the corridor's two walls (rows c0 and c1).
+    let (c0, c1) = (height * 2 / 5, height * 3 / 5);
+    fill(&mut occ, true, 0, 0, width - 1, t - 1);
+    fill(&mut occ, true, 0, height - t, width - 1, height - 1);
+    fill(&mut occ, true, 0, 0, t - 1, height - 1);
+    fill(&mut occ, true, width - t, 0, width - 1, height - 1);
+    fill(&mut occ, true, 0, c0, width - 1, c0 + t - 1);
+    fill(&mut occ, true, 0, c1, width - 1, c1 + t - 1);
+    // Room partitions, symmetric about the centre: x and width − 1 − x on both sides.
+    let room = width / rooms.max(1);
+    for k in 1..rooms.max(1) {
+        let x = k * room;
+        fill(&mut occ, true, x, 0, x + t - 1, c0);
+        fill(&mut occ, true, x, c1, x + t - 1, height - 1);
+    }
+    let door = (room / 4).max(4);
+    for k in 0..rooms.max(1) {
+        for (row, inner) in [(c0, 0usize), (c1, 1)] {
+            // Doors anywhere along the room's corridor wall: not symmetric.
+            let x0 = k * room + t + 1;
+            let at = rng.random_range(x0..(x0 + room).saturating_sub(door + 2 * t + 1).max(x0 + 1));
+            fill(&mut occ, false, at, row, at + door, row + t - 1);
+            if rng.random_bool(0.5) {
+                // A desk.
+                let (w, h) = (room / 4, (c0 / 5).max(2));
+                let i =
+                    rng.random_range(x0 + 2..(x0 + room).saturating_sub(w + 2 * t + 3).max(x0 + 3));
+                let j = if inner == 0 {
+                    rng.random_range(t + 3..(c0 - h - 3).max(t + 4))
+                } else {
+                    rng.random_range(c1 + t + 3..(height - h - t - 3).max(c1 + t + 4))
+                };
+                fill(&mut occ, true, i, j, i + w, j + h);
+            }
+        }
+    }
+    let cells = occ.iter().map(|&o| if o { -255 } else { 255 }).collect();
+    BeliefGrid::from_cells(width, height, resolution, [0.0, 0.0], cells)
+        .expect("synthetic sizes are valid")
+}
