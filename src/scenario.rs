@@ -539,7 +539,7 @@ fn validate_acceptance(
     a: &crate::merge::AcceptanceOptions,
 ) -> Result<(), ScenarioError> {
     for (k, v) in [
-        ("merge.acceptance.min_omega", a.min_omega),
+        ("merge.acceptance.min_confidence", a.min_confidence),
         ("merge.acceptance.min_overlap", a.min_overlap),
         (
             "merge.acceptance.min_consistency_omega",
@@ -549,7 +549,6 @@ fn validate_acceptance(
         probability(bad, k, v)?;
     }
     for (k, v) in [
-        ("merge.acceptance.min_margin", a.min_margin),
         ("merge.acceptance.max_disagreement_m", a.max_disagreement_m),
         (
             "merge.acceptance.max_disagreement_deg",
@@ -661,20 +660,22 @@ mod tests {
             let text = format!("{DEFAULT_SCENARIO}\n[merge.acceptance]\n{extra}\n");
             Scenario::from_toml_str(&text, "x.toml", Path::new("/nonexistent"))
         };
-        let s = with("min_omega = 0.9").expect("valid");
+        let s = with("min_confidence = 0.9").expect("valid");
         let a = s.merge.and_then(|m| m.acceptance).expect("read");
-        assert_eq!(a.min_omega, 0.9);
+        assert_eq!(a.min_confidence, 0.9);
         assert_eq!(
-            a.min_margin,
-            crate::merge::AcceptanceOptions::default().min_margin
+            a.min_overlap,
+            crate::merge::AcceptanceOptions::default().min_overlap
         );
-        let e = with("min_omega = 1.5").unwrap_err().to_string();
+        let e = with("min_confidence = 1.5").unwrap_err().to_string();
         assert!(
-            e.contains("x.toml") && e.contains("merge.acceptance.min_omega"),
+            e.contains("x.toml") && e.contains("merge.acceptance.min_confidence"),
             "{e}"
         );
-        let e = with("min_margin = -1.0").unwrap_err().to_string();
-        assert!(e.contains("merge.acceptance.min_margin"), "{e}");
+        let e = with("max_disagreement_m = -1.0").unwrap_err().to_string();
+        assert!(e.contains("merge.acceptance.max_disagreement_m"), "{e}");
+        // The keys of the absolute-ω rule are gone, not silently ignored.
+        assert!(with("min_omega = 0.9").is_err());
         assert!(with("no_such_key = 1").is_err());
     }
 

@@ -33,71 +33,65 @@
 //! **Despeckling.** The searches see each map without its isolated occupied cells
 //! ([`MergeOptions::despeckle`]); fusion uses the maps as given.
 
+pub mod evidence;
+
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
 use crate::metric::{DistanceKind, Evaluation, FastPsi, MetricError, Objective, check_pair};
 use crate::search::{Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, search};
+use evidence::{Evidence, Rival, WallView};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// Thresholds deciding whether a match is accepted (all must hold).
 ///
-/// **Calibration** on the simulated scenario library (`scenarios/*.toml`, overlap-aware ψ,
-/// coarse-to-fine, polish and despeckling on; `mapmerge merge` of the maps `mapmerge run
-/// SCENARIO --out DIR` writes), each pair against map 0 or the map that placed it, split by
-/// whether the search's pose was right (within the scenario's bounds) or wrong:
+/// A pair's match is judged by its confidence ([`Evidence::confidence`]: a logistic model of
+/// evidence measured against the pair's own alternatives, calibrated as `docs/acceptance.md`
+/// describes) and by how much the maps share. The confidence's meaning does not depend on
+/// the sensor: it was fitted on laser maps, Tango maps and simulated maps at 0.05–0.2 m, and
+/// what it measures on the data kept out of the fit is reported beside it.
 ///
-/// | pairs | ω | overlap (of the smaller map) | runner-up margin (ψ cells) |
-/// | --- | --- | --- | --- |
-/// | right (default, small_overlap, red_clutter, halves, compass, spurious, three_robots 1 and 2, four_robots 2) | 0.946–0.972 | 29–64 % | 0.21–1.75 |
-/// | wrong (four_robots 1: a small map of one room, fitting another room) | 0.938 | 94 % | 0.59 |
-/// | no overlap (split_pair) | 0.924 | | |
-/// | right pose, bent map (drift; its scenario lowers `min_omega` to 0.92) | 0.930 (0.896 at the truth) | 47 % | |
-///
-/// ω separates right from wrong by less than 0.01 (0.938 against 0.946): the threshold sits
-/// between them. A map that two merged maps accept at placements more than
+/// N maps: a map that two merged maps accept at placements more than
 /// [`AcceptanceOptions::max_disagreement_m`] or [`AcceptanceOptions::max_disagreement_deg`]
 /// apart is declined as ambiguous unless exactly one of the placements agrees with every
-/// merged map (four_robots 3, whose match with map 0 is wrong, goes where map 2 puts it); a
-/// map must agree with every merged map it overlaps, not only the one that placed it, with
-/// ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
+/// merged map; a map must agree with every merged map it overlaps, not only the one that
+/// placed it, with ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
 ///
-/// | placed map against another merged map | ω | overlap (cells) |
+/// | placed map against another merged map (scenario library) | ω | overlap (cells) |
 /// | --- | --- | --- |
 /// | right (three_robots 1 against 0, four_robots 1 against 0) | 0.908–0.926 | 1930–7285 |
 /// | wrong (four_robots 1 when it mapped one room, placed by map 3, against 0) | 0.885 | 863 |
+///
 /// `tests/scenario_library.rs` asserts that no wrong pose is accepted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AcceptanceOptions {
-    /// Smallest ω (agreement over the cells known in both maps) accepted; default 0.94.
-    pub min_omega: f64,
+    /// Smallest confidence accepted, in [0, 1]; default [`DEFAULT_MIN_CONFIDENCE`].
+    pub min_confidence: f64,
     /// Smallest overlap, as a fraction of the smaller map's known cells; default 0.1.
     pub min_overlap: f64,
     /// Smallest overlap in cells (tiny overlaps agree by chance); default 200.
     pub min_overlap_cells: usize,
-    /// Smallest runner-up margin (ψ of the best pose far from the winner minus the
-    /// winner's, in cells) when the strategy reports one; default 0.2. A small margin means
-    /// another, distant placement fits almost as well: an ambiguous match.
-    pub min_margin: f64,
     /// N maps: when two merged maps both accept a map, the placements they imply must agree
     /// within this distance (metres, where the map's centre lands; default 0.5) …
     pub max_disagreement_m: f64,
     /// … and this rotation (degrees; default 5), else the map is declined as ambiguous.
     pub max_disagreement_deg: f64,
     /// N maps: a placed map must also agree with every other merged map it overlaps (by at
-    /// least the minimum overlap) with at least this ω (default 0.9, below `min_omega`: maps
-    /// of different robots agree less than a match's optimum, see the table above).
+    /// least the minimum overlap) with at least this ω (default 0.9, see the table above).
     pub min_consistency_omega: f64,
 }
+
+/// The default [`AcceptanceOptions::min_confidence`]: above the confidence of every wrong
+/// match of the calibration set (`docs/acceptance.md`).
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.5;
 
 impl Default for AcceptanceOptions {
     fn default() -> Self {
         AcceptanceOptions {
-            min_omega: 0.94,
+            min_confidence: DEFAULT_MIN_CONFIDENCE,
             min_overlap: 0.1,
             min_overlap_cells: 200,
-            min_margin: 0.2,
             max_disagreement_m: 0.5,
             max_disagreement_deg: 5.0,
             min_consistency_omega: 0.9,
@@ -106,48 +100,53 @@ impl Default for AcceptanceOptions {
 }
 
 impl AcceptanceOptions {
-    /// Whether a match with these numbers is accepted, and why (or why not).
-    pub fn judge(
-        &self,
-        omega: f64,
-        overlap_fraction: f64,
-        overlap_cells: usize,
-        margin: Option<f64>,
-    ) -> (bool, String) {
+    /// Whether a match with this evidence is accepted, its confidence, and why (or why not):
+    /// the reason names the evidence that decided.
+    pub fn judge(&self, evidence: &Evidence) -> (bool, f64, String) {
+        let confidence = evidence.confidence();
+        let (omega, cells, fraction) = (
+            evidence.omega,
+            evidence.overlap_cells,
+            evidence.overlap_fraction,
+        );
         let mut why_not = Vec::new();
-        if omega < self.min_omega {
+        if fraction < self.min_overlap || cells < self.min_overlap_cells {
             why_not.push(format!(
-                "ω {omega:.3} < {:.3}: the maps disagree where they overlap",
-                self.min_omega
-            ));
-        }
-        if overlap_fraction < self.min_overlap || overlap_cells < self.min_overlap_cells {
-            why_not.push(format!(
-                "overlap {overlap_cells} cells ({:.1} % of the smaller map) is below {} cells / {:.1} %",
-                100.0 * overlap_fraction,
+                "overlap {cells} cells ({:.1} % of the smaller map) is below {} cells / {:.1} %",
+                100.0 * fraction,
                 self.min_overlap_cells,
                 100.0 * self.min_overlap
             ));
         }
-        if let Some(m) = margin
-            && m < self.min_margin
-        {
+        if evidence.walls.walls == 0 {
+            why_not.push("no walls land on the other map: nothing to judge the pose by".into());
+        }
+        if confidence < self.min_confidence {
+            let (name, value) = evidence.weakest();
             why_not.push(format!(
-                "runner-up margin {m:.3} < {:.3}: a distant placement fits almost as well",
-                self.min_margin
+                "confidence {confidence:.2} < {:.2}, weakest evidence: {name} {value:.3}",
+                self.min_confidence
             ));
         }
-        let margin_text = margin.map_or(String::new(), |m| format!(", margin {m:.3}"));
         if why_not.is_empty() {
+            let x = evidence.features();
             (
                 true,
+                confidence,
                 format!(
-                    "accepted: ω {omega:.3}, overlap {overlap_cells} cells ({:.1} %){margin_text}",
-                    100.0 * overlap_fraction
+                    "accepted: confidence {confidence:.2} (ω {omega:.3}, ω gap {:.3}, wall κ gap {:.3}, worst tile ω {:.3}), overlap {cells} cells ({:.1} %)",
+                    x[1],
+                    x[2],
+                    x[3],
+                    100.0 * fraction
                 ),
             )
         } else {
-            (false, format!("declined: {}", why_not.join("; ")))
+            (
+                false,
+                confidence,
+                format!("declined: {}", why_not.join("; ")),
+            )
         }
     }
 }
@@ -262,6 +261,10 @@ pub struct PairMatch {
     pub overlap_fraction: f64,
     /// The runner-up margin, when the strategy reports one.
     pub runner_up_margin: Option<f64>,
+    /// The evidence the acceptance judged.
+    pub evidence: Evidence,
+    /// The acceptance's confidence that the match is right, in [0, 1].
+    pub confidence: f64,
     /// Whether the acceptance thresholds hold.
     pub accepted: bool,
     /// Why it was accepted or declined.
@@ -271,8 +274,8 @@ pub struct PairMatch {
 }
 
 impl PairMatch {
-    /// How confident the match is: the number of agreeing cells, ω · overlap.
-    pub fn confidence(&self) -> f64 {
+    /// How many cells agree: ω · overlap (the N-map merge adds the map with the most first).
+    pub fn agreeing_cells(&self) -> f64 {
         self.evaluation.omega * self.evaluation.overlap as f64
     }
 }
@@ -296,6 +299,8 @@ pub struct MapOutcome {
     pub matched_to: Option<usize>,
     /// The runner-up margin of that match, when known.
     pub runner_up_margin: Option<f64>,
+    /// The acceptance's confidence that the match is right, in [0, 1] (1 for map 0).
+    pub confidence: f64,
     /// Why it was accepted or declined.
     pub reason: String,
 }
@@ -400,6 +405,9 @@ fn pair_agreement(
     Some((e.omega, e.overlap as f64 / smaller as f64, e.overlap))
 }
 
+/// The alternative modes of a search that the acceptance polishes and compares.
+const MAX_RIVALS: usize = 3;
+
 /// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
 /// passed `check_maps` (equal resolutions, something known).
 pub fn match_pair(
@@ -423,7 +431,37 @@ pub fn match_pair(
     };
     let result = search(options.algorithm, &problem, &request, observer);
     let mut evaluations = result.evaluations;
-    let (mut pose, mut evaluation) = (result.best.pose, result.best.evaluation);
+    // The search's winner and its distinct alternative modes, each with its wall agreement;
+    // the mode whose walls agree best is the match (see the module docs), the best of the
+    // others its rival. Modes are compared as the search left them: polishing only one would
+    // favour it.
+    let view = WallView::new(&m1, &m2);
+    let mut modes: Vec<Rival> = std::iter::once(&result.best)
+        .chain(result.alternatives.iter().take(MAX_RIVALS))
+        .map(|s| Rival::at(s, &view))
+        .collect();
+    let chosen = evidence::chosen_mode(&modes);
+    let searched = modes.remove(chosen);
+    let rival = modes
+        .iter()
+        .copied()
+        .max_by(|a, b| a.walls.kappa().total_cmp(&b.walls.kappa()));
+    let margin = if chosen == 0 {
+        result.runner_up_margin
+    } else {
+        modes
+            .iter()
+            .map(|m| m.psi - searched.psi)
+            .min_by(f64::total_cmp)
+    };
+    let (mut pose, mut evaluation) = (
+        searched.pose,
+        Evaluation {
+            psi: searched.psi,
+            omega: searched.omega,
+            overlap: searched.overlap_cells,
+        },
+    );
     if options.polish {
         let (p, e, n) = polish(&fast, &space, &pose, &evaluation, options);
         pose = p;
@@ -432,19 +470,26 @@ pub fn match_pair(
     }
     let smaller = m1.counts().known().min(m2.counts().known()).max(1);
     let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
-    let (accepted, reason) = options.acceptance.judge(
-        evaluation.omega,
+    let evidence = Evidence {
+        omega: evaluation.omega,
+        overlap_cells: evaluation.overlap,
         overlap_fraction,
-        evaluation.overlap,
-        result.runner_up_margin,
-    );
+        margin,
+        walls: view.at(&pose),
+        tiles: view.tiles(&pose, evaluation.overlap),
+        searched,
+        rival,
+    };
+    let (accepted, confidence, reason) = options.acceptance.judge(&evidence);
     Ok(PairMatch {
         i,
         j,
         pose,
         evaluation,
         overlap_fraction,
-        runner_up_margin: result.runner_up_margin,
+        runner_up_margin: margin,
+        confidence,
+        evidence,
         accepted,
         reason,
         evaluations,
@@ -511,6 +556,7 @@ fn declined(p: &PairMatch, transform: Pose2, reason: String) -> MapOutcome {
         overlap: p.overlap_fraction,
         matched_to: None,
         runner_up_margin: p.runner_up_margin,
+        confidence: p.confidence,
         reason,
     }
 }
@@ -597,7 +643,11 @@ fn place(
             .iter()
             .enumerate()
             .filter(|(_, p)| open(p))
-            .max_by(|(ka, a), (kb, b)| a.confidence().total_cmp(&b.confidence()).then(kb.cmp(ka)));
+            .max_by(|(ka, a), (kb, b)| {
+                a.agreeing_cells()
+                    .total_cmp(&b.agreeing_cells())
+                    .then(kb.cmp(ka))
+            });
         let Some((k, p)) = next else { break };
         let (new, t) = placement(p, &transforms).expect("filtered above");
         // Every other merged map that accepts it must put it in the same place.
@@ -720,6 +770,7 @@ pub fn merge_maps(
                 overlap: 1.0,
                 matched_to: None,
                 runner_up_margin: None,
+                confidence: 1.0,
                 reason: "the reference map".to_string(),
             });
             continue;
@@ -734,6 +785,7 @@ pub fn merge_maps(
                 overlap: p.overlap_fraction,
                 matched_to: Some(if p.i == k { p.j } else { p.i }),
                 runner_up_margin: p.runner_up_margin,
+                confidence: p.confidence,
                 reason: p.reason.clone(),
             });
             continue;
@@ -746,7 +798,7 @@ pub fn merge_maps(
         let best = pairs
             .iter()
             .filter(|p| p.i == k || p.j == k)
-            .max_by(|a, b| a.confidence().total_cmp(&b.confidence()));
+            .max_by(|a, b| a.agreeing_cells().total_cmp(&b.agreeing_cells()));
         let outcome = match best {
             Some(p) => {
                 let other = if p.i == k { p.j } else { p.i };
@@ -777,6 +829,7 @@ pub fn merge_maps(
                 overlap: 0.0,
                 matched_to: None,
                 runner_up_margin: None,
+                confidence: 0.0,
                 reason: "no match was searched".to_string(),
             },
         };
@@ -895,6 +948,8 @@ mod tests {
             },
             overlap_fraction: 0.5,
             runner_up_margin: None,
+            evidence: Evidence::default(),
+            confidence: 1.0,
             accepted: true,
             reason: "accepted".into(),
             evaluations: 1,
