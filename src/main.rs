@@ -6,7 +6,7 @@ use mapmerge::geometry::Pose2;
 use mapmerge::grid::png::{PALETTE, overlay_image, save_overlay_png, save_png};
 use mapmerge::grid::{BeliefGrid, ros};
 use mapmerge::io::ensure_not_input;
-use mapmerge::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
+use mapmerge::merge::{AcceptanceOptions, MergeError, MergeOptions, MergeOutcome, merge_maps};
 use mapmerge::metric::{self, DistanceKind};
 use mapmerge::record::{RecordError, Recorder};
 use mapmerge::search::Algorithm;
@@ -44,6 +44,28 @@ enum Command {
     /// Turn real maps into benchmark cases: each run against a moved copy of itself and of the
     /// other runs, the move being the truth (one directory per case, read by `bench`).
     Cases(CasesArgs),
+    /// Evaluate the merge on cases with a known answer (folders holding a truth.json): per
+    /// case the pose, its error, the decision, the confidence and the time; per family the
+    /// confusion table of right and wrong matches against accepted and declined.
+    Eval(EvalArgs),
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// Case folders (each holding a truth.json, see `mapmerge::eval`), or folders with such
+    /// folders anywhere below them (e.g. the output of `mapmerge devset`).
+    #[arg(required = true, value_name = "CASES")]
+    cases: Vec<PathBuf>,
+    /// Search strategy.
+    #[arg(long, value_enum, default_value_t = mapmerge::merge::DEFAULT_ALGORITHM)]
+    algo: Algorithm,
+    /// Print one JSON object (every map's result and the per-family tables) instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Accept a match only with at least this confidence (0–1).
+    #[arg(long, default_value_t = mapmerge::merge::DEFAULT_MIN_CONFIDENCE,
+          value_parser = parse_probability)]
+    min_confidence: f64,
 }
 
 #[derive(Args)]
@@ -77,6 +99,11 @@ struct MergeArgs {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Accept a match only with at least this confidence (0–1; the same meaning for every
+    /// sensor: see docs/acceptance.md). Higher is stricter.
+    #[arg(long, default_value_t = mapmerge::merge::DEFAULT_MIN_CONFIDENCE,
+          value_parser = parse_probability)]
+    min_confidence: f64,
 }
 
 #[derive(Args)]
@@ -230,6 +257,7 @@ fn main() -> ExitCode {
         Command::Run(a) => return run(a),
         Command::Bench(a) => bench(a),
         Command::Cases(a) => cases(a),
+        Command::Eval(a) => eval(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -238,6 +266,54 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn eval(args: EvalArgs) -> CliResult {
+    use mapmerge::eval;
+    let mut found = Vec::new();
+    for path in &args.cases {
+        found.extend(eval::find_cases(path)?);
+    }
+    let options = MergeOptions {
+        algorithm: args.algo,
+        acceptance: AcceptanceOptions {
+            min_confidence: args.min_confidence,
+            ..AcceptanceOptions::default()
+        },
+        ..MergeOptions::default()
+    };
+    let mut results = Vec::new();
+    for (dir, name) in &found {
+        let case = eval::load_case(dir, name)?;
+        let rows = eval::evaluate(&case, &options)?;
+        if !args.json {
+            for r in &rows {
+                let error = match (r.error_m, r.error_deg) {
+                    (Some(d), Some(a)) => format!("{d:.2} m {a:.1}°"),
+                    _ => "no truth".to_string(),
+                };
+                println!(
+                    "{}#{} {} {} ({error}) confidence {:.2}, {:.2} s: {}",
+                    r.case,
+                    r.map,
+                    if r.right { "right" } else { "wrong" },
+                    if r.accepted { "accepted" } else { "declined" },
+                    r.confidence,
+                    r.seconds,
+                    r.reason
+                );
+            }
+        }
+        results.extend(rows);
+    }
+    let summary = eval::summarise(&results);
+    if args.json {
+        let v = serde_json::json!({"results": results, "families": summary});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", eval::markdown(&summary));
+    }
+    Ok(())
 }
 
 fn info(args: InfoArgs) -> CliResult {
@@ -319,6 +395,17 @@ fn simulate(args: SimulateArgs) -> CliResult {
 }
 
 /// `--free-weight`: a finite number ≥ 0.
+fn parse_probability(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|e| format!("{s:?} is not a number: {e}"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not in [0, 1]"))
+    }
+}
+
 fn parse_weight(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
@@ -561,17 +648,6 @@ fn merge(args: MergeArgs) -> CliResult {
         inputs.push(ros::read_map_yaml(path)?.image);
     }
     for (path, m) in args.maps.iter().zip(&maps) {
-        let (r0, r) = (maps[0].resolution(), m.resolution());
-        if ((r - r0) / r0).abs() > 1e-9 {
-            return Err(format!(
-                "{}: resolution {r} m/cell differs from {} m/cell of the first map {}; \
-                 resample one first",
-                path.display(),
-                r0,
-                args.maps[0].display()
-            )
-            .into());
-        }
         if m.counts().known() == 0 {
             return Err(format!(
                 "{}: the map has no free and no occupied cell, nothing to match",
@@ -611,6 +687,10 @@ fn merge(args: MergeArgs) -> CliResult {
         algorithm: args.algo,
         budget: args.budget as usize,
         seed: args.seed,
+        acceptance: AcceptanceOptions {
+            min_confidence: args.min_confidence,
+            ..AcceptanceOptions::default()
+        },
         ..MergeOptions::default()
     };
     let recorder = args.rrd.as_deref().map(Recorder::create).transpose()?;
@@ -736,6 +816,7 @@ fn merge_json(args: &MergeArgs, outcome: &MergeOutcome, written: &[PathBuf]) -> 
         "transforms": m.iter().map(|o| pose(&o.transform)).collect::<Vec<_>>(),
         "accepted": m.iter().map(|o| o.accepted).collect::<Vec<_>>(),
         "acceptance": m.iter().map(|o| o.omega).collect::<Vec<_>>(),
+        "confidence": m.iter().map(|o| o.confidence).collect::<Vec<_>>(),
         "psi": m.iter().map(|o| o.psi).collect::<Vec<_>>(),
         "evaluations": outcome.evaluations,
         "seconds": outcome.seconds,
