@@ -333,6 +333,69 @@ impl BeliefGrid {
         out
     }
 
+    /// The grid at another cell size `resolution` (metres), in the same frame: same origin,
+    /// about the same extent (the last column and row are partial when the sizes do not
+    /// divide). For a coarser target a new cell takes every old cell whose centre falls in it
+    /// and is occupied (-255) if any of them is, else free (255) if any is, else unknown (0):
+    /// walls survive downsampling. For a finer target a new cell takes the class value of the
+    /// old cell under its centre (nearest cell). At the same resolution the grid is returned
+    /// unchanged. Panics unless `resolution` is positive and finite.
+    pub fn resampled(&self, resolution: f64) -> BeliefGrid {
+        assert!(
+            resolution.is_finite() && resolution > 0.0,
+            "resampling needs a positive finite resolution, got {resolution}"
+        );
+        if resolution == self.resolution {
+            return self.clone();
+        }
+        let ratio = self.resolution / resolution;
+        // Cells of the new size covering the old extent; a ratio that is an integer up to
+        // rounding gives no partial cell.
+        let cover = |n: usize| {
+            let c = n as f64 * ratio;
+            (if (c - c.round()).abs() < 1e-9 {
+                c.round()
+            } else {
+                c.ceil()
+            } as usize)
+                .max(1)
+        };
+        let (w, h) = (cover(self.width), cover(self.height));
+        let mut cells = vec![0i16; w * h];
+        if ratio < 1.0 {
+            let to_new = |k: usize, n: usize| (((k as f64 + 0.5) * ratio) as usize).min(n - 1);
+            let cols: Vec<usize> = (0..self.width).map(|i| to_new(i, w)).collect();
+            for j in 0..self.height {
+                let row = to_new(j, h) * w;
+                for (i, &c) in cols.iter().enumerate() {
+                    let v = self.cells[j * self.width + i];
+                    let cell = &mut cells[row + c];
+                    if v < 0 {
+                        *cell = -MAX_BELIEF;
+                    } else if v > 0 && *cell == 0 {
+                        *cell = MAX_BELIEF;
+                    }
+                }
+            }
+        } else {
+            let to_old = |k: usize, n: usize| (((k as f64 + 0.5) / ratio) as usize).min(n - 1);
+            let cols: Vec<usize> = (0..w).map(|i| to_old(i, self.width)).collect();
+            for j in 0..h {
+                let row = to_old(j, self.height) * self.width;
+                for (i, &c) in cols.iter().enumerate() {
+                    cells[j * w + i] = CellClass::of(self.cells[row + c]).value();
+                }
+            }
+        }
+        BeliefGrid {
+            width: w,
+            height: h,
+            resolution,
+            origin: self.origin,
+            cells,
+        }
+    }
+
     /// The paper's preprocessing (section 3): every positive belief set to 255 and every
     /// negative one to -255.
     pub fn classified(&self) -> BeliefGrid {
@@ -457,5 +520,60 @@ mod tests {
     fn classified_is_plus_minus_255() {
         let g = BeliefGrid::from_cells(3, 1, 1.0, [0.0, 0.0], vec![3, 0, -7]).unwrap();
         assert_eq!(g.classified().cells(), &[255, 0, -255]);
+    }
+
+    #[test]
+    fn resampled_coarser_keeps_walls_frame_and_counts() {
+        let g = crate::synthetic::rooms(40, 30, 0.05, 7);
+        let c = g.resampled(0.1);
+        assert_eq!((c.width(), c.height(), c.resolution()), (20, 15, 0.1));
+        assert_eq!(c.origin(), g.origin());
+        assert!((0..2).all(|k| (c.extent()[k] - g.extent()[k]).abs() < 1e-9));
+        // Every occupied fine cell lies in an occupied coarse cell, and the coarse cells
+        // are exactly the classes of their four fine cells (occupied wins, then free).
+        for j in 0..g.height() {
+            for i in 0..g.width() {
+                if g.get(i, j) < 0 {
+                    assert_eq!(c.get(i / 2, j / 2), -MAX_BELIEF);
+                }
+            }
+        }
+        let occupied_blocks = (0..15)
+            .flat_map(|j| (0..20).map(move |i| (i, j)))
+            .filter(|&(i, j)| (0..4).any(|k| g.get(2 * i + k % 2, 2 * j + k / 2) < 0))
+            .count();
+        let counts = c.counts();
+        assert_eq!(counts.occupied, occupied_blocks);
+        assert_eq!(counts.known() + counts.unknown, 300);
+        assert_eq!(counts.unknown, 0, "rooms is fully known");
+        // The pyramid's halving is this resampling.
+        assert_eq!(crate::search::branch_and_bound::halved(&g), c);
+        // A size that does not divide: the last column and row are partial.
+        let odd = g.window(0, 0, 39, 29).unwrap().resampled(0.1);
+        assert_eq!((odd.width(), odd.height()), (20, 15));
+        // Unknown stays unknown.
+        let blank = BeliefGrid::new(8, 8, 0.05, [1.0, -2.0])
+            .unwrap()
+            .resampled(0.2);
+        assert_eq!(blank.counts().unknown, 4);
+        assert_eq!(blank.origin(), [1.0, -2.0]);
+    }
+
+    #[test]
+    fn resampled_identity_and_finer() {
+        let g = crate::synthetic::rooms(20, 16, 0.1, 3);
+        assert_eq!(g.resampled(0.1), g);
+        let f = g.resampled(0.05);
+        assert_eq!((f.width(), f.height(), f.resolution()), (40, 32, 0.05));
+        assert_eq!(f.origin(), g.origin());
+        assert!((0..2).all(|k| (f.extent()[k] - g.extent()[k]).abs() < 1e-9));
+        for j in 0..f.height() {
+            for i in 0..f.width() {
+                assert_eq!(f.get(i, j), g.get(i / 2, j / 2));
+            }
+        }
+        assert_eq!(f.counts().occupied, 4 * g.counts().occupied);
+        // Back down gives the original (classes only).
+        assert_eq!(f.resampled(0.1), g.classified());
     }
 }

@@ -429,21 +429,7 @@ pub const COARSE_WINDOW_STEPS: f64 = 2.0;
 /// and is occupied if any of them is, else free if any is, else unknown (walls survive);
 /// same origin, so the metric frame is unchanged.
 pub fn halved(grid: &BeliefGrid) -> BeliefGrid {
-    let (w, h) = (grid.width().div_ceil(2), grid.height().div_ceil(2));
-    let mut cells = vec![0i16; w * h];
-    for j in 0..grid.height() {
-        for i in 0..grid.width() {
-            let v = grid.get(i, j);
-            let c = &mut cells[(j / 2) * w + i / 2];
-            if v < 0 {
-                *c = -crate::grid::MAX_BELIEF;
-            } else if v > 0 && *c == 0 {
-                *c = crate::grid::MAX_BELIEF;
-            }
-        }
-    }
-    BeliefGrid::from_cells(w, h, grid.resolution() * 2.0, grid.origin(), cells)
-        .expect("halving a valid grid gives a valid grid")
+    grid.resampled(grid.resolution() * 2.0)
 }
 
 /// How many halvings bring both maps to at most `max_known` known cells each.
