@@ -232,6 +232,25 @@ impl MergeOptions {
         }
     }
 
+    /// Two maps as a pairwise search sees them — each cropped to its known cells and
+    /// [`MergeOptions::prepared`] — with the [`MergeOptions::objective`] of the pair. The crops
+    /// keep the maps' metric frames, so a pose of map 2 in map 1 means the same before and
+    /// after. Fails when a map knows nothing (`which` = 1 or 2) or the resolutions differ.
+    pub fn prepared_pair(
+        &self,
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+    ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MetricError> {
+        let crop = |m: &BeliefGrid, which: u8| {
+            m.crop_to_known(0)
+                .map(|c| self.prepared(&c))
+                .ok_or(MetricError::NoKnownCells { which })
+        };
+        let (a, b) = (crop(m1, 1)?, crop(m2, 2)?);
+        let fast = self.objective(&a, &b)?;
+        Ok((a, b, fast))
+    }
+
     /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps
     /// as they are (a merge first prepares them: [`MergeOptions::prepared`]).
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
@@ -371,17 +390,15 @@ fn prepared_pair(
     j: usize,
     options: &MergeOptions,
 ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MergeError> {
-    let crop = |k: usize| {
-        maps[k].crop_to_known(0).ok_or(MergeError::Map {
-            index: k,
-            source: MetricError::NoKnownCells { which: 2 },
+    options
+        .prepared_pair(&maps[i], &maps[j])
+        .map_err(|source| MergeError::Map {
+            index: match source {
+                MetricError::NoKnownCells { which: 1 } => i,
+                _ => j,
+            },
+            source,
         })
-    };
-    let (m1, m2) = (options.prepared(&crop(i)?), options.prepared(&crop(j)?));
-    let fast = options
-        .objective(&m1, &m2)
-        .map_err(|source| MergeError::Map { index: j, source })?;
-    Ok((m1, m2, fast))
 }
 
 /// ω, overlap fraction (of the smaller map) and overlap cells of maps `i` and `j` with `j`
