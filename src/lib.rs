@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod devset;
 pub mod geometry;
 pub mod grid;
 pub mod io;

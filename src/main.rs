@@ -44,6 +44,26 @@ enum Command {
     /// Turn real maps into benchmark cases: each run against a moved copy of itself and of the
     /// other runs, the move being the truth (one directory per case, read by `bench`).
     Cases(CasesArgs),
+    /// Build the development set of real map pairs with truth (carpin runs and Halmstad E5
+    /// maps; see `mapmerge::devset`): one directory per case, index.json, e5-pairs.json/.md.
+    Devset(DevsetArgs),
+}
+
+#[derive(Args)]
+struct DevsetArgs {
+    /// The real data: a directory holding `carpin/` and `halmstad-e5/`
+    /// (e.g. ../shared/data/real).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the set (outside any repository: the maps must not be committed).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the random moves.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Families to build, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    families: Vec<String>,
 }
 
 #[derive(Args)]
@@ -230,6 +250,7 @@ fn main() -> ExitCode {
         Command::Run(a) => return run(a),
         Command::Bench(a) => bench(a),
         Command::Cases(a) => cases(a),
+        Command::Devset(a) => devset(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -386,6 +407,18 @@ fn bench(args: BenchArgs) -> CliResult {
         for f in result.write(dir)? {
             eprintln!("wrote {}", f.display());
         }
+    }
+    Ok(())
+}
+
+fn devset(args: DevsetArgs) -> CliResult {
+    let options = mapmerge::devset::DevsetOptions {
+        seed: args.seed,
+        families: args.families,
+    };
+    let summary = mapmerge::devset::build(&args.data, &args.out, &options)?;
+    for (family, n) in &summary.families {
+        println!("{family}: {n} cases");
     }
     Ok(())
 }
