@@ -879,11 +879,11 @@ fn refine_offset(coarse: &Score, fine: &Score, pose: &dyn Fn(&Offset) -> Pose2) 
     let limits = [REFINE_M, REFINE_M, REFINE_DEGREES.to_radians()];
     while step_m >= 0.0125 - 1e-9 {
         let mut improved = false;
-        for k in 0..3 {
+        for (k, limit) in limits.iter().enumerate() {
             for sign in [-1.0, 1.0] {
                 let mut o = at;
                 o.0[k] += sign * if k == 2 { step_t } else { step_m };
-                if o.0[k].abs() > limits[k] + 1e-9 {
+                if o.0[k].abs() > limit + 1e-9 {
                     continue;
                 }
                 let s = fine(&pose(&o));
