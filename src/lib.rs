@@ -2,6 +2,7 @@
 #![warn(missing_docs)]
 
 pub mod bench;
+pub mod devset;
 pub mod eval;
 pub mod geometry;
 pub mod grid;

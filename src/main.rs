@@ -48,6 +48,9 @@ enum Command {
     /// case the pose, its error, the decision, the confidence and the time; per family the
     /// confusion table of right and wrong matches against accepted and declined.
     Eval(EvalArgs),
+    /// Build the development set of real map pairs with truth (carpin runs and Halmstad E5
+    /// maps; see `mapmerge::devset`): one directory per case, index.json, e5-pairs.json/.md.
+    Devset(DevsetArgs),
 }
 
 #[derive(Args)]
@@ -66,6 +69,23 @@ struct EvalArgs {
     #[arg(long, default_value_t = mapmerge::merge::DEFAULT_MIN_CONFIDENCE,
           value_parser = parse_probability)]
     min_confidence: f64,
+}
+
+#[derive(Args)]
+struct DevsetArgs {
+    /// The real data: a directory holding `carpin/` and `halmstad-e5/`
+    /// (e.g. ../shared/data/real).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the set (outside any repository: the maps must not be committed).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the random moves.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Families to build, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    families: Vec<String>,
 }
 
 #[derive(Args)]
@@ -258,6 +278,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench(a),
         Command::Cases(a) => cases(a),
         Command::Eval(a) => eval(a),
+        Command::Devset(a) => devset(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -473,6 +494,18 @@ fn bench(args: BenchArgs) -> CliResult {
         for f in result.write(dir)? {
             eprintln!("wrote {}", f.display());
         }
+    }
+    Ok(())
+}
+
+fn devset(args: DevsetArgs) -> CliResult {
+    let options = mapmerge::devset::DevsetOptions {
+        seed: args.seed,
+        families: args.families,
+    };
+    let summary = mapmerge::devset::build(&args.data, &args.out, &options)?;
+    for (family, n) in &summary.families {
+        println!("{family}: {n} cases");
     }
     Ok(())
 }

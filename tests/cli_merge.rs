@@ -339,7 +339,7 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
     let o = mapmerge().arg("merge").output().unwrap();
     assert_eq!(o.status.code(), Some(2));
 
-    // A missing file, a malformed YAML, another resolution: named.
+    // A missing file, a malformed YAML: named.
     let missing = d.join("nope.yaml");
     let o = run(&[a.as_os_str(), missing.as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
@@ -349,20 +349,23 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
     let o = run(&[a.as_os_str(), bad.as_os_str()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("bad.yaml"), "{}", stderr(&o));
+    // A map of another resolution is resampled to the first map's, not refused: a's own
+    // map at twice the cell size merges at the identity.
     let coarse = d.join("coarse.yaml");
-    std::fs::write(
-        &coarse,
-        "image: a.pgm\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
-    )
-    .unwrap();
-    let o = run(&[a.as_os_str(), coarse.as_os_str()]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = stderr(&o);
+    let a_map = mapmerge::grid::ros::load_map(&a).unwrap();
+    mapmerge::grid::ros::save_map(&a_map.resampled(2.0 * a_map.resolution()), &coarse).unwrap();
+    let o = run(&[a.as_os_str(), coarse.as_os_str(), "--json".as_ref()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["accepted"][1], true, "{}", v["reasons"][1]);
+    let t = &v["transforms"][1];
+    let res = a_map.resolution();
     assert!(
-        err.contains("coarse.yaml") && err.contains("resolution"),
-        "{err}"
+        t["x"].as_f64().unwrap().abs() < 2.0 * res && t["y"].as_f64().unwrap().abs() < 2.0 * res,
+        "{t}"
     );
-    std::fs::remove_file(&bad).unwrap();
+    assert!(t["theta"].as_f64().unwrap().abs() < 0.02, "{t}");
+    assert!(v["confidence"][1].as_f64().unwrap() > 0.5, "{}", v["confidence"][1]);
     std::fs::remove_file(&coarse).unwrap();
 
     // An output that is an input (the YAML, or the image an --out would write) is refused.

@@ -231,6 +231,25 @@ impl MergeOptions {
         }
     }
 
+    /// Two maps as a pairwise search sees them — each cropped to its known cells and
+    /// [`MergeOptions::prepared`] — with the [`MergeOptions::objective`] of the pair. The crops
+    /// keep the maps' metric frames, so a pose of map 2 in map 1 means the same before and
+    /// after. Fails when a map knows nothing (`which` = 1 or 2) or the resolutions differ.
+    pub fn prepared_pair(
+        &self,
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+    ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MetricError> {
+        let crop = |m: &BeliefGrid, which: u8| {
+            m.crop_to_known(0)
+                .map(|c| self.prepared(&c))
+                .ok_or(MetricError::NoKnownCells { which })
+        };
+        let (a, b) = (crop(m1, 1)?, crop(m2, 2)?);
+        let fast = self.objective(&a, &b)?;
+        Ok((a, b, fast))
+    }
+
     /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps
     /// as they are (a merge first prepares them: [`MergeOptions::prepared`]).
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
@@ -376,17 +395,15 @@ fn prepared_pair(
     j: usize,
     options: &MergeOptions,
 ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MergeError> {
-    let crop = |k: usize| {
-        maps[k].crop_to_known(0).ok_or(MergeError::Map {
-            index: k,
-            source: MetricError::NoKnownCells { which: 2 },
+    options
+        .prepared_pair(&maps[i], &maps[j])
+        .map_err(|source| MergeError::Map {
+            index: match source {
+                MetricError::NoKnownCells { which: 1 } => i,
+                _ => j,
+            },
+            source,
         })
-    };
-    let (m1, m2) = (options.prepared(&crop(i)?), options.prepared(&crop(j)?));
-    let fast = options
-        .objective(&m1, &m2)
-        .map_err(|source| MergeError::Map { index: j, source })?;
-    Ok((m1, m2, fast))
 }
 
 /// ω, overlap fraction (of the smaller map) and overlap cells of maps `i` and `j` with `j`
@@ -720,7 +737,21 @@ fn place(
     (transforms, placed_by, order, refused)
 }
 
-/// Merges `maps` into the frame of the first: every pair searched, maps added in the order
+/// The maps at the first map's cell size, when any has another (each such map resampled with
+/// [`BeliefGrid::resampled`], in its own frame: poses in metres mean the same); `None` when
+/// all share it.
+fn at_first_resolution(maps: &[BeliefGrid]) -> Option<Vec<BeliefGrid>> {
+    let r0 = maps.first()?.resolution();
+    let differs = |m: &BeliefGrid| ((m.resolution() - r0) / r0).abs() > 1e-9;
+    maps.iter().any(differs).then(|| {
+        maps.iter()
+            .map(|m| if differs(m) { m.resampled(r0) } else { m.clone() })
+            .collect()
+    })
+}
+
+/// Merges `maps` into the frame of the first (maps of another cell size resampled to the
+/// first's): every pair searched, maps added in the order
 /// of the most confident accepted match, the accepted ones fused (see the module docs).
 pub fn merge_maps(
     maps: &[BeliefGrid],
@@ -728,6 +759,14 @@ pub fn merge_maps(
     mut observer: Option<&mut dyn MergeObserver>,
 ) -> Result<MergeOutcome, MergeError> {
     let t0 = std::time::Instant::now();
+    let resampled;
+    let maps = match at_first_resolution(maps) {
+        Some(r) => {
+            resampled = r;
+            &resampled[..]
+        }
+        None => maps,
+    };
     check_maps(maps)?;
     let n = maps.len();
     let mut pairs = Vec::new();
