@@ -900,6 +900,51 @@ fn refine_offset(coarse: &Score, fine: &Score, pose: &dyn Fn(&Offset) -> Pose2) 
     (at, score)
 }
 
+/// `../shared/data/real` beside the crate (or `MAPMERGE_REAL_DATA`), for tests and benches;
+/// `None` with a message on stderr when it is absent, and a panic when it is absent while
+/// `CI` is set (CI has the data: its absence there is a failure, not a skip).
+pub fn real_data_dir() -> Option<PathBuf> {
+    let d = std::env::var_os("MAPMERGE_REAL_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real"))
+        });
+    if d.join("carpin/robot0.yaml").is_file() && d.join("halmstad-e5/E5_01.yaml").is_file() {
+        return Some(d);
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI is set but the real data {} is absent",
+        d.display()
+    );
+    eprintln!("skipping: the real data {} is absent", d.display());
+    None
+}
+
+/// The annotated pose `annotated` of `b` in `a` refined by both criteria (see the module
+/// docs), with the verdict: kept when they agree and the maps overlap enough.
+pub fn refine(a: &BeliefGrid, b: &BeliefGrid, annotated: Pose2) -> Result<E5Pair, MetricError> {
+    let mut pair = E5Pair {
+        a: String::new(),
+        b: String::new(),
+        associations: 0,
+        keypoint_rms_m: 0.0,
+        annotated,
+        psi_pose: None,
+        chamfer_pose: None,
+        disagreement_m: None,
+        disagreement_deg: None,
+        moved_m: None,
+        overlap: None,
+        omega: None,
+        chamfer: None,
+        kept: false,
+        reason: String::new(),
+    };
+    refine_pair(a, b, &mut pair)?;
+    Ok(pair)
+}
+
 /// Refines one candidate pair into `pair` (poses, agreement, overlap, verdict).
 fn refine_pair(a: &BeliefGrid, b: &BeliefGrid, pair: &mut E5Pair) -> Result<(), MetricError> {
     let opts = MergeOptions::default();
@@ -1279,29 +1324,9 @@ mod tests {
         assert!(matches!(e, DevsetError::UnknownFamily(_)));
     }
 
-    /// `../shared/data/real` beside the crate (or `MAPMERGE_REAL_DATA`); `None` with a message
-    /// when absent, a failure when absent under CI.
-    fn real_data() -> Option<PathBuf> {
-        let d = std::env::var_os("MAPMERGE_REAL_DATA")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real"))
-            });
-        if d.join("carpin/robot0.yaml").is_file() && d.join("halmstad-e5/E5_01.yaml").is_file() {
-            return Some(d);
-        }
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but the real data {} is absent",
-            d.display()
-        );
-        eprintln!("skipping: the real data {} is absent", d.display());
-        None
-    }
-
     #[test]
     fn devset_builds_from_real_data() {
-        let Some(data) = real_data() else { return };
+        let Some(data) = real_data_dir() else { return };
         let out = tempfile::tempdir().unwrap();
         let options = DevsetOptions {
             seed: 3,

@@ -148,3 +148,46 @@ fn min_confidence_makes_the_merge_stricter_or_looser() {
     assert!(d < 0.1 && deg < 0.5, "{d} m {deg}°");
     assert!(default.accepted, "{}", default.reason);
 }
+
+/// Real Tango maps of one office floor (Halmstad E5) at 0.2 m: pairs whose annotated pose the
+/// two criteria of `mapmerge::devset` agree on, b moved anywhere on the circle. The merge
+/// finds and accepts most and accepts no wrong pose. Skips without `../shared` (fails under CI).
+#[test]
+fn e5_floor_pairs_are_merged_and_no_wrong_pose_is_accepted() {
+    use mapmerge::devset::{real_data_dir, refine};
+    let Some(data) = real_data_dir() else { return };
+    let e5 = data.join("halmstad-e5");
+    let load = |name: &str| {
+        mapmerge::grid::ros::load_map(&e5.join(format!("{name}.yaml")))
+            .unwrap()
+            .resampled(0.2)
+    };
+    // (a, b, annotated pose of b in a from pairs_annotated.json, the move of b).
+    let pairs = [
+        ("E5_01", "E5_02", Pose2::new(4.1907, -3.4348, 0.0678), 2.4),
+        ("E5_06", "E5_10", Pose2::new(-6.1786, -3.5952, 0.0128), -1.9),
+        ("E5_02", "E5_14", Pose2::new(6.5881, 5.6479, -0.0367), 3.1),
+    ];
+    let mut accepted = 0;
+    for (na, nb, annotated, theta) in pairs {
+        let (a, b) = (load(na), load(nb));
+        let refined = refine(&a, &b, annotated).unwrap();
+        assert!(refined.kept, "{na}-{nb}: {}", refined.reason);
+        let truth_b = refined.psi_pose.unwrap();
+        let centre = mapmerge::search::cases::known_centre(&b);
+        let mv = mapmerge::search::cases::rotation_about(centre, theta, [1.0, -2.0]);
+        let moved = moved_view(&b, &mv);
+        let truth = truth_b.compose(&mv);
+        let out = merge_maps(&[a, moved.clone()], &MergeOptions::default(), None).unwrap();
+        let m = &out.maps[1];
+        let (d, deg) = error(&moved, &m.transform, &truth);
+        let right = d < 0.5 && deg < 2.0;
+        assert!(
+            right || !m.accepted,
+            "{na}-{nb}: accepted {d:.2} m / {deg:.1}° off: {}",
+            m.reason
+        );
+        accepted += usize::from(right && m.accepted);
+    }
+    assert!(accepted >= 2, "{accepted} of 3 accepted");
+}

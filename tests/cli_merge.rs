@@ -365,7 +365,11 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
         "{t}"
     );
     assert!(t["theta"].as_f64().unwrap().abs() < 0.02, "{t}");
-    assert!(v["confidence"][1].as_f64().unwrap() > 0.5, "{}", v["confidence"][1]);
+    assert!(
+        v["confidence"][1].as_f64().unwrap() > 0.5,
+        "{}",
+        v["confidence"][1]
+    );
     std::fs::remove_file(&coarse).unwrap();
 
     // An output that is an input (the YAML, or the image an --out would write) is refused.

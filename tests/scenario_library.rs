@@ -184,28 +184,34 @@ fn every_scenario_file_is_in_the_library() {
     assert_eq!(files, listed);
 }
 
-/// drift.toml lowers the acceptance threshold (its maps bend); with the merge's default
-/// acceptance its drifted map is declined: the tool notices maps that disagree.
+/// drift's maps bend (ω 0.930 at its best match, 0.896 at the truth): the default acceptance
+/// takes the match on the pair's own evidence, with no threshold lowered in the file, and a
+/// user who wants only near-certain matches declines it with `min_confidence`.
 #[test]
-fn drift_is_declined_with_the_default_acceptance() {
+fn drift_is_accepted_by_default_and_declined_when_stricter() {
     let options = run_options("drift.toml");
     let scenario = mapmerge::run::load_scenario(&options).expect("drift.toml loads");
-    let lowered = mapmerge::run::merge_options(&scenario, &options).expect("valid [merge]");
-    let defaults = mapmerge::merge::MergeOptions {
-        acceptance: mapmerge::merge::AcceptanceOptions::default(),
-        ..lowered
-    };
-    assert!(lowered.acceptance.min_omega < defaults.acceptance.min_omega);
+    let defaults = mapmerge::run::merge_options(&scenario, &options).expect("valid [merge]");
+    assert_eq!(
+        defaults.acceptance,
+        mapmerge::merge::AcceptanceOptions::default()
+    );
     let sim = mapmerge::sim::simulate(&scenario, &mut NoObserver).expect("simulates");
     let maps: Vec<_> = sim.robots.iter().map(|r| r.map.clone()).collect();
     let outcome = mapmerge::merge::merge_maps(&maps, &defaults, None).expect("merges");
+    let m = &outcome.maps[1];
+    assert!(m.accepted, "declined by default: {}", m.reason);
+    let strict = mapmerge::merge::MergeOptions {
+        acceptance: mapmerge::merge::AcceptanceOptions {
+            min_confidence: (m.confidence + 1.0) / 2.0,
+            ..defaults.acceptance
+        },
+        ..defaults
+    };
+    let outcome = mapmerge::merge::merge_maps(&maps, &strict, None).expect("merges");
+    assert!(!outcome.maps[1].accepted, "{}", outcome.maps[1].reason);
     assert!(
-        !outcome.maps[1].accepted,
-        "accepted with the default acceptance: {}",
-        outcome.maps[1].reason
-    );
-    assert!(
-        outcome.maps[1].reason.contains("ω"),
+        outcome.maps[1].reason.contains("confidence"),
         "{}",
         outcome.maps[1].reason
     );

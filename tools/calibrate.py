@@ -22,20 +22,32 @@ FEATURES = ["omega", "omega_gap", "kappa_gap", "worst_tile_omega", "discordant",
 SAFETY = 0.25
 
 
+# Statistics that were tried but are not features of the model, from the evidence.
+EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "confidence"]
+
+
+def kappa(w):
+    chance = w["near_walls"] / max(w["known"], 1)
+    agreement = w["agreeing"] / max(w["walls"], 1)
+    return (agreement - chance) / (1 - chance) if chance < 1 else 0.0
+
+
 def load(files):
     rows = []
     for f in files:
         for r in json.load(open(f))["results"]:
             if r.get("features") is None:
                 continue
-            rows.append((r["features"], 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
+            e = r["evidence"]
+            extras = [kappa(e["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"], r["confidence"]]
+            rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
     return rows
 
 
 def separation(rows):
     print("| statistic | source | right: lowest | wrong: highest | gap |")
     print("| --- | --- | --- | --- | --- |")
-    for k, name in enumerate(FEATURES):
+    for k, name in enumerate(FEATURES + EXTRAS):
         for src in sorted({r[2] for r in rows}) + ["all"]:
             sel = [r for r in rows if src == "all" or r[2] == src]
             right = [r[0][k] for r in sel if r[1]]

@@ -73,20 +73,36 @@ impl<'a> WallView<'a> {
             DistanceMap::of_grid(g, CellClass::Occupied, DistanceKind::Euclidean)
                 .truncated(WALL_TOLERANCE_CELLS + 1.0)
         };
+        let (to_walls1, to_walls2) = rayon::join(|| walls(m1), || walls(m2));
         WallView {
             m1,
             m2,
-            to_walls1: walls(m1),
-            to_walls2: walls(m2),
+            to_walls1,
+            to_walls2,
         }
     }
 
     /// Wall agreement with `m2` at `pose` in `m1`'s frame, both ways.
     pub fn at(&self, pose: &Pose2) -> WallAgreement {
-        let mut w = WallAgreement::default();
-        one_way(self.m2, self.m1, &self.to_walls1, pose, &mut w);
-        one_way(self.m1, self.m2, &self.to_walls2, &pose.inverse(), &mut w);
-        w
+        let (mut w, mut back) = (WallAgreement::default(), WallAgreement::default());
+        rayon::join(
+            || one_way(self.m2, self.m1, &self.to_walls1, pose, &mut w),
+            || {
+                one_way(
+                    self.m1,
+                    self.m2,
+                    &self.to_walls2,
+                    &pose.inverse(),
+                    &mut back,
+                )
+            },
+        );
+        WallAgreement {
+            walls: w.walls + back.walls,
+            agreeing: w.agreeing + back.agreeing,
+            known: w.known + back.known,
+            near_walls: w.near_walls + back.near_walls,
+        }
     }
 }
 
@@ -199,27 +215,30 @@ fn one_way(
     let (res, o) = (from.resolution(), from.origin());
     let (to_res, to_o) = (to.resolution(), to.origin());
     let (tw, th) = (to.width() as f64, to.height() as f64);
+    // Target cell coordinates (fractional) of `from`'s cell (i, j): u0 + i·du, v0 + i·dv.
+    let (du, dv) = (c * res / to_res, s * res / to_res);
+    let (width, cells, to_cells) = (from.width(), from.cells(), to.cells());
     for j in 0..from.height() {
         let y = o[1] + (j as f64 + 0.5) * res;
-        for i in 0..from.width() {
-            let v = from.get(i, j);
+        let x0 = o[0] + 0.5 * res;
+        let u0 = (c * x0 - s * y + pose.x - to_o[0]) / to_res;
+        let v0 = (s * x0 + c * y + pose.y - to_o[1]) / to_res;
+        for (i, &v) in cells[j * width..(j + 1) * width].iter().enumerate() {
             if v == 0 {
                 continue;
             }
-            let x = o[0] + (i as f64 + 0.5) * res;
-            let fi = ((c * x - s * y + pose.x - to_o[0]) / to_res).floor();
-            let fj = ((s * x + c * y + pose.y - to_o[1]) / to_res).floor();
+            let (fi, fj) = (u0 + i as f64 * du, v0 + i as f64 * dv);
             if !(fi >= 0.0 && fj >= 0.0 && fi < tw && fj < th) {
                 continue;
             }
             let (a, b) = (fi as usize, fj as usize);
-            if to.get(a, b) == 0 {
+            if to_cells[b * to.width() + a] == 0 {
                 continue;
             }
             let near = to_walls.get(a, b) <= WALL_TOLERANCE_CELLS;
             w.known += 1;
             w.near_walls += near as usize;
-            if CellClass::of(v) == CellClass::Occupied {
+            if v < 0 {
                 w.walls += 1;
                 w.agreeing += near as usize;
             }
@@ -238,7 +257,7 @@ pub struct Evidence {
     pub overlap_fraction: f64,
     /// The search's runner-up margin (ψ cells), when it reports one.
     pub margin: Option<f64>,
-    /// Wall agreement at the pose.
+    /// Wall agreement at the chosen mode as the search left it (before the polish).
     pub walls: WallAgreement,
     /// Agreement per tile of the overlap at the pose.
     pub tiles: TileAgreement,
@@ -351,10 +370,12 @@ pub struct ConfidenceModel {
 
 /// The model the merge uses (see [`ConfidenceModel`]).
 pub const MODEL: ConfidenceModel = ConfidenceModel {
-    bias: 0.0,
-    weights: [1.0, 1.0, 1.0, 1.0, -1.0, 1.0],
-    means: [0.92, 0.05, 0.15, 0.7, 0.1, 0.5],
-    sds: [0.03, 0.03, 0.1, 0.1, 0.05, 0.3],
+    bias: 0.257669,
+    weights: [7.23176, 1.33554, 0.083266, -0.508569, -1.27634, 1.21234],
+    means: [0.914096, 0.0623747, 0.171614, 0.733622, 0.0900914, 0.532253],
+    sds: [
+        0.0628515, 0.0521803, 0.133733, 0.150664, 0.0488122, 0.344319,
+    ],
 };
 
 impl ConfidenceModel {

@@ -14,10 +14,12 @@
 //! not shrink the overlap below 80 % of its start. On the real maps this takes a 2-cell,
 //! 0.8° ψ optimum to within 0.3 cells and 0.05° of the truth.
 //!
-//! **Acceptance.** Every match says `accepted` from ω, the overlap (cells known in both,
-//! relative to the smaller map's known cells) and, when the strategy knows it (branch-and-
-//! bound), the runner-up margin; see [`AcceptanceOptions`] for the thresholds and the
-//! measurements behind them. A declined match carries a `reason`, and is never fused.
+//! **Acceptance.** The search's winner and its other distinct modes are compared by their
+//! wall agreement ([`evidence`]); the mode taken is judged by a confidence in [0, 1] computed
+//! from evidence measured against the pair's own other modes, and by the overlap (cells known
+//! in both, relative to the smaller map's known cells); see [`AcceptanceOptions`] and
+//! `docs/acceptance.md` for the calibration. A declined match carries a `reason` naming the
+//! evidence that decided, and is never fused.
 //!
 //! **Fusion** ([`fuse`]): every accepted map is resampled (nearest cell) into map 0's frame
 //! on a canvas that is map 0's grid grown to hold the others' known cells; the beliefs of a
@@ -40,6 +42,7 @@ use crate::grid::{BeliefGrid, MAX_BELIEF};
 use crate::metric::{DistanceKind, Evaluation, FastPsi, MetricError, Objective, check_pair};
 use crate::search::{Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, search};
 use evidence::{Evidence, Rival, WallView};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -453,10 +456,10 @@ pub fn match_pair(
     // others its rival. Modes are compared as the search left them: polishing only one would
     // favour it.
     let view = WallView::new(&m1, &m2);
-    let mut modes: Vec<Rival> = std::iter::once(&result.best)
+    let scored: Vec<&crate::search::Scored> = std::iter::once(&result.best)
         .chain(result.alternatives.iter().take(MAX_RIVALS))
-        .map(|s| Rival::at(s, &view))
         .collect();
+    let mut modes: Vec<Rival> = scored.par_iter().map(|s| Rival::at(s, &view)).collect();
     let chosen = evidence::chosen_mode(&modes);
     let searched = modes.remove(chosen);
     let rival = modes
@@ -492,7 +495,7 @@ pub fn match_pair(
         overlap_cells: evaluation.overlap,
         overlap_fraction,
         margin,
-        walls: view.at(&pose),
+        walls: searched.walls,
         tiles: view.tiles(&pose, evaluation.overlap),
         searched,
         rival,
@@ -745,7 +748,13 @@ fn at_first_resolution(maps: &[BeliefGrid]) -> Option<Vec<BeliefGrid>> {
     let differs = |m: &BeliefGrid| ((m.resolution() - r0) / r0).abs() > 1e-9;
     maps.iter().any(differs).then(|| {
         maps.iter()
-            .map(|m| if differs(m) { m.resampled(r0) } else { m.clone() })
+            .map(|m| {
+                if differs(m) {
+                    m.resampled(r0)
+                } else {
+                    m.clone()
+                }
+            })
             .collect()
     })
 }
