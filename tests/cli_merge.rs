@@ -370,7 +370,9 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
         "{}",
         v["confidence"][1]
     );
+    std::fs::remove_file(&bad).unwrap();
     std::fs::remove_file(&coarse).unwrap();
+    std::fs::remove_file(ros::image_path_for(&coarse)).unwrap();
 
     // An output that is an input (the YAML, or the image an --out would write) is refused.
     // (b.yml would put its image on b.pgm, an input.)
@@ -436,6 +438,14 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
         "0".as_ref(),
     ]);
     assert_eq!(o.status.code(), Some(2));
+    let o = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--min-confidence".as_ref(),
+        "1.5".as_ref(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("[0, 1]"), "{}", stderr(&o));
 
     // Nothing was written and the inputs are untouched.
     assert_eq!(listing(), before);

@@ -261,6 +261,8 @@ pub struct Evidence {
     pub walls: WallAgreement,
     /// Agreement per tile of the overlap at the pose.
     pub tiles: TileAgreement,
+    /// Occupied cells of the map that has fewer (a map without walls cannot be placed).
+    pub fewest_walls: usize,
     /// The winner as the search left it, before the polish: what the rival is compared with.
     pub searched: Rival,
     /// The distinct alternative mode with the most wall agreement, if the search kept one.
@@ -426,6 +428,10 @@ impl Evidence {
         (FEATURES[k], x[k])
     }
 }
+
+/// A map with fewer occupied cells than this cannot be placed by its walls: its matches are
+/// declined.
+pub const MIN_WALL_CELLS: usize = 20;
 
 /// Runner-up margins (ψ cells) count up to this.
 pub const MARGIN_CAP: f64 = 2.0;

@@ -121,7 +121,13 @@ impl AcceptanceOptions {
                 100.0 * self.min_overlap
             ));
         }
-        if evidence.walls.walls == 0 {
+        if evidence.fewest_walls < evidence::MIN_WALL_CELLS {
+            why_not.push(format!(
+                "a map has {} occupied cells (fewer than {}): too few walls to place it by",
+                evidence.fewest_walls,
+                evidence::MIN_WALL_CELLS
+            ));
+        } else if evidence.walls.walls == 0 {
             why_not.push("no walls land on the other map: nothing to judge the pose by".into());
         }
         if confidence < self.min_confidence {
@@ -497,6 +503,7 @@ pub fn match_pair(
         margin,
         walls: searched.walls,
         tiles: view.tiles(&pose, evaluation.overlap),
+        fewest_walls: m1.counts().occupied.min(m2.counts().occupied),
         searched,
         rival,
     };
