@@ -9,9 +9,13 @@
 //!   two, `(agreement − chance) / (1 − chance)`: 0 for walls that meet no more than chance,
 //!   1 for walls that all meet. Thick, noisy walls (a Tango floor) and thin laser walls give
 //!   different ω at the right pose, but both put walls on walls.
-//! - **The rival**: the best alternative mode of the same pair (a distinct pose the search
-//!   kept, polished like the winner); the gaps in ω and κ between the winner and the rival
-//!   say how far the match stands out from the pair's own landscape.
+//! - **The rival**: the alternative mode of the same pair (a distinct pose the search kept)
+//!   whose walls agree best; the gaps in ω and κ between the winner and the rival, both as the
+//!   search left them, say how far the match stands out from the pair's own landscape.
+//! - **Tiles** ([`TileAgreement`]): ω and κ per tile of the overlap, and the share of the overlap
+//!   in tiles that disagree much more than the pair as a whole.
+//! - **The confidence** ([`MODEL`], [`Evidence::confidence`]): a logistic function of six of
+//!   these, fitted on the development set with one source held out (`docs/acceptance.md`).
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, CellClass};
@@ -300,7 +304,8 @@ impl Rival {
 /// A mode is chosen over the search's winner (mode 0) only when its κ is higher by more than
 /// this: otherwise the objective decides. On the development set (`docs/acceptance.md`)
 /// right winners were beaten by other modes' κ by at most 0.13 (bent Tango maps), while the
-/// right mode beat a wrong winner (a floor turned by 176–178°) by 0.31–0.55.
+/// right mode beat a wrong winner (an E5 floor turned by 176–178°) by 0.31–0.55, and a
+/// synthetic floor of alike rooms' wrong winner by 0.23–0.31.
 pub const KAPPA_TIE: f64 = 0.2;
 
 /// The index of the mode that is the match: the one whose walls agree best
