@@ -614,18 +614,22 @@ type Placements = (
 /// `pose` in `i`'s frame: what [`place`] checks a placement with.
 type PairCheck<'a> = dyn Fn(usize, usize, &Pose2) -> (f64, f64, usize) + 'a;
 
-/// The first merged map (`transforms`) that map `new` at `t` (in map 0's frame) contradicts,
-/// with ω and the overlap in cells: where the overlap meets the acceptance's minimum, ω must
-/// reach [`AcceptanceOptions::min_consistency_omega`]; `None` when `t` agrees with every
-/// merged map.
+/// The first merged map (`transforms`) other than `partner` (the map whose accepted match
+/// puts it there: that match was judged on its own evidence) that map `new` at `t` (in map
+/// 0's frame) contradicts, with ω and the overlap in cells: where the overlap meets the
+/// acceptance's minimum, ω must reach [`AcceptanceOptions::min_consistency_omega`]; `None`
+/// when `t` agrees with every other merged map.
 fn disagreement(
-    new: usize,
+    (new, partner): (usize, usize),
     t: &Pose2,
     transforms: &[Option<Pose2>],
     check: &PairCheck,
     acc: &AcceptanceOptions,
 ) -> Option<(usize, f64, usize)> {
     transforms.iter().enumerate().find_map(|(m, tm)| {
+        if m == partner {
+            return None;
+        }
         let tm = tm.as_ref()?;
         let (omega, fraction, cells) = if m < new {
             check(m, new, &tm.inverse().compose(t))
@@ -698,8 +702,10 @@ fn place(
             .collect();
         let mut chosen = (k, t);
         if conflicts.is_empty() {
-            if let Some((m, omega, cells)) = disagreement(new, &t, &transforms, check, acc) {
-                let partner = if p.i == new { p.j } else { p.i };
+            let partner = if p.i == new { p.j } else { p.i };
+            if let Some((m, omega, cells)) =
+                disagreement((new, partner), &t, &transforms, check, acc)
+            {
                 refused[new] = Some((
                     t,
                     format!(
@@ -715,8 +721,10 @@ fn place(
             let mut fitting: Vec<(usize, Pose2)> = Vec::new();
             let candidates = std::iter::once((k, t)).chain(conflicts.iter().map(|c| (c.0, c.2)));
             for (kc, u) in candidates {
+                let q = &pairs[kc];
+                let partner = if q.i == new { q.j } else { q.i };
                 if fitting.iter().all(|(_, f)| apart(f, &u).is_some())
-                    && disagreement(new, &u, &transforms, check, acc).is_none()
+                    && disagreement((new, partner), &u, &transforms, check, acc).is_none()
                 {
                     fitting.push((kc, u));
                 }
