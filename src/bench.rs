@@ -50,6 +50,9 @@ pub enum BenchError {
         /// Why.
         source: MetricError,
     },
+    /// A truth file or its maps cannot be read.
+    #[error(transparent)]
+    Eval(#[from] crate::eval::EvalError),
     /// A truth file is bad.
     #[error("{file}: {message}")]
     Truth {
@@ -127,52 +130,26 @@ fn stem(path: &Path) -> String {
 /// `relative[k]` = pose of map k's frame in map 0's frame) into cases of map 0 against every
 /// other map.
 pub fn cases_from_truth_file(path: &Path) -> Result<Vec<Case>, BenchError> {
-    let bad = |message: String| BenchError::Truth {
-        file: path.to_path_buf(),
-        message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let maps = v["maps"]
-        .as_array()
-        .ok_or_else(|| bad("key `maps`: expected an array of {\"file\": …}".into()))?;
-    let relative = v["relative"]
-        .as_array()
-        .ok_or_else(|| bad("key `relative`: expected an array of {x, y, theta}".into()))?;
-    if maps.len() < 2 || relative.len() != maps.len() {
-        return Err(bad(format!(
-            "expected at least 2 maps and one `relative` pose per map, got {} and {}",
-            maps.len(),
-            relative.len()
-        )));
-    }
-    let mut grids = Vec::new();
-    for (k, m) in maps.iter().enumerate() {
-        let file = m["file"]
-            .as_str()
-            .ok_or_else(|| bad(format!("key `maps[{k}].file`: expected a string")))?;
-        grids.push(ros::load_map(&dir.join(file))?);
-    }
     let name = stem(path);
+    let case = crate::eval::load_truth_file(path, &name)?;
+    let n = case.maps.len();
     let mut out = Vec::new();
-    for k in 1..grids.len() {
-        let r = &relative[k];
-        let num = |key: &str| {
-            r[key]
-                .as_f64()
-                .ok_or_else(|| bad(format!("key `relative[{k}].{key}`: expected a number")))
-        };
+    for (k, truth) in case.truth.iter().enumerate().skip(1) {
+        let truth = truth.ok_or_else(|| BenchError::Truth {
+            file: path.to_path_buf(),
+            message: format!(
+                "key `relative[{k}]`: null (a map to decline) has no pose to benchmark against"
+            ),
+        })?;
         out.push(Case {
-            name: if grids.len() > 2 {
+            name: if n > 2 {
                 format!("{name}:0-{k}")
             } else {
                 name.clone()
             },
-            m1: grids[0].clone(),
-            m2: grids[k].clone(),
-            truth: Pose2::new(num("x")?, num("y")?, num("theta")?),
+            m1: case.maps[0].clone(),
+            m2: case.maps[k].clone(),
+            truth,
         });
     }
     Ok(out)

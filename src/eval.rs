@@ -72,6 +72,9 @@ pub enum EvalError {
     /// No case was found under a path.
     #[error("{0}: no truth.json in it or in any folder below it")]
     NoCases(PathBuf),
+    /// A case argument is not a folder.
+    #[error("{0}: not a folder (expected a case folder holding truth.json, or a folder of them)")]
+    NotAFolder(PathBuf),
 }
 
 /// One case: maps and the truth.
@@ -91,9 +94,16 @@ pub struct EvalCase {
     pub truth: Vec<Option<Pose2>>,
 }
 
-/// Reads the case in `dir` (named `name`).
+/// Reads the case in `dir` (named `name`): its `truth.json` and the maps it names.
 pub fn load_case(dir: &Path, name: &str) -> Result<EvalCase, EvalError> {
-    let file = dir.join("truth.json");
+    load_truth_file(&dir.join("truth.json"), name)
+}
+
+/// Reads a truth file (the format of the module docs; its maps relative to its folder) as a
+/// case named `name`.
+pub fn load_truth_file(file: &Path, name: &str) -> Result<EvalCase, EvalError> {
+    let dir = file.parent().unwrap_or(Path::new("."));
+    let file = file.to_path_buf();
     let bad = |message: String| EvalError::Truth {
         file: file.clone(),
         message,
@@ -167,6 +177,9 @@ pub fn load_case(dir: &Path, name: &str) -> Result<EvalCase, EvalError> {
 /// The case folders at or below `path` (a folder holding `truth.json`, or one with such
 /// folders somewhere below it), sorted, each with its name relative to `path`.
 pub fn find_cases(path: &Path) -> Result<Vec<(PathBuf, String)>, EvalError> {
+    if !path.is_dir() {
+        return Err(EvalError::NotAFolder(path.to_path_buf()));
+    }
     let mut out = Vec::new();
     let mut stack = vec![path.to_path_buf()];
     while let Some(d) = stack.pop() {
@@ -353,4 +366,61 @@ pub fn markdown(summary: &[FamilySummary]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bad cases name the file and the key; a path that is not a folder, or holds no case,
+    /// says so.
+    #[test]
+    fn bad_cases_name_the_file_and_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = find_cases(&dir.path().join("nope"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nope") && e.contains("not a folder"), "{e}");
+        let e = find_cases(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("no truth.json"), "{e}");
+        let truth = dir.path().join("truth.json");
+        std::fs::write(
+            &truth,
+            r#"{"maps": [{"file": "a.yaml"}], "relative": [null]}"#,
+        )
+        .unwrap();
+        let e = load_case(dir.path(), "x").unwrap_err().to_string();
+        assert!(
+            e.contains("truth.json") && e.contains("at least 2 maps"),
+            "{e}"
+        );
+        let m = crate::synthetic::rooms(40, 30, 0.1, 1);
+        crate::grid::ros::save_map(&m, &dir.path().join("a.yaml")).unwrap();
+        std::fs::write(
+            &truth,
+            r#"{"maps": [{"file": "a.yaml"}, {"file": "a.yaml"}], "relative": [null, {"x": 0, "y": 0, "theta": 0}]}"#,
+        )
+        .unwrap();
+        let e = load_case(dir.path(), "x").unwrap_err().to_string();
+        assert!(e.contains("relative[0]"), "{e}");
+        std::fs::write(
+            &truth,
+            r#"{"maps": [{"file": "a.yaml"}, {"file": "a.yaml"}], "relative": [{"x": 0, "y": 0, "theta": 0}, {"x": "far"}]}"#,
+        )
+        .unwrap();
+        let e = load_case(dir.path(), "x").unwrap_err().to_string();
+        assert!(e.contains("relative[1].x"), "{e}");
+        // A good case evaluates: a map against itself is right and accepted.
+        std::fs::write(
+            &truth,
+            r#"{"maps": [{"file": "a.yaml"}, {"file": "a.yaml"}], "relative": [{"x": 0, "y": 0, "theta": 0}, {"x": 0, "y": 0, "theta": 0}]}"#,
+        )
+        .unwrap();
+        let case = load_case(dir.path(), "x").unwrap();
+        let rows = evaluate(&case, &MergeOptions::default()).unwrap();
+        assert!(rows[0].right && rows[0].accepted, "{}", rows[0].reason);
+        let summary = summarise(&rows);
+        assert_eq!(summary[0].right_accepted, 1);
+        assert!(markdown(&summary).contains("| 1 | 0 | 0 | 0 |"));
+    }
 }

@@ -39,7 +39,7 @@ def load(files):
             if r.get("features") is None:
                 continue
             e = r["evidence"]
-            extras = [kappa(e["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"], r["confidence"]]
+            extras = [kappa(e["searched"]["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"], r["confidence"]]
             rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
     return rows
 

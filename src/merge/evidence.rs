@@ -140,41 +140,18 @@ impl WallView<'_> {
         );
         // Per tile: agreeing, disagreeing, walls, agreeing walls, known, near walls.
         let mut t = vec![[0usize; 6]; nx * ny];
-        let (from, to) = (self.m2, self.m1);
-        let (c, s) = (pose.theta.cos(), pose.theta.sin());
-        let (res, o) = (from.resolution(), from.origin());
-        let (to_res, to_o) = (to.resolution(), to.origin());
-        let (tw, th) = (to.width() as f64, to.height() as f64);
-        for j in 0..from.height() {
-            let y = o[1] + (j as f64 + 0.5) * res;
-            for i in 0..from.width() {
-                let v = from.get(i, j);
-                if v == 0 {
-                    continue;
-                }
-                let x = o[0] + (i as f64 + 0.5) * res;
-                let fi = ((c * x - s * y + pose.x - to_o[0]) / to_res).floor();
-                let fj = ((s * x + c * y + pose.y - to_o[1]) / to_res).floor();
-                if !(fi >= 0.0 && fj >= 0.0 && fi < tw && fj < th) {
-                    continue;
-                }
-                let (a, b) = (fi as usize, fj as usize);
-                let u = to.get(a, b);
-                if u == 0 {
-                    continue;
-                }
-                let e = &mut t[(b / side) * nx + a / side];
-                let (wall, other_wall) = (v < 0, u < 0);
-                e[if wall == other_wall { 0 } else { 1 }] += 1;
-                let near = self.to_walls1.get(a, b) <= WALL_TOLERANCE_CELLS;
-                e[4] += 1;
-                e[5] += near as usize;
-                if wall {
-                    e[2] += 1;
-                    e[3] += near as usize;
-                }
+        landings(self.m2, self.m1, pose, |v, u, a, b| {
+            let e = &mut t[(b / side) * nx + a / side];
+            let (wall, other_wall) = (v < 0, u < 0);
+            e[if wall == other_wall { 0 } else { 1 }] += 1;
+            let near = self.to_walls1.get(a, b) <= WALL_TOLERANCE_CELLS;
+            e[4] += 1;
+            e[5] += near as usize;
+            if wall {
+                e[2] += 1;
+                e[3] += near as usize;
             }
-        }
+        });
         let total: usize = t.iter().map(|e| e[0] + e[1]).sum();
         let omega_all = t.iter().map(|e| e[0]).sum::<usize>() as f64 / total.max(1) as f64;
         let min_cells = (total as f64 / TILES / 4.0).max(20.0) as usize;
@@ -215,6 +192,25 @@ fn one_way(
     pose: &Pose2,
     w: &mut WallAgreement,
 ) {
+    landings(from, to, pose, |v, _, a, b| {
+        let near = to_walls.get(a, b) <= WALL_TOLERANCE_CELLS;
+        w.known += 1;
+        w.near_walls += near as usize;
+        if v < 0 {
+            w.walls += 1;
+            w.agreeing += near as usize;
+        }
+    });
+}
+
+/// Calls `f(v, u, a, b)` for every known cell of `from` (belief `v`) whose centre, moved by
+/// `pose` into `to`'s frame, lands on a known cell `(a, b)` of `to` (belief `u`).
+fn landings(
+    from: &BeliefGrid,
+    to: &BeliefGrid,
+    pose: &Pose2,
+    mut f: impl FnMut(i16, i16, usize, usize),
+) {
     let (c, s) = (pose.theta.cos(), pose.theta.sin());
     let (res, o) = (from.resolution(), from.origin());
     let (to_res, to_o) = (to.resolution(), to.origin());
@@ -236,15 +232,9 @@ fn one_way(
                 continue;
             }
             let (a, b) = (fi as usize, fj as usize);
-            if to_cells[b * to.width() + a] == 0 {
-                continue;
-            }
-            let near = to_walls.get(a, b) <= WALL_TOLERANCE_CELLS;
-            w.known += 1;
-            w.near_walls += near as usize;
-            if v < 0 {
-                w.walls += 1;
-                w.agreeing += near as usize;
+            let u = to_cells[b * to.width() + a];
+            if u != 0 {
+                f(v, u, a, b);
             }
         }
     }
@@ -261,8 +251,6 @@ pub struct Evidence {
     pub overlap_fraction: f64,
     /// The search's runner-up margin (ψ cells), when it reports one.
     pub margin: Option<f64>,
-    /// Wall agreement at the chosen mode as the search left it (before the polish).
-    pub walls: WallAgreement,
     /// Agreement per tile of the overlap at the pose.
     pub tiles: TileAgreement,
     /// Occupied cells of the map that has fewer (a map without walls cannot be placed).
@@ -306,11 +294,11 @@ impl Rival {
 /// right winners were beaten by other modes' κ by at most 0.13 (bent Tango maps), while the
 /// right mode beat a wrong winner (an E5 floor turned by 176–178°) by 0.31–0.55, and a
 /// synthetic floor of alike rooms' wrong winner by 0.23–0.31.
-pub const KAPPA_TIE: f64 = 0.2;
+pub const MODE_SWITCH_KAPPA: f64 = 0.2;
 
 /// The index of the mode that is the match: the one whose walls agree best
 /// ([`WallAgreement::kappa`]), the search's winner (index 0) unless another beats it by more
-/// than [`KAPPA_TIE`]. ψ favours poses with more overlap than the truth (it charges every
+/// than [`MODE_SWITCH_KAPPA`]. ψ favours poses with more overlap than the truth (it charges every
 /// cell of map 1 its distance to map 2's known cells); where a floor repeats (rooms of one
 /// width, corridors alike turned), a wrong mode with more overlap can win ψ while the right
 /// one puts more walls on walls.
@@ -318,7 +306,7 @@ pub fn chosen_mode(modes: &[Rival]) -> usize {
     let Some(first) = modes.first() else {
         return 0;
     };
-    let mut best = (0, first.walls.kappa() + KAPPA_TIE);
+    let mut best = (0, first.walls.kappa() + MODE_SWITCH_KAPPA);
     for (k, m) in modes.iter().enumerate().skip(1) {
         if m.walls.kappa() > best.1 {
             best = (k, m.walls.kappa());
@@ -328,19 +316,9 @@ pub fn chosen_mode(modes: &[Rival]) -> usize {
 }
 
 impl Evidence {
-    /// κ of the walls at the pose ([`WallAgreement::kappa`]).
+    /// κ of the walls at the chosen mode as the search left it ([`WallAgreement::kappa`]).
     pub fn kappa(&self) -> f64 {
-        self.walls.kappa()
-    }
-
-    /// κ of the searched winner minus κ at the rival (the winner's κ without a rival).
-    pub fn kappa_gap(&self) -> f64 {
-        self.searched.walls.kappa() - self.rival.map_or(0.0, |r| r.walls.kappa().max(0.0))
-    }
-
-    /// ω of the searched winner minus ω at the rival (`None` without a rival).
-    pub fn omega_gap(&self) -> Option<f64> {
-        self.rival.map(|r| self.searched.omega - r.omega)
+        self.searched.walls.kappa()
     }
 }
 

@@ -127,7 +127,7 @@ impl AcceptanceOptions {
                 evidence.fewest_walls,
                 evidence::MIN_WALL_CELLS
             ));
-        } else if evidence.walls.walls == 0 {
+        } else if evidence.searched.walls.walls == 0 {
             why_not.push("no walls land on the other map: nothing to judge the pose by".into());
         }
         if confidence < self.min_confidence {
@@ -431,7 +431,7 @@ fn pair_agreement(
     Some((e.omega, e.overlap as f64 / smaller as f64, e.overlap))
 }
 
-/// The alternative modes of a search that the acceptance polishes and compares.
+/// At most this many of a search's alternative modes are compared with its winner.
 const MAX_RIVALS: usize = 3;
 
 /// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
@@ -494,16 +494,16 @@ pub fn match_pair(
         evaluation = e;
         evaluations += n;
     }
-    let smaller = m1.counts().known().min(m2.counts().known()).max(1);
+    let (c1, c2) = (m1.counts(), m2.counts());
+    let smaller = c1.known().min(c2.known()).max(1);
     let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
     let evidence = Evidence {
         omega: evaluation.omega,
         overlap_cells: evaluation.overlap,
         overlap_fraction,
         margin,
-        walls: searched.walls,
         tiles: view.tiles(&pose, evaluation.overlap),
-        fewest_walls: m1.counts().occupied.min(m2.counts().occupied),
+        fewest_walls: c1.occupied.min(c2.occupied),
         searched,
         rival,
     };
