@@ -256,14 +256,15 @@ pub struct Evidence {
     /// Occupied cells of the map that has fewer (a map without walls cannot be placed).
     pub fewest_walls: usize,
     /// The winner as the search left it, before the polish: what the rival is compared with.
-    pub searched: Rival,
+    pub searched: Mode,
     /// The distinct alternative mode with the most wall agreement, if the search kept one.
-    pub rival: Option<Rival>,
+    pub rival: Option<Mode>,
 }
 
-/// A scored pose of a pair: the winner before the polish, or an alternative mode.
+/// One mode of a pair's landscape: a pose the search kept (its winner before the polish, or an
+/// alternative) with its ψ, ω, overlap and wall agreement.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Rival {
+pub struct Mode {
     /// Its pose (of map 2 in map 1).
     pub pose: Pose2,
     /// ω there.
@@ -276,10 +277,10 @@ pub struct Rival {
     pub walls: WallAgreement,
 }
 
-impl Rival {
+impl Mode {
     /// The scored pose `s` with its wall agreement in `view`.
-    pub fn at(s: &Scored, view: &WallView) -> Rival {
-        Rival {
+    pub fn at(s: &Scored, view: &WallView) -> Mode {
+        Mode {
             pose: s.pose,
             omega: s.evaluation.omega,
             psi: s.evaluation.psi,
@@ -302,7 +303,7 @@ pub const MODE_SWITCH_KAPPA: f64 = 0.2;
 /// cell of map 1 its distance to map 2's known cells); where a floor repeats (rooms of one
 /// width, corridors alike turned), a wrong mode with more overlap can win ψ while the right
 /// one puts more walls on walls.
-pub fn chosen_mode(modes: &[Rival]) -> usize {
+pub fn chosen_mode(modes: &[Mode]) -> usize {
     let Some(first) = modes.first() else {
         return 0;
     };

@@ -41,7 +41,7 @@ use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
 use crate::metric::{DistanceKind, Evaluation, FastPsi, MetricError, Objective, check_pair};
 use crate::search::{Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, search};
-use evidence::{Evidence, Rival, WallView};
+use evidence::{Evidence, Mode, WallView};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -465,7 +465,7 @@ pub fn match_pair(
     let scored: Vec<&crate::search::Scored> = std::iter::once(&result.best)
         .chain(result.alternatives.iter().take(MAX_RIVALS))
         .collect();
-    let mut modes: Vec<Rival> = scored.par_iter().map(|s| Rival::at(s, &view)).collect();
+    let mut modes: Vec<Mode> = scored.par_iter().map(|s| Mode::at(s, &view)).collect();
     let chosen = evidence::chosen_mode(&modes);
     let searched = modes.remove(chosen);
     let rival = modes
