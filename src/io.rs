@@ -1,5 +1,6 @@
 //! Atomic output files: every file mapmerge writes goes through here, so an error never
-//! leaves a half-written output and an input is never overwritten.
+//! leaves a half-written output and an input is never overwritten. Outputs get the mode any
+//! tool's new file gets (0666 less the umask, usually 0644), not a temporary file's 0600.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -27,6 +28,7 @@ pub enum OutputError {
 
 /// Writes `path` atomically: `fill` writes into a temporary file in the same directory,
 /// which is renamed over `path` only when `fill` succeeded. On error nothing is left behind.
+/// The file is created with mode 0666 less the process's umask, like `File::create`.
 pub fn write_atomically<E>(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> Result<(), E>,
@@ -42,9 +44,15 @@ where
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".mapmerge-")
-        .suffix(".tmp")
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".mapmerge-").suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        // The kernel applies the umask to a new file's mode, as for any `File::create`.
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder
         .tempfile_in(&dir)
         .map_err(io_err)?;
     {
@@ -93,6 +101,37 @@ mod tests {
         })
         .unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "new");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn outputs_get_the_usual_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("map.pgm");
+        write_atomically::<OutputError>(&p, |w| {
+            w.write_all(b"P5").map_err(|source| OutputError::Io {
+                path: p.clone(),
+                source,
+            })
+        })
+        .unwrap();
+        let mode = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        // The umask of this process, read without changing it for long.
+        let umask = current_umask();
+        assert_eq!(mode, 0o666 & !umask, "mode {mode:o} with umask {umask:o}");
+        assert_ne!(mode & 0o044, 0, "others cannot read a {mode:o} output");
+    }
+
+    /// The process's umask (set to 022 for the tests that need a known value).
+    #[cfg(unix)]
+    fn current_umask() -> u32 {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("Umask:"))
+            .and_then(|v| u32::from_str_radix(v.trim(), 8).ok())
+            .unwrap_or(0o022)
     }
 
     #[test]
