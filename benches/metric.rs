@@ -7,7 +7,6 @@ use mapmerge::grid::{BeliefGrid, CellClass, ros};
 use mapmerge::metric::{DistanceKind, DistanceMap, FastPsi, Objective, psi_reference};
 use mapmerge::synthetic::{keep_window, moved_copy, rooms};
 use std::hint::black_box;
-use std::path::Path;
 
 /// Two half-overlapping views of one 200 × 200 world, the second moved (the paper's case).
 fn paper_pair() -> (BeliefGrid, BeliefGrid, Pose2) {
@@ -19,10 +18,7 @@ fn paper_pair() -> (BeliefGrid, BeliefGrid, Pose2) {
 }
 
 fn real_pair() -> Option<(BeliefGrid, BeliefGrid, Pose2)> {
-    let dir = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/real/carpin"
-    ));
+    let dir = mapmerge::real_data::carpin_dir()?;
     let a = ros::load_map(&dir.join("robot0.yaml")).ok()?;
     let b = ros::load_map(&dir.join("robot1.yaml")).ok()?;
     Some((a, b, Pose2::new(0.2, -0.1, 0.05)))

@@ -23,7 +23,7 @@ use mapmerge::search::{
 use std::hint::black_box;
 
 fn real_pair() -> Option<Case> {
-    let dir = cases::real_maps_dir()?;
+    let dir = mapmerge::real_data::carpin_dir()?;
     let runs: Vec<BeliefGrid> = (0..2)
         .map(|k| ros::load_map(&dir.join(format!("robot{k}.yaml"))).ok())
         .collect::<Option<_>>()?;

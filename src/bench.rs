@@ -617,16 +617,7 @@ mod tests {
     use crate::metric::Objective;
 
     fn real_dir() -> Option<PathBuf> {
-        let d = PathBuf::from(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/real/carpin"
-        ));
-        if d.is_dir() {
-            Some(d)
-        } else {
-            eprintln!("skipping: ../shared/data/real/carpin is absent");
-            None
-        }
+        crate::real_data::carpin_dir()
     }
 
     #[test]

@@ -900,26 +900,7 @@ fn refine_offset(coarse: &Score, fine: &Score, pose: &dyn Fn(&Offset) -> Pose2) 
     (at, score)
 }
 
-/// `../shared/data/real` beside the crate (or `MAPMERGE_REAL_DATA`), for tests and benches;
-/// `None` with a message on stderr when it is absent, and a panic when it is absent while
-/// `CI` is set (CI has the data: its absence there is a failure, not a skip).
-pub fn real_data_dir() -> Option<PathBuf> {
-    let d = std::env::var_os("MAPMERGE_REAL_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real"))
-        });
-    if d.join("carpin/robot0.yaml").is_file() && d.join("halmstad-e5/E5_01.yaml").is_file() {
-        return Some(d);
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI is set but the real data {} is absent",
-        d.display()
-    );
-    eprintln!("skipping: the real data {} is absent", d.display());
-    None
-}
+pub use crate::real_data::real_data_dir;
 
 /// The annotated pose `annotated` of `b` in `a` refined by both criteria (see the module
 /// docs), with the verdict: kept when they agree and the maps overlap enough.

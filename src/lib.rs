@@ -10,6 +10,7 @@ pub mod io;
 pub mod merge;
 pub mod metric;
 pub mod plot;
+pub mod real_data;
 pub mod record;
 pub mod run;
 pub mod scenario;

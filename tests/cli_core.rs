@@ -8,7 +8,7 @@ fn mapmerge() -> Command {
 }
 
 fn real_dir() -> Option<PathBuf> {
-    mapmerge::search::cases::real_maps_dir()
+    mapmerge::real_data::carpin_dir()
 }
 
 /// Writes a small trinary map (PGM + YAML) and returns the YAML path.

@@ -3,8 +3,8 @@
 //! share nothing are declined and not fused, the output files are written and load back, and
 //! bad arguments fail with a message naming the file, writing nothing.
 //!
-//! The real-map test uses `../shared/data/real/carpin` (or the directory `MAPMERGE_REAL_MAPS`
-//! names, e.g. from a git worktree) and skips with a message when it is absent. The success
+//! The real-map test uses `../shared/data/real/carpin` ([`mapmerge::real_data`]): it skips with
+//! a message when the data is absent and fails under CI. The success
 //! rates over seeds are an `#[ignore]`d measurement:
 //! `cargo test --test cli_merge -- --ignored --nocapture`.
 
@@ -454,7 +454,7 @@ fn bad_arguments_fail_cleanly_and_write_nothing() {
 }
 
 fn real_dir() -> Option<PathBuf> {
-    mapmerge::search::cases::real_maps_dir()
+    mapmerge::real_data::carpin_dir()
 }
 
 #[test]
@@ -467,8 +467,8 @@ fn real_map_against_a_moved_copy_of_itself() {
     let dir = tempfile::tempdir().unwrap();
     let b = save(dir.path(), "robot0_moved", &copy);
     // Default strategy (coarse-to-fine: deterministic, the seed plays no part). The adaptive
-    // walk at budget 2000 found this pose on 12 of 20 seeds (`success_rates_of_the_default_
-    // strategy` with `--algo adaptive-walk`).
+    // walk at budget 2000 found this pose on 12 of 20 seeds (`success_rates_of_the_adaptive_
+    // walk`).
     let v = merge_json(&[&r0, &b], &[]);
     check_shape(&v, &[&r0, &b]);
     assert_eq!(v["algorithm"], "coarse-to-fine");
@@ -476,7 +476,8 @@ fn real_map_against_a_moved_copy_of_itself() {
     assert_near(&pose_of(&v["transforms"][1]), &truth, &copy, 2.0, 1.0);
 }
 
-/// Merges `m2` into `m1` with seeds `0..seeds` and the default strategy; prints and returns
+/// Merges `m2` into `m1` with seeds `0..seeds` and the adaptive walk (the default strategy is
+/// deterministic: its seed plays no part); prints and returns
 /// how many recover `truth` (accepted, within 2 cells and 1° where the centre of `m2`'s known
 /// cells lands), and checks that no run accepts a wrong pose.
 fn recovered(
@@ -493,7 +494,17 @@ fn recovered(
     let mut ok = 0;
     for seed in 0..seeds {
         let (seed_arg, budget_arg) = (seed.to_string(), budget.to_string());
-        let v = merge_json(&[m1, &b], &["--seed", &seed_arg, "--budget", &budget_arg]);
+        let v = merge_json(
+            &[m1, &b],
+            &[
+                "--algo",
+                "adaptive-walk",
+                "--seed",
+                &seed_arg,
+                "--budget",
+                &budget_arg,
+            ],
+        );
         let found = pose_of(&v["transforms"][1]);
         let (p, q) = (found.apply(c), truth.apply(c));
         let cells = (p[0] - q[0]).hypot(p[1] - q[1]) / m2.resolution();
@@ -513,7 +524,7 @@ fn recovered(
 
 #[test]
 #[ignore = "measurement, 20 seeds × 4 cases × 2 budgets (about 3 minutes in the dev profile): run with --ignored --nocapture"]
-fn success_rates_of_the_default_strategy() {
+fn success_rates_of_the_adaptive_walk() {
     // Measured (adaptive walk, seeds 0..20), recovered of 20 at budget 2000 (the default) and
     // 6000:
     //

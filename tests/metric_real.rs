@@ -1,22 +1,17 @@
 //! ψ on the real 450 × 300 maps: the fast evaluator tracks the reference (same best pose on a
-//! coarse lattice, bounded relative difference). Skips when ../shared is absent.
+//! coarse lattice, bounded relative difference). Skips when ../shared is absent, fails so under CI
+//! ([`mapmerge::real_data`]).
 
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::ros;
 use mapmerge::metric::{DistanceKind, FastPsi, Objective, ReferencePsi};
 use mapmerge::synthetic::moved_copy;
-use std::path::Path;
 
 #[test]
 fn fast_tracks_the_reference_on_the_real_maps() {
-    let d = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/real/carpin"
-    ));
-    if !d.is_dir() {
-        eprintln!("skipping: ../shared/data/real/carpin is absent");
+    let Some(d) = mapmerge::real_data::carpin_dir() else {
         return;
-    }
+    };
     let r0 = ros::load_map(&d.join("robot0.yaml")).unwrap();
     let r1 = ros::load_map(&d.join("robot1.yaml")).unwrap();
     let truth = Pose2::new(1.5, -0.8, 0.12);

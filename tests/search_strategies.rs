@@ -10,8 +10,8 @@
 //! optimum of robot1 against moved robot0 lies 2.5 cells and 1.75° from the truth, outside the
 //! tolerance, so no strategy could pass there.
 //!
-//! The real-map tests skip when `../shared` is absent (`MAPMERGE_REAL_MAPS` may name the
-//! directory instead, e.g. from a git worktree). Each default test runs a few seeds; the
+//! The real-map tests skip with a message when `../shared` is absent and fail under CI
+//! ([`mapmerge::real_data`]). Each default test runs a few seeds; the
 //! 20-seed measurements are `#[ignore]`d (minutes in the dev profile):
 //! `cargo test --test search_strategies -- --ignored --nocapture`.
 
@@ -38,7 +38,7 @@ const STOCHASTIC: [(&str, Strategy); 4] = [
 ];
 
 fn real_dir() -> Option<PathBuf> {
-    mapmerge::search::cases::real_maps_dir()
+    mapmerge::real_data::carpin_dir()
 }
 
 /// robot0 against a moved copy of itself, robot1 against a moved copy of robot0.
@@ -283,14 +283,26 @@ fn success_rates_on_the_real_maps() {
     // The real search space is large (about 980 × 780 cells × 1700 rotation units) and
     // truncated ψ's basin narrow (a few cells): at the paper's budget only the adaptive walk
     // finds it. Hill climbing's one-cell steps do not even finish one climb.
+    // Asserted: the adaptive walk's rate reaches its minimum, and no other strategy does
+    // better than a fifth of it or than 0.15.
     let Some(cases) = real_cases() else { return };
-    let minimum = [[0.0, 0.0, 0.0, 0.55], [0.0, 0.0, 0.0, 0.2]];
-    for ((name, case), mins) in cases.iter().zip(minimum) {
-        for ((label, run), min) in STOCHASTIC.into_iter().zip(mins) {
-            let r = rate(label, name, case, DEFAULT_TRUNCATION_CELLS, 20, run);
-            assert!(r >= min, "{label} on {name}: {r} < {min}");
+    for ((name, case), min) in cases.iter().zip([0.55, 0.2]) {
+        let rates = stochastic_rates(name, case, DEFAULT_TRUNCATION_CELLS);
+        let walk = rates[3];
+        assert!(walk >= min, "adaptive-walk on {name}: {walk} < {min}");
+        for ((label, _), r) in STOCHASTIC.iter().zip(rates).take(3) {
+            assert!(r <= 0.15, "{label} on {name}: {r} > 0.15");
         }
     }
+}
+
+/// The success rates of the four stochastic strategies (in `STOCHASTIC`'s order) over 20
+/// seeds.
+fn stochastic_rates(name: &str, case: &Case, cap: f32) -> Vec<f64> {
+    STOCHASTIC
+        .iter()
+        .map(|(label, run)| rate(label, name, case, cap, 20, *run))
+        .collect()
 }
 
 #[test]
@@ -318,22 +330,27 @@ fn success_rates_on_the_paper_size_pair() {
     // | --- | --- | --- | --- | --- |
     // | the paper's | 0.20 | 0.70 | 0.40 | 0.85 |
     // | truncated at 6 cells | 0.15 | 0.15 | 0.00 | 0.55 |
+    //
+    // Asserted: each rate reaches its minimum (random walk under truncated ψ: at most 0.1,
+    // below the adaptive walk's), and the adaptive walk beats every other strategy.
     let case = cases::paper_size_pair();
     let minimum = [
         (f32::INFINITY, [0.1, 0.6, 0.3, 0.75]),
-        (DEFAULT_TRUNCATION_CELLS, [0.05, 0.05, 0.0, 0.45]),
+        (DEFAULT_TRUNCATION_CELLS, [0.05, 0.05, -1.0, 0.45]),
     ];
     for (cap, mins) in minimum {
-        for ((label, run), min) in STOCHASTIC.into_iter().zip(mins) {
-            let r = rate(
-                label,
-                &format!("200 × 200 pair, cap {cap}"),
-                &case,
-                cap,
-                20,
-                run,
+        let rates = stochastic_rates(&format!("200 × 200 pair, cap {cap}"), &case, cap);
+        for (((label, _), r), min) in STOCHASTIC.iter().zip(&rates).zip(mins) {
+            if min < 0.0 {
+                assert!(*r <= 0.1, "{label}, cap {cap}: {r} > 0.1");
+            } else {
+                assert!(*r >= min, "{label}, cap {cap}: {r} < {min}");
+            }
+            assert!(
+                *label == "adaptive-walk" || *r < rates[3],
+                "{label}, cap {cap}: {r} is not below the adaptive walk's {}",
+                rates[3]
             );
-            assert!(r >= min, "{label}, cap {cap}: {r} < {min}");
         }
     }
 }
