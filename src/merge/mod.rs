@@ -695,7 +695,7 @@ fn place(
             .filter(|(_, q)| q.accepted && (q.i == new || q.j == new))
             .filter_map(|(kq, q)| {
                 let (other_new, u) = placement(q, &transforms)?;
-                debug_assert_eq!(other_new, new);
+                assert_eq!(other_new, new, "a placement of map {new} placed map {other_new}");
                 let (d, angle) = apart(&t, &u)?;
                 Some((kq, if q.i == new { q.j } else { q.i }, u, d, angle))
             })
