@@ -9,7 +9,7 @@
 use mapmerge::bench::{BenchOptions, cases_of_simulation};
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::BeliefGrid;
-use mapmerge::metric::FastPsi;
+use mapmerge::metric::{DistanceKind, FastPsi, PsiSettings};
 use mapmerge::scenario::Scenario;
 use mapmerge::search::branch_and_bound::{BnbOptions, search_with};
 use mapmerge::search::cases::Case;
@@ -50,15 +50,13 @@ fn main() {
         m2: cases[0].m2.clone(),
         truth: cases[0].truth,
     };
-    let o = BenchOptions::default();
     // PAPER=1: the paper's ψ (Euclidean, untruncated, both classes).
-    let objective = if env("PAPER") == Some(1.0) {
-        FastPsi::new(&case.m1, &case.m2, o.distance)
+    let psi = if env("PAPER") == Some(1.0) {
+        PsiSettings::paper(DistanceKind::Euclidean)
     } else {
-        FastPsi::build(&case.m1, &case.m2, o.distance, o.truncation, o.unknown_cap)
-            .and_then(|f| f.with_class_weights([o.free_weight, 1.0]))
-    }
-    .expect("a valid pair");
+        BenchOptions::default().psi
+    };
+    let objective = psi.objective(&case.m1, &case.m2).expect("a valid pair");
     profile(&case, &objective, &options);
 }
 

@@ -13,9 +13,7 @@
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, ros};
 use crate::io::{OutputError, write_atomically};
-use crate::metric::{
-    DEFAULT_TRUNCATION_CELLS, DEFAULT_UNKNOWN_CAP_CELLS, DistanceKind, FastPsi, MetricError,
-};
+use crate::metric::{FastPsi, MetricError, PsiSettings};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::PoseError;
 use crate::search::{self, Algorithm, Problem, SearchRequest, SearchSpace};
@@ -259,16 +257,8 @@ pub struct BenchOptions {
     pub budget: usize,
     /// Seed of run 0; run r uses `seed + r`.
     pub seed: u64,
-    /// Distance of ψ.
-    pub distance: DistanceKind,
-    /// Truncation of ψ, cells (`f32::INFINITY` = the paper's ψ).
-    pub truncation: f32,
-    /// Overlap-aware ψ's cap on cells landing where the other map knows nothing
-    /// (`None`: truncated ψ with eq. 2's dropping; see [`crate::metric::psi`]).
-    pub unknown_cap: Option<f32>,
-    /// Weight of ψ's free-space terms (the occupied ones weigh 1; see
-    /// [`crate::metric::DEFAULT_FREE_WEIGHT`]).
-    pub free_weight: f64,
+    /// The ψ every strategy minimises.
+    pub psi: PsiSettings,
     /// A run succeeds within this many cells of the true translation …
     pub success_cells: f64,
     /// … and this many degrees of the true rotation.
@@ -282,10 +272,7 @@ impl Default for BenchOptions {
             runs: 50,
             budget: 2000,
             seed: 0,
-            distance: DistanceKind::Euclidean,
-            truncation: DEFAULT_TRUNCATION_CELLS,
-            unknown_cap: Some(DEFAULT_UNKNOWN_CAP_CELLS),
-            free_weight: crate::metric::DEFAULT_FREE_WEIGHT,
+            psi: PsiSettings::default(),
             success_cells: 3.0,
             success_degrees: 2.0,
         }
@@ -366,18 +353,13 @@ pub fn run_bench(
     let objectives: Vec<FastPsi> = cases
         .iter()
         .map(|c| {
-            FastPsi::build(
-                &c.m1,
-                &c.m2,
-                options.distance,
-                options.truncation,
-                options.unknown_cap,
-            )
-            .and_then(|f| f.with_class_weights([options.free_weight, 1.0]))
-            .map_err(|source| BenchError::Metric {
-                case: c.name.clone(),
-                source,
-            })
+            options
+                .psi
+                .objective(&c.m1, &c.m2)
+                .map_err(|source| BenchError::Metric {
+                    case: c.name.clone(),
+                    source,
+                })
         })
         .collect::<Result<_, _>>()?;
     let mut jobs = Vec::new();
@@ -493,23 +475,16 @@ impl BenchResult {
     /// Table 1 (mean ψ per case and strategy) and the ground-truth columns, as Markdown.
     pub fn markdown(&self) -> String {
         let o = &self.options;
-        let mut cap = if o.truncation.is_finite() {
-            format!("distances capped at {} cells", o.truncation)
-        } else {
-            "untruncated (the paper's ψ)".into()
-        };
-        if let Some(u) = o.unknown_cap {
-            cap += &format!(", overlap-aware (at most {u} cells where the other map is unknown)");
-        }
-        if o.free_weight != 1.0 {
-            cap += &format!(", free-space terms weighted {}", o.free_weight);
-        }
         let mut s = format!(
-            "ψ: {:?} distance, {cap}; budget {} evaluations; {} runs per stochastic strategy; \
+            "ψ: {}; budget {} evaluations; {} runs per stochastic strategy; \
              success = within {} cells (where map 2's centre lands) and {}° of the truth.\n\n\
              | case | strategy | mean ψ (Table 1) | ψ at truth | success | median transl. err. (m) | median rot. err. (°) | median time (s) | median evaluations | median evals to final best |\n\
              |---|---|---|---|---|---|---|---|---|---|\n",
-            o.distance, o.budget, o.runs, o.success_cells, o.success_degrees
+            o.psi.describe(),
+            o.budget,
+            o.runs,
+            o.success_cells,
+            o.success_degrees
         );
         for r in &self.rows {
             s += &format!(
@@ -627,7 +602,8 @@ mod tests {
         assert_eq!(cases.len(), 7);
         let c = &cases[0];
         assert_eq!(c.name, "real:robot0-robot0");
-        let f = FastPsi::truncated(&c.m1, &c.m2, DistanceKind::Euclidean, 6.0).unwrap();
+        let f =
+            FastPsi::truncated(&c.m1, &c.m2, crate::metric::DistanceKind::Euclidean, 6.0).unwrap();
         let at_truth = f.evaluate(&c.truth);
         assert!(at_truth.psi < 0.6 && at_truth.omega > 0.97, "{at_truth:?}");
         let off = Pose2::new(c.truth.x + 0.5, c.truth.y, c.truth.theta);

@@ -7,7 +7,7 @@ use mapmerge::grid::png::{PALETTE, overlay_image, save_overlay_png, save_png};
 use mapmerge::grid::{BeliefGrid, ros};
 use mapmerge::io::ensure_not_input;
 use mapmerge::merge::{AcceptanceOptions, MergeError, MergeOptions, MergeOutcome, merge_maps};
-use mapmerge::metric::{self, DistanceKind};
+use mapmerge::metric::{self, DistanceKind, PsiSettings};
 use mapmerge::record::{RecordError, Recorder};
 use mapmerge::search::Algorithm;
 use mapmerge::sim::{SimulateOptions, run_simulate};
@@ -474,9 +474,12 @@ fn bench(args: BenchArgs) -> CliResult {
         runs: args.runs,
         budget: args.budget,
         seed: args.seed,
-        truncation: args.truncation,
-        unknown_cap: args.unknown_cap.0,
-        free_weight: args.free_weight,
+        psi: PsiSettings {
+            truncation: args.truncation,
+            unknown_cap: args.unknown_cap.0,
+            free_weight: args.free_weight,
+            ..PsiSettings::default()
+        },
         ..bench::BenchOptions::default()
     };
     let bar = if args.quiet || !std::io::stderr().is_terminal() {

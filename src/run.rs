@@ -48,14 +48,6 @@ pub enum RunError {
     /// An output file could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
-    /// The `[merge]` section names an unknown algorithm.
-    #[error("{file}: merge.algo: {message}")]
-    Algorithm {
-        /// The scenario file.
-        file: String,
-        /// What is wrong.
-        message: String,
-    },
 }
 
 /// What `mapmerge run` is asked to do.
@@ -183,11 +175,8 @@ pub fn load_scenario(options: &RunOptions) -> Result<Scenario, RunError> {
 pub fn merge_options(scenario: &Scenario, options: &RunOptions) -> Result<MergeOptions, RunError> {
     let mut m = MergeOptions::default();
     if let Some(spec) = &scenario.merge {
-        if let Some(name) = &spec.algo {
-            m.algorithm = name.parse().map_err(|message| RunError::Algorithm {
-                file: scenario.name.clone(),
-                message,
-            })?;
+        if let Some(a) = spec.algo {
+            m.algorithm = a;
         }
         if let Some(b) = spec.budget {
             m.budget = b as usize;

@@ -8,6 +8,7 @@
 //! overrides them key by key (e.g. only `compass.offset_deg`).
 
 use crate::geometry::Pose2;
+use crate::search::Algorithm;
 use crate::sim::mapping::MappingParams;
 use crate::sim::robot::{ControllerSpec, Region, RobotKind};
 use crate::sim::sensors::SensorParams;
@@ -72,8 +73,8 @@ pub enum ScenarioError {
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct MergeSpec {
-    /// Search algorithm name.
-    pub algo: Option<String>,
+    /// The search strategy (`algo = "coarse-to-fine"`, a name of [`Algorithm::name`]).
+    pub algo: Option<Algorithm>,
     /// Search budget (evaluations).
     pub budget: Option<u64>,
     /// Seed of the search.

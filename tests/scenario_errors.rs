@@ -199,11 +199,18 @@ fn bad_merge_and_expect_sections() {
         &format!("{GOOD}[expect]\nmax_translation_error_m = -1.0\n"),
         &["expect.max_translation_error_m"],
     );
+    assert_err(
+        &format!("{GOOD}[merge]\nalgo = \"hill_climb\"\n"),
+        &["algo", "hill_climb", "hill-climb"],
+    );
     let ok = format!(
-        "{GOOD}[merge]\nalgo = \"hill_climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n"
+        "{GOOD}[merge]\nalgo = \"hill-climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n"
     );
     let s = Scenario::from_toml_str(&ok, "x", Path::new(".")).unwrap();
-    assert_eq!(s.merge.unwrap().algo.as_deref(), Some("hill_climb"));
+    assert_eq!(
+        s.merge.unwrap().algo,
+        Some(mapmerge::search::Algorithm::HillClimb)
+    );
     assert_eq!(s.expect.unwrap().max_rotation_error_deg, Some(3.0));
 }
 

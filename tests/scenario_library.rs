@@ -59,10 +59,7 @@ fn library_states_its_expectations() {
             .expect
             .clone()
             .unwrap_or_else(|| panic!("{file}: no [expect]"));
-        let merge = s
-            .merge
-            .clone()
-            .unwrap_or_else(|| panic!("{file}: no [merge]"));
+        assert!(s.merge.is_some(), "{file}: no [merge]");
         match bounds {
             Some((t, r)) => {
                 assert_eq!(expect.max_translation_error_m, Some(*t), "{file}");
@@ -70,12 +67,6 @@ fn library_states_its_expectations() {
                 assert_ne!(expect.declined, Some(true), "{file}");
             }
             None => assert_eq!(expect.declined, Some(true), "{file}"),
-        }
-        if let Some(algo) = &merge.algo {
-            assert!(
-                algo.chars().all(|c| c.is_ascii_lowercase() || c == '-'),
-                "{file}: algo {algo:?} is not a kebab-case CLI name"
-            );
         }
         assert!(s.end_s() <= 240.0, "{file}: keep the library fast");
     }

@@ -39,7 +39,7 @@ pub mod evidence;
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
-use crate::metric::{DistanceKind, Evaluation, FastPsi, MetricError, Objective, check_pair};
+use crate::metric::{Evaluation, FastPsi, MetricError, Objective, PsiSettings, check_pair};
 use crate::search::{Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, search};
 use evidence::{Evidence, Mode, WallView};
 use rayon::prelude::*;
@@ -173,20 +173,8 @@ pub struct MergeOptions {
     pub seed: u64,
     /// Acceptance thresholds.
     pub acceptance: AcceptanceOptions,
-    /// Distance of ψ (default Euclidean).
-    pub distance: DistanceKind,
-    /// Per-cell distances of ψ are capped at this many cells (default
-    /// [`crate::metric::DEFAULT_TRUNCATION_CELLS`]; `f32::INFINITY` is the paper's ψ). Plain ψ
-    /// of partial maps favours more overlap than the truth has; the cap removes that pull.
-    pub truncation: f32,
-    /// Overlap-aware ψ (default `Some(`[`crate::metric::DEFAULT_UNKNOWN_CAP_CELLS`]`)`): a
-    /// cell landing where the other map knows nothing costs at most this many cells, and
-    /// every known cell counts (see [`crate::metric::psi`]); `None` is the truncated ψ with
-    /// eq. 2's dropping of cells off map 1.
-    pub unknown_cap: Option<f32>,
-    /// Weight of ψ's free-space terms, the occupied terms weighing 1 (default
-    /// [`crate::metric::DEFAULT_FREE_WEIGHT`]; the paper's ψ is 1).
-    pub free_weight: f64,
+    /// The ψ the pairwise searches minimise (default [`PsiSettings::default`]).
+    pub psi: PsiSettings,
     /// Polish every pairwise pose by maximising ω nearby (default true; see the module docs).
     pub polish: bool,
     /// How far the polish may move the candidate centre, cells (default 4).
@@ -217,10 +205,7 @@ impl Default for MergeOptions {
             budget: 2000,
             seed: 0,
             acceptance: AcceptanceOptions::default(),
-            distance: DistanceKind::Euclidean,
-            truncation: crate::metric::DEFAULT_TRUNCATION_CELLS,
-            unknown_cap: Some(crate::metric::DEFAULT_UNKNOWN_CAP_CELLS),
-            free_weight: crate::metric::DEFAULT_FREE_WEIGHT,
+            psi: PsiSettings::default(),
             polish: true,
             polish_cells: 4.0,
             polish_degrees: 2.0,
@@ -262,8 +247,7 @@ impl MergeOptions {
     /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps
     /// as they are (a merge first prepares them: [`MergeOptions::prepared`]).
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
-        FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
-            .with_class_weights([self.free_weight, 1.0])
+        self.psi.objective(m1, m2)
     }
 }
 
@@ -695,7 +679,10 @@ fn place(
             .filter(|(_, q)| q.accepted && (q.i == new || q.j == new))
             .filter_map(|(kq, q)| {
                 let (other_new, u) = placement(q, &transforms)?;
-                assert_eq!(other_new, new, "a placement of map {new} placed map {other_new}");
+                assert_eq!(
+                    other_new, new,
+                    "a placement of map {new} placed map {other_new}"
+                );
                 let (d, angle) = apart(&t, &u)?;
                 Some((kq, if q.i == new { q.j } else { q.i }, u, d, angle))
             })
