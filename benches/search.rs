@@ -15,14 +15,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use mapmerge::grid::{BeliefGrid, ros};
 use mapmerge::merge::MergeOptions;
 use mapmerge::metric::{DEFAULT_TRUNCATION_CELLS, FastPsi};
-use mapmerge::search::cases::{self, Case};
-use mapmerge::search::{
-    adaptive_walk, annealing, branch_and_bound, brute_force, coarse_to_fine, hill_climb,
-    random_walk,
-};
+use mapmerge::search::cases::{self, PairCase};
+use mapmerge::search::{self, Algorithm, brute_force};
 use std::hint::black_box;
 
-fn real_pair() -> Option<Case> {
+fn real_pair() -> Option<PairCase> {
     let dir = cases::real_maps_dir()?;
     let runs: Vec<BeliefGrid> = (0..2)
         .map(|k| ros::load_map(&dir.join(format!("robot{k}.yaml"))).ok())
@@ -36,29 +33,29 @@ fn real_pair() -> Option<Case> {
     ))
 }
 
-fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
+fn bench_case(c: &mut Criterion, name: &str, case: &PairCase, objective: &FastPsi) {
     let problem = case.problem(objective);
     let request = case.request(2000, 0);
     let mut g = c.benchmark_group(name);
     g.sample_size(10);
     g.bench_function("hill-climb", |b| {
-        b.iter(|| hill_climb::search(&problem, black_box(&request), None))
+        b.iter(|| search::search(Algorithm::HillClimb, &problem, black_box(&request), None))
     });
     g.bench_function("annealing", |b| {
-        b.iter(|| annealing::search(&problem, black_box(&request), None))
+        b.iter(|| search::search(Algorithm::Annealing, &problem, black_box(&request), None))
     });
     g.bench_function("random-walk", |b| {
-        b.iter(|| random_walk::search(&problem, black_box(&request), None))
+        b.iter(|| search::search(Algorithm::RandomWalk, &problem, black_box(&request), None))
     });
     g.bench_function("adaptive-walk", |b| {
-        b.iter(|| adaptive_walk::search(&problem, black_box(&request), None))
+        b.iter(|| search::search(Algorithm::AdaptiveWalk, &problem, black_box(&request), None))
     });
     let fitted = brute_force::Options {
         fit_budget: true,
         ..brute_force::Options::default()
     };
     g.bench_function("brute-force/lattice-fitted-to-2000", |b| {
-        b.iter(|| brute_force::search_with(&problem, black_box(&request), &fitted, None))
+        b.iter(|| brute_force::run(&problem, black_box(&request), &fitted, None))
     });
     let mut slice = request;
     let centre = slice.space.candidate(&case.truth);
@@ -67,14 +64,14 @@ fn bench_case(c: &mut Criterion, name: &str, case: &Case, objective: &FastPsi) {
     slice.space.y = [centre[1] - half, centre[1] + half];
     slice.space.theta = [centre[2], centre[2]];
     g.bench_function("brute-force/paper-lattice-1600-pose-slice", |b| {
-        b.iter(|| brute_force::search(&problem, black_box(&slice), None))
+        b.iter(|| search::search(Algorithm::BruteForce, &problem, black_box(&slice), None))
     });
     g.finish();
 }
 
 /// The merge's default, coarse-to-fine, and the exact branch-and-bound on the merge's
 /// objective (overlap-aware ψ).
-fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
+fn bench_default(c: &mut Criterion, name: &str, case: &PairCase) {
     let objective = MergeOptions::default()
         .objective(&case.m1, &case.m2)
         .expect("a valid pair");
@@ -83,10 +80,17 @@ fn bench_default(c: &mut Criterion, name: &str, case: &Case) {
     let mut g = c.benchmark_group(name);
     g.sample_size(10);
     g.bench_function("coarse-to-fine/merge-objective", |b| {
-        b.iter(|| coarse_to_fine::search(&problem, black_box(&request), None))
+        b.iter(|| search::search(Algorithm::CoarseToFine, &problem, black_box(&request), None))
     });
     g.bench_function("branch-and-bound/merge-objective", |b| {
-        b.iter(|| branch_and_bound::search(&problem, black_box(&request), None))
+        b.iter(|| {
+            search::search(
+                Algorithm::BranchAndBound,
+                &problem,
+                black_box(&request),
+                None,
+            )
+        })
     });
     g.finish();
 }

@@ -1,22 +1,22 @@
 //! Profiles branch-and-bound on the built-in scenario's pair with the bench's objective:
-//! `cargo run --release --example bnb_profile` prints its `BnbStats` as JSON (time, ψ and
+//! `cargo run --release --example bnb_profile` prints its `Stats` as JSON (time, ψ and
 //! evaluations on stderr). Environment: `RUNNER_UP=0` skips the runner-up search,
 //! `MARGIN_CAP=x`, `BLOCK_SHIFT=n` (occupied blocks), `ROTATION_SHIFT=n` override
-//! `BnbOptions`, `SCANNED=0` bounds node by node instead of by scanned tables, `PAPER=1`
-//! searches the paper's ψ (untruncated, both classes) instead; `MAPS=a.yaml,b.yaml` searches
-//! that pair as `mapmerge merge a.yaml b.yaml --algo branch-and-bound` does (cropped,
+//! `branch_and_bound::Options`, `POOLED=0` bounds node by node instead of by pooled tables,
+//! `PAPER=1` searches the paper's ψ (untruncated, both classes) instead; `MAPS=a.yaml,b.yaml`
+//! searches that pair as `mapmerge merge a.yaml b.yaml --algo branch-and-bound` does (cropped,
 //! prepared, the merge's ψ).
 use mapmerge::bench::{BenchOptions, cases_of_simulation};
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::BeliefGrid;
 use mapmerge::metric::FastPsi;
 use mapmerge::scenario::Scenario;
-use mapmerge::search::branch_and_bound::{BnbOptions, search_with};
-use mapmerge::search::cases::Case;
+use mapmerge::search::branch_and_bound::{Options, run_with_stats};
+use mapmerge::search::cases::PairCase;
 
 fn main() {
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    let mut options = BnbOptions::default();
+    let mut options = Options::default();
     if let Some(m) = env("MARGIN_CAP") {
         options.margin_cap = m;
     }
@@ -27,7 +27,7 @@ fn main() {
     if let Some(r) = env("ROTATION_SHIFT") {
         options.rotation_shift = r as u8;
     }
-    options.scanned = env("SCANNED") != Some(0.0);
+    options.pooled_bounds = env("POOLED") != Some(0.0);
     if let Ok(maps) = std::env::var("MAPS") {
         let load = |p: &str| -> BeliefGrid {
             let grid = mapmerge::grid::ros::load_map(std::path::Path::new(p)).expect("a ROS map");
@@ -35,7 +35,7 @@ fn main() {
         };
         let paths: Vec<&str> = maps.split(',').collect();
         let merge = mapmerge::merge::MergeOptions::default();
-        let case = Case {
+        let case = PairCase {
             m1: merge.prepared(&load(paths[0])),
             m2: merge.prepared(&load(paths[1])),
             // Unknown: printed, not used.
@@ -45,7 +45,7 @@ fn main() {
         return profile(&case, &objective, &options);
     }
     let cases = cases_of_simulation(&Scenario::builtin_default(), "default").expect("simulates");
-    let case = Case {
+    let case = PairCase {
         m1: cases[0].m1.clone(),
         m2: cases[0].m2.clone(),
         truth: cases[0].truth,
@@ -64,9 +64,9 @@ fn main() {
 
 /// Searches `case` with `objective` and `options`; time, ψ and evaluations on stderr, the
 /// statistics as JSON on stdout.
-fn profile(case: &Case, objective: &FastPsi, options: &BnbOptions) {
+fn profile(case: &PairCase, objective: &FastPsi, options: &Options) {
     let t = std::time::Instant::now();
-    let (result, stats) = search_with(
+    let (result, stats) = run_with_stats(
         &case.problem(objective),
         &case.request(2000, 0),
         options,

@@ -346,8 +346,8 @@ impl SearchObserver for SearchRecorder<'_> {
         self.log_step(k, pose, evaluation.psi, Some(best));
     }
 
-    /// A scanned pose: its ψ as the current value and its place, without a new best.
-    fn scanned(&mut self, k: usize, pose: &Pose2, psi: f64) {
+    /// A correlated pose: its ψ as the current value and its place, without a new best.
+    fn correlated(&mut self, k: usize, pose: &Pose2, psi: f64) {
         self.log_step(k, pose, psi, None);
     }
 }

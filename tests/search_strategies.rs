@@ -18,23 +18,20 @@
 use mapmerge::grid::{BeliefGrid, ros};
 use mapmerge::merge::MergeOptions;
 use mapmerge::metric::DEFAULT_TRUNCATION_CELLS;
-use mapmerge::search::branch_and_bound::{self, BnbOptions, Lattice};
-use mapmerge::search::cases::{self, Case};
-use mapmerge::search::correlate::{Scan, TranslationBox, clamped_tables, correlate};
-use mapmerge::search::{
-    Problem, SearchObserver, SearchRequest, SearchResult, adaptive_walk, annealing, brute_force,
-    coarse_to_fine, hill_climb, random_walk,
-};
+use mapmerge::search::branch_and_bound;
+use mapmerge::search::cases::{self, PairCase};
+use mapmerge::search::clamped::clamped_tables;
+use mapmerge::search::correlate::{Correlation, TranslationBox, correlate};
+use mapmerge::search::lattice::Lattice;
+use mapmerge::search::{Algorithm, SearchRequest, search};
 use rayon::prelude::*;
 use std::path::PathBuf;
 
-type Strategy = fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult;
-
-const STOCHASTIC: [(&str, Strategy); 4] = [
-    ("hill-climb", hill_climb::search),
-    ("annealing", annealing::search),
-    ("random-walk", random_walk::search),
-    ("adaptive-walk", adaptive_walk::search),
+const STOCHASTIC: [(&str, Algorithm); 4] = [
+    ("hill-climb", Algorithm::HillClimb),
+    ("annealing", Algorithm::Annealing),
+    ("random-walk", Algorithm::RandomWalk),
+    ("adaptive-walk", Algorithm::AdaptiveWalk),
 ];
 
 fn real_dir() -> Option<PathBuf> {
@@ -42,7 +39,7 @@ fn real_dir() -> Option<PathBuf> {
 }
 
 /// robot0 against a moved copy of itself, robot1 against a moved copy of robot0.
-fn real_cases() -> Option<Vec<(&'static str, Case)>> {
+fn real_cases() -> Option<Vec<(&'static str, PairCase)>> {
     let d = real_dir()?;
     let runs: Vec<BeliefGrid> = (0..2)
         .map(|k| ros::load_map(&d.join(format!("robot{k}.yaml"))).expect("a readable real map"))
@@ -59,11 +56,11 @@ fn real_cases() -> Option<Vec<(&'static str, Case)>> {
     ])
 }
 
-/// The success rate of `run` on `case` over `seeds` at budget 2000, printed.
-fn rate(label: &str, name: &str, case: &Case, cap: f32, seeds: u64, run: Strategy) -> f64 {
+/// The success rate of `run` (default options) on `case` over `seeds` at budget 2000, printed.
+fn rate(label: &str, name: &str, case: &PairCase, cap: f32, seeds: u64, run: Algorithm) -> f64 {
     let (r, _) =
         cases::success_rate_with(std::slice::from_ref(case), cap, 0..seeds, 2000, |p, q| {
-            run(p, q, None)
+            search(run, p, q, None)
         });
     eprintln!("{label}: {name}: success rate {r:.2} over {seeds} seeds at budget 2000");
     r
@@ -88,7 +85,7 @@ fn brute_force_recovers_the_real_poses() {
             budget: 0,
             seed: 0,
         };
-        let r = brute_force::search(&problem, &request, None);
+        let r = search(Algorithm::BruteForce, &problem, &request, None);
         assert_eq!(r.evaluations, 21 * 21 * 5);
         assert!(
             case.is_recovered(&r.best.pose, 2.0, 1.0),
@@ -103,7 +100,7 @@ fn brute_force_recovers_the_real_poses() {
 /// (when present), the built synthetic cases and the 200 × 200 pair, within 2 cells and 1°.
 #[test]
 fn coarse_to_fine_recovers_real_and_built_poses() {
-    let mut all: Vec<(String, Case)> = real_cases()
+    let mut all: Vec<(String, PairCase)> = real_cases()
         .unwrap_or_default()
         .into_iter()
         .map(|(n, c)| (n.to_string(), c))
@@ -117,7 +114,7 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
         let objective = options.objective(&case.m1, &case.m2).unwrap();
         let problem = case.problem(&objective);
         let request = case.request(2000, 0);
-        let r = coarse_to_fine::search(&problem, &request, None);
+        let r = search(Algorithm::CoarseToFine, &problem, &request, None);
         assert!(
             case.is_recovered(&r.best.pose, 2.0, 1.0),
             "{name}: found {:?}, truth {:?}",
@@ -140,7 +137,7 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
 #[test]
 fn branch_and_bound_recovers_real_and_built_poses() {
     // (name, case, tolerance: cells and degrees)
-    let mut all: Vec<(String, Case, [f64; 2])> = real_cases()
+    let mut all: Vec<(String, PairCase, [f64; 2])> = real_cases()
         .unwrap_or_default()
         .into_iter()
         .map(|(n, c)| (n.to_string(), c, [2.0, 1.0]))
@@ -161,7 +158,7 @@ fn branch_and_bound_recovers_real_and_built_poses() {
     // centre lands): the bench's tolerance, 3 cells and 2°.
     all.push((
         "spurious scenario".into(),
-        Case {
+        PairCase {
             m1: prepared(&first.m1),
             m2: prepared(&first.m2),
             truth: first.truth,
@@ -173,8 +170,12 @@ fn branch_and_bound_recovers_real_and_built_poses() {
         let objective = options.objective(&case.m1, &case.m2).unwrap();
         let problem = case.problem(&objective);
         let request = case.request(2000, 0);
-        let (r, stats) =
-            branch_and_bound::search_with(&problem, &request, &BnbOptions::default(), None);
+        let (r, stats) = branch_and_bound::run_with_stats(
+            &problem,
+            &request,
+            &branch_and_bound::Options::default(),
+            None,
+        );
         assert!(
             case.is_recovered(&r.best.pose, *cells, *degrees),
             "{name}: found {:?}, truth {:?}, off by {:?} (cells, radians)",
@@ -202,24 +203,28 @@ fn branch_and_bound_recovers_real_and_built_poses() {
 /// pose of the 200 × 200 pair's lattice (115 M) scored by correlation.
 #[test]
 #[ignore = "every pose of a 112 M-pose lattice: 80 s in release on two cores, minutes in the dev profile"]
-fn branch_and_bound_equals_the_exhaustive_scan_on_the_paper_size_pair() {
+fn branch_and_bound_equals_the_exhaustive_correlation_on_the_paper_size_pair() {
     let case = cases::paper_size_pair();
     let objective = MergeOptions::default()
         .objective(&case.m1, &case.m2)
         .unwrap();
     let problem = case.problem(&objective);
     let request = case.request(2000, 0);
-    let (_, stats) =
-        branch_and_bound::search_with(&problem, &request, &BnbOptions::default(), None);
+    let (_, stats) = branch_and_bound::run_with_stats(
+        &problem,
+        &request,
+        &branch_and_bound::Options::default(),
+        None,
+    );
     let best = stats.lattice_best.expect("a lattice winner").evaluation.psi;
     let lattice = Lattice::new(&request.space, &case.m1, &case.m2);
     let tables = clamped_tables::<f32>(&objective).expect("overlap-aware");
     let all = TranslationBox::all(&lattice);
-    // The scan's least ψ per rotation, and where.
+    // The correlation's least ψ per rotation, and where.
     let minima: Vec<(f64, usize, usize)> = (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
-            let scan = Scan {
+            let correlation = Correlation {
                 fast: &objective,
                 tables: &tables,
                 lattice: &lattice,
@@ -227,7 +232,7 @@ fn branch_and_bound_equals_the_exhaustive_scan_on_the_paper_size_pair() {
                 bx: all,
                 stride: 1,
             };
-            let psi = correlate(&scan);
+            let psi = correlate(&correlation);
             let (n, &v) = psi
                 .iter()
                 .enumerate()
@@ -236,19 +241,19 @@ fn branch_and_bound_equals_the_exhaustive_scan_on_the_paper_size_pair() {
             (v, k, n)
         })
         .collect();
-    let &(scanned, k, n) = minima
+    let &(correlated, k, n) = minima
         .iter()
         .min_by(|x, y| x.0.total_cmp(&y.0))
         .expect("rotations");
     let pose = lattice.pose(k, n % all.na(), n / all.na());
     let exact = mapmerge::metric::Objective::evaluate(&objective, &pose).psi;
     eprintln!(
-        "branch-and-bound lattice optimum {best}, exhaustive scan {scanned} (its pose: {exact})"
+        "branch-and-bound lattice optimum {best}, exhaustive correlation {correlated} (its pose: {exact})"
     );
-    // No lattice pose beats the branch-and-bound optimum, and the scan agrees with it (the
-    // scan adds in f32 and may land a cell within rounding of an edge differently).
+    // No lattice pose beats the branch-and-bound optimum, and the correlation agrees with it
+    // (the correlation adds in f32 and may land a cell within rounding of an edge differently).
     assert!(best <= exact, "{best} > {exact}");
-    assert!((best - scanned).abs() < 1e-3, "{best} vs {scanned}");
+    assert!((best - correlated).abs() < 1e-3, "{best} vs {correlated}");
 }
 
 #[test]
@@ -264,7 +269,7 @@ fn adaptive_walk_recovers_the_real_poses() {
             case,
             DEFAULT_TRUNCATION_CELLS,
             4,
-            adaptive_walk::search,
+            Algorithm::AdaptiveWalk,
         );
         assert!(r >= min, "adaptive-walk on {name}: {r} < {min}");
     }
@@ -304,7 +309,7 @@ fn adaptive_walk_on_the_paper_size_pair() {
         &case,
         f32::INFINITY,
         8,
-        adaptive_walk::search,
+        Algorithm::AdaptiveWalk,
     );
     assert!(r >= 0.5, "{r}");
 }

@@ -54,7 +54,7 @@
 //! only on accepted samples) measured worse and was dropped.
 //! Candidates leaving the box are reflected into it and θ wraps ([`Scaled::fold`]).
 
-use super::random_walk::gaussian;
+use super::scaled::gaussian;
 use super::{Evaluator, Problem, Scaled, SearchObserver, SearchRequest, SearchResult};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -118,15 +118,6 @@ impl Default for Options {
     }
 }
 
-/// Runs the adaptive walk with [`Options::default`].
-pub fn search(
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    search_with(problem, request, &Options::default(), observer)
-}
-
 /// The walk's state: the current sample `t_k`, its ψ `c_k`, `μ_k`, `σ_k` and the accepted
 /// history.
 struct Walk {
@@ -156,7 +147,7 @@ impl Walk {
 }
 
 /// Runs the adaptive walk with `options` until `request.budget` ψ evaluations are spent.
-pub fn search_with(
+pub fn run(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
@@ -256,18 +247,18 @@ pub fn search_with(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use crate::search::Algorithm;
     use crate::search::testing;
 
     #[test]
     fn budget_determinism_and_seeds() {
-        testing::check_budget_and_determinism(search);
+        testing::check_budget_and_determinism(Algorithm::AdaptiveWalk);
     }
 
     #[test]
     fn success_rate_at_the_papers_budget() {
         // Measured 1.00 on these 20 runs (0.87 on 200 other seeds).
-        let rates = testing::success_rates("adaptive-walk", search);
+        let rates = testing::success_rates(Algorithm::AdaptiveWalk);
         rates.assert_at_least(0.9);
     }
 }

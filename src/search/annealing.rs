@@ -34,7 +34,7 @@
 //! Candidates leaving the box are reflected into it and θ wraps ([`Scaled::fold`]); neighbours
 //! generated twice in a run are evaluated once.
 
-use super::hill_climb::{Sample, key};
+use super::scaled::{Sample, key};
 use super::{Evaluator, Problem, Scaled, SearchObserver, SearchRequest, SearchResult};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -75,17 +75,8 @@ impl Default for Options {
     }
 }
 
-/// Runs Algorithm 3 with [`Options::default`].
-pub fn search(
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    search_with(problem, request, &Options::default(), observer)
-}
-
 /// Runs Algorithm 3 with `options` until `request.budget` ψ evaluations are spent.
-pub fn search_with(
+pub fn run(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
@@ -170,18 +161,18 @@ pub fn search_with(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use crate::search::Algorithm;
     use crate::search::testing;
 
     #[test]
     fn budget_determinism_and_seeds() {
-        testing::check_budget_and_determinism(search);
+        testing::check_budget_and_determinism(Algorithm::Annealing);
     }
 
     #[test]
     fn success_rate_at_the_papers_budget() {
         // Measured 0.70 on these 20 runs (0.65 on 200 other seeds).
-        let rates = testing::success_rates("annealing", search);
+        let rates = testing::success_rates(Algorithm::Annealing);
         rates.assert_at_least(0.6);
     }
 }

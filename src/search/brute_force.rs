@@ -52,18 +52,19 @@ impl Default for Options {
     }
 }
 
-/// A pose lattice over a search space; see the module docs.
+/// The brute-force lattice over a search space (steps of given size from the box's corner);
+/// see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lattice {
+pub struct StepLattice {
     space: SearchSpace,
     step: [f64; 3],
     n: [usize; 3],
 }
 
-impl Lattice {
+impl StepLattice {
     /// The lattice of `space` with translation step `step_cells` cells and rotation step
     /// `step_degrees` degrees (steps below 1e-6 of a cell or a degree are raised to that).
-    pub fn new(space: &SearchSpace, step_cells: f64, step_degrees: f64) -> Lattice {
+    pub fn new(space: &SearchSpace, step_cells: f64, step_degrees: f64) -> StepLattice {
         let sx = step_cells.max(1e-6) * space.resolution;
         let st = step_degrees.max(1e-6).to_radians();
         let count = |span: f64, step: f64| (span.max(0.0) / step + 1e-9).floor() as usize + 1;
@@ -73,7 +74,7 @@ impl Lattice {
         } else {
             count(span_t, st)
         };
-        Lattice {
+        StepLattice {
             space: *space,
             step: [sx, sx, st],
             n: [
@@ -86,8 +87,8 @@ impl Lattice {
 
     /// The lattice of `options` for `space`, coarsened to at most `budget` poses when
     /// `options.fit_budget` is set.
-    pub fn of_options(space: &SearchSpace, options: &Options, budget: usize) -> Lattice {
-        let at = |f: f64| Lattice::new(space, options.step_cells * f, options.step_degrees * f);
+    pub fn of_options(space: &SearchSpace, options: &Options, budget: usize) -> StepLattice {
+        let at = |f: f64| StepLattice::new(space, options.step_cells * f, options.step_degrees * f);
         let full = at(1.0);
         if !options.fit_budget || full.len() <= budget.max(1) {
             return full;
@@ -152,23 +153,14 @@ impl Lattice {
     }
 }
 
-/// Runs brute force with the paper's lattice ([`Options::default`]).
-pub fn search(
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    search_with(problem, request, &Options::default(), observer)
-}
-
 /// Runs brute force over the lattice of `options` (see the module docs for the budget).
-pub fn search_with(
+pub fn run(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
     observer: Option<&mut dyn SearchObserver>,
 ) -> SearchResult {
-    let lattice = Lattice::of_options(&request.space, options, request.budget);
+    let lattice = StepLattice::of_options(&request.space, options, request.budget);
     let objective: &dyn Objective = problem.objective;
     let mut eval = Evaluator::new(objective, lattice.len(), observer);
     let mut start = 0;
@@ -193,11 +185,11 @@ pub fn search_with(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::search::cases::{self, Case};
+    use crate::search::cases::{self, PairCase};
     use crate::search::{Scored, SearchObserver};
     use crate::synthetic::rooms;
 
-    fn tiny_case() -> Case {
+    fn tiny_case() -> PairCase {
         let world = rooms(40, 36, 0.05, 21);
         cases::views(&world, [0, 0, 40, 36], [6, 4, 30, 28], 2.1, [2.0, -1.0])
     }
@@ -220,10 +212,10 @@ mod tests {
             theta: [0.0, 2.0 * PI],
             resolution: 0.05,
         };
-        let l = Lattice::new(&space, 1.0, 4.0);
+        let l = StepLattice::new(&space, 1.0, 4.0);
         assert_eq!(l.shape(), [400, 400, 90]);
         assert_eq!(l.len(), 14_400_000);
-        let fit = Lattice::of_options(
+        let fit = StepLattice::of_options(
             &space,
             &Options {
                 fit_budget: true,
@@ -238,7 +230,7 @@ mod tests {
     }
 
     #[test]
-    fn finds_the_lattice_optimum_of_a_serial_scan() {
+    fn finds_the_lattice_optimum_of_a_serial_sweep() {
         let case = tiny_case();
         let objective = case.objective();
         let problem = case.problem(&objective);
@@ -249,8 +241,8 @@ mod tests {
         };
         let req = case.request(1, 0);
         let mut log = Log::default();
-        let r = search_with(&problem, &req, &options, Some(&mut log));
-        // The serial scan, written independently of the lattice type.
+        let r = run(&problem, &req, &options, Some(&mut log));
+        // The serial sweep, written independently of the lattice type.
         let s = req.space;
         let (mut best, mut best_psi, mut n) = (Pose2::IDENTITY, f64::INFINITY, 0usize);
         let mut k = 0;
@@ -289,8 +281,8 @@ mod tests {
     fn recovers_rotations_on_the_lattice() {
         // The paper's 1 cell × 4° lattice on the standard cases (37°, 143°, 251°, 320°), in a
         // box of ±12 cells and ±8° around the truth so that the test stays fast; the box is
-        // aligned so that the truth is a lattice pose. (The whole space is scanned against a
-        // serial scan above.)
+        // aligned so that the truth is a lattice pose. (The whole space is swept against a
+        // serial sweep above.)
         for i in 0..4 {
             let case = cases::standard(i);
             let objective = case.objective();
@@ -306,7 +298,7 @@ mod tests {
                 budget: 0,
                 seed: 0,
             };
-            let r = search(&problem, &req, None);
+            let r = run(&problem, &req, &Options::default(), None);
             assert_eq!(r.evaluations, 25 * 25 * 5);
             let (cells, rad) = space.pose_error(&r.best.pose, &case.truth);
             assert!(
@@ -327,10 +319,10 @@ mod tests {
         };
         let req = case.request(500, 0);
         let mut log = Log::default();
-        let a = search_with(&problem, &req, &options, Some(&mut log));
+        let a = run(&problem, &req, &options, Some(&mut log));
         assert!(a.evaluations <= 500 && a.evaluations > 250);
         assert_eq!(log.0.len(), a.evaluations);
-        let b = search_with(&problem, &req, &options, None);
+        let b = run(&problem, &req, &options, None);
         assert_eq!(a, b);
     }
 }

@@ -19,7 +19,7 @@ use std::ops::Range;
 
 /// Two maps and the true pose of map 2 in map 1.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Case {
+pub struct PairCase {
     /// Map 1, the reference frame.
     pub m1: BeliefGrid,
     /// Map 2, the moved view.
@@ -28,7 +28,7 @@ pub struct Case {
     pub truth: Pose2,
 }
 
-impl Case {
+impl PairCase {
     /// The search space of the pair ([`SearchSpace::for_maps`]).
     pub fn space(&self) -> SearchSpace {
         SearchSpace::for_maps(&self.m1, &self.m2)
@@ -43,7 +43,7 @@ impl Case {
         }
     }
 
-    /// A request over the pair's whole space ([`Case::space`]).
+    /// A request over the pair's whole space ([`PairCase::space`]).
     pub fn request(&self, budget: usize, seed: u64) -> SearchRequest {
         SearchRequest {
             space: self.space(),
@@ -141,7 +141,7 @@ pub fn views(
     window2: [usize; 4],
     theta: f64,
     shift_cells: [f64; 2],
-) -> Case {
+) -> PairCase {
     let res = world.resolution();
     let [a0, b0, a1, b1] = window1;
     let m1 = keep_window(world, a0, b0, a1, b1)
@@ -153,7 +153,7 @@ pub fn views(
     let e = world.extent();
     let centre = [o[0] + e[0] / 2.0, o[1] + e[1] / 2.0];
     let truth = rotation_about(centre, theta, [shift_cells[0] * res, shift_cells[1] * res]);
-    Case {
+    PairCase {
         m2: moved_view(&view2, &truth),
         m1,
         truth,
@@ -179,7 +179,7 @@ pub struct Standard {
 
 impl Standard {
     /// The case.
-    pub fn build(&self) -> Case {
+    pub fn build(&self) -> PairCase {
         let world = crate::synthetic::rooms(self.size, self.size, 0.05, self.seed);
         views(
             &world,
@@ -193,10 +193,10 @@ impl Standard {
 
 /// The four standard synthetic cases of the strategies' tests, on 80 × 80-cell (4 m × 4 m)
 /// worlds: rotations in all four quadrants, shifts of a few cells, 36–68 % of the union of
-/// the known cells shared ([`Case::overlap_fraction`]).
+/// the known cells shared ([`PairCase::overlap_fraction`]).
 ///
 /// In each, map 2 is a view inside map 1 (a smaller partial map merged into a larger one):
-/// that is where ψ's global optimum lies at the truth, checked by a brute-force scan of the
+/// that is where ψ's global optimum lies at the truth, checked by a brute-force sweep of the
 /// whole space at 2 cells × 3° (within 1.6 cells and the lattice's rotation step). ψ does
 /// *not* have its optimum near the truth for every partial view: it favours overlap, and when
 /// map 2 also holds known cells that map 1 lacks — two bands sharing 70 % of their union, a
@@ -238,14 +238,14 @@ pub const STANDARD: [Standard; 4] = [
 ];
 
 /// Standard case `i` (modulo 4) of [`STANDARD`].
-pub fn standard(i: usize) -> Case {
+pub fn standard(i: usize) -> PairCase {
     STANDARD[i % STANDARD.len()].build()
 }
 
 /// The 200 × 200-cell pair of the benchmarks (the paper's map size, 5 cm cells): map 1 a
 /// whole [`crate::synthetic::rooms`] world, map 2 a view of 110 × 140 cells inside it (39 % of
 /// the union shared), rotated by 143° and shifted by (12, −7) cells.
-pub fn paper_size_pair() -> Case {
+pub fn paper_size_pair() -> PairCase {
     let world = crate::synthetic::rooms(200, 200, 0.05, 42);
     views(
         &world,
@@ -301,11 +301,11 @@ pub fn real_alignment(k: usize) -> Pose2 {
 /// `b` moved by a rotation of `theta` about the centre of its known cells and a shift of
 /// `shift` metres. The truth is that move composed with the runs' alignment
 /// ([`real_alignment`]).
-pub fn real_case(runs: &[BeliefGrid], a: usize, b: usize, theta: f64, shift: [f64; 2]) -> Case {
+pub fn real_case(runs: &[BeliefGrid], a: usize, b: usize, theta: f64, shift: [f64; 2]) -> PairCase {
     let src = &runs[b];
     let moved = rotation_about(known_centre(src), theta, shift);
     let b_in_a = real_alignment(a).inverse().compose(&real_alignment(b));
-    Case {
+    PairCase {
         m1: runs[a].clone(),
         m2: moved_view(src, &moved),
         truth: b_in_a.compose(&moved),
@@ -323,7 +323,7 @@ pub const SUCCESS_DEGREES: f64 = 1.0;
 /// runs on case `k mod cases.len()`. Runs go in parallel; the rate does not depend on the
 /// thread count. Also returns the successes per case.
 pub fn success_rate<F>(
-    cases: &[Case],
+    cases: &[PairCase],
     seeds: Range<u64>,
     budget: usize,
     run: F,
@@ -337,7 +337,7 @@ where
 /// [`success_rate`] minimising truncated ψ (per-cell distances capped at `cap` cells;
 /// `f32::INFINITY` is the paper's ψ).
 pub fn success_rate_with<F>(
-    cases: &[Case],
+    cases: &[PairCase],
     cap: f32,
     seeds: Range<u64>,
     budget: usize,
@@ -392,7 +392,7 @@ mod tests {
             (k1 as f64 - k2 as f64).abs() < 0.03 * k1 as f64,
             "{k1} vs {k2}"
         );
-        let case = Case {
+        let case = PairCase {
             m1: world,
             m2,
             truth,

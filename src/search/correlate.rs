@@ -1,5 +1,5 @@
 //! ψ at every translation of a box of the pose lattice at one rotation, as a correlation
-//! (beyond the paper): what the coarse-to-fine search scans with when the objective is an
+//! (beyond the paper): what the coarse-to-fine search scores poses with when the objective is an
 //! overlap-aware ψ with capped distances (the merge's).
 //!
 //! At a fixed rotation the lattice translations are whole cells of map 1, so both halves of
@@ -16,145 +16,16 @@
 //! Summing slices into per-translation accumulators costs one vector addition per cell and
 //! several translations, instead of one scattered load per cell and translation. Sums of f32
 //! distances in f64 are exact, so the order of the additions does not change them (in f32,
-//! [`Sum`], they are rounded: for scans that only rank poses); landing cells are computed in
+//! [`Sum`], they are rounded: for correlations that only rank poses); landing cells are computed in
 //! f64 (`⌊t(z)⌋`, stepped along rows), which can differ from [`FastPsi`]'s fixed-point walk
-//! where a position falls within rounding of a cell edge, so a pose chosen from a scan is
-//! evaluated with the objective before it is reported.
+//! where a position falls within rounding of a cell edge, so a pose chosen from a correlation
+//! is evaluated with the objective before it is reported.
 
+use super::clamped::{ClampedTable, ClampedTables, Sum};
+use super::lattice::Lattice;
+use crate::metric::FastPsi;
+use crate::metric::floor_to_i64;
 use crate::metric::psi::CellTransform;
-use crate::metric::{DistanceMap, FastPsi, floor_to_i64};
-
-use super::branch_and_bound::Lattice;
-
-/// The number type a correlation adds in: `f64` (sums of f32 distances in f64 are exact: the
-/// fast ψ's values) or `f32` (twice the lanes per vector addition, rounded: what a coarse scan
-/// that only ranks poses uses).
-pub trait Sum: Copy + Default + std::ops::AddAssign + Send + Sync + 'static {
-    /// A distance in this type.
-    fn of(d: f32) -> Self;
-    /// The sum as f64.
-    fn to_f64(self) -> f64;
-}
-
-impl Sum for f64 {
-    #[inline(always)]
-    fn of(d: f32) -> f64 {
-        d as f64
-    }
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self
-    }
-}
-
-impl Sum for f32 {
-    #[inline(always)]
-    fn of(d: f32) -> f32 {
-        d
-    }
-    #[inline(always)]
-    fn to_f64(self) -> f64 {
-        self as f64
-    }
-}
-
-/// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
-/// `cap + 1` cells on every side, so that the outermost ring holds the outside cap, which is
-/// what every cell beyond it costs; a lookup clamps its cell into the table.
-pub struct ClampedTable<T> {
-    values: Vec<T>,
-    /// Width of the table.
-    width: i64,
-    /// The lowest column (and row) of the table, in the grid's cells.
-    lo: i64,
-    /// The highest column and row of the table, in the grid's cells.
-    hi: [i64; 2],
-}
-
-impl<T: Sum> ClampedTable<T> {
-    /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
-    /// the grid costs its distance, which no ring holds).
-    pub fn new(map: &DistanceMap) -> Option<ClampedTable<T>> {
-        let cap = map.outside_cap();
-        if !cap.is_finite() {
-            return None;
-        }
-        let ring = cap.ceil().max(0.0) as i64 + 1;
-        let (w, h) = (map.width() as i64, map.height() as i64);
-        let values = (-ring..h + ring)
-            .flat_map(|j| (-ring..w + ring).map(move |i| T::of(map.get_extended(i, j))))
-            .collect();
-        Some(ClampedTable {
-            values,
-            width: w + 2 * ring,
-            lo: -ring,
-            hi: [w + ring - 1, h + ring - 1],
-        })
-    }
-
-    /// The largest distance in the table (every lookup is at most this).
-    pub fn largest(&self) -> f64 {
-        self.values.iter().map(|v| v.to_f64()).fold(0.0, f64::max)
-    }
-
-    /// The extended distance of cell `(i, j)`.
-    #[inline(always)]
-    pub fn get(&self, i: i64, j: i64) -> T {
-        let x = i.clamp(self.lo, self.hi[0]) - self.lo;
-        let y = j.clamp(self.lo, self.hi[1]) - self.lo;
-        self.values[(y * self.width + x) as usize]
-    }
-
-    /// Writes the distances of cells `(x0 + n, y)`, `n = 0 .. out.len()`, to `out` (cells left
-    /// and right of the table cost what its first and last columns hold, the cap).
-    pub fn copy_row(&self, out: &mut [T], x0: i64, y: i64) {
-        out.fill(T::default());
-        self.add_row(out, x0, y);
-    }
-
-    /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells
-    /// left and right of the table cost what its first and last columns hold (the cap).
-    #[inline(always)]
-    fn add_row(&self, acc: &mut [T], x0: i64, y: i64) {
-        let n = acc.len() as i64;
-        let yy = y.clamp(self.lo, self.hi[1]) - self.lo;
-        let row = &self.values[(yy * self.width) as usize..][..self.width as usize];
-        let left = (self.lo - x0).clamp(0, n);
-        let right = (self.hi[0] + 1 - x0).clamp(left, n);
-        let (head, rest) = acc.split_at_mut(left as usize);
-        let (middle, tail) = rest.split_at_mut((right - left) as usize);
-        for s in head {
-            *s += row[0];
-        }
-        if !middle.is_empty() {
-            let start = (x0 + left - self.lo) as usize;
-            for (s, &v) in middle.iter_mut().zip(&row[start..]) {
-                *s += v;
-            }
-        }
-        let last = row[row.len() - 1];
-        for s in tail {
-            *s += last;
-        }
-    }
-}
-
-/// Per class, the [`ClampedTable`]s of map 1's and map 2's distance maps.
-pub type ClampedTables<T> = [[ClampedTable<T>; 2]; 2];
-
-/// The tables [`correlate`] looks up, made once per fast ψ: `None` unless `fast` is an
-/// overlap-aware ψ with capped distances (every cell counts, off the grid at most the cap).
-pub fn clamped_tables<T: Sum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
-    fast.unknown_cap()?;
-    let (m1, m2) = (fast.map1(), fast.map2());
-    let class = |c: usize| -> Option<[ClampedTable<T>; 2]> {
-        Some([
-            ClampedTable::new(&m1.classes[c].distance)?,
-            ClampedTable::new(&m2.classes[c].distance)?,
-        ])
-    };
-    Some([class(0)?, class(1)?])
-}
 
 /// A box of lattice translations: `a` in `a0 ..= a1`, `b` in `b0 ..= b1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -185,12 +56,12 @@ impl TranslationBox {
     }
 }
 
-/// One rotation's scan: ψ of `fast` (overlap-aware, capped: `tables` from
-/// [`clamped_tables`] of it) at lattice rotation `k` and every translation of `bx`, each class
-/// term from every `stride`-th cell of each map (1: all of them, the function [`FastPsi`]
-/// computes up to landing cells within rounding of a cell edge).
+/// One rotation's correlation: ψ of `fast` (overlap-aware, capped: `tables` from
+/// [`super::clamped::clamped_tables`] of it) at lattice rotation `k` and every translation of
+/// `bx`, each class term from every `stride`-th cell of each map (1: all of them, the function
+/// [`FastPsi`] computes up to landing cells within rounding of a cell edge).
 #[derive(Clone, Copy)]
-pub struct Scan<'a, T> {
+pub struct Correlation<'a, T> {
     /// The objective.
     pub fast: &'a FastPsi,
     /// Its clamped tables.
@@ -205,17 +76,17 @@ pub struct Scan<'a, T> {
     pub stride: usize,
 }
 
-/// ψ of `scan` at every translation of its box, indexed `(b − b0)·na + (a − a0)`.
+/// ψ of `correlation` at every translation of its box, indexed `(b − b0)·na + (a − a0)`.
 ///
 /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (chosen at run time): the
 /// additions are the same, element by element, so the result is bit-identical.
-pub fn correlate<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
+pub fn correlate<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2, the only requirement of `correlate_avx2`.
-        return unsafe { correlate_avx2(scan) };
+        return unsafe { correlate_avx2(correlation) };
     }
-    correlate_body(scan)
+    correlate_body(correlation)
 }
 
 /// [`correlate_body`] compiled for AVX2.
@@ -224,21 +95,21 @@ pub fn correlate<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn correlate_avx2<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
-    correlate_body(scan)
+unsafe fn correlate_avx2<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
+    correlate_body(correlation)
 }
 
 /// The body of [`correlate`].
 #[inline(always)]
-fn correlate_body<T: Sum>(scan: &Scan<'_, T>) -> Vec<f64> {
-    let &Scan {
+fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
+    let &Correlation {
         fast,
         tables,
         lattice,
         k,
         bx,
         stride,
-    } = scan;
+    } = correlation;
     let (m1, m2) = (fast.map1(), fast.map2());
     let pose = lattice.pose(k, 0, 0);
     let t21 = CellTransform::new(m2, m1, &pose);
@@ -356,17 +227,17 @@ mod tests {
     use super::*;
     use crate::metric::{DistanceKind, Objective};
     use crate::search::SearchSpace;
-    use crate::synthetic::rooms;
+    use crate::search::clamped::clamped_tables;
 
-    /// The scan of rotation `k` over `bx`, from every cell.
-    fn scan<'a, T>(
+    /// The correlation of rotation `k` over `bx`, from every cell.
+    fn correlation<'a, T>(
         fast: &'a FastPsi,
         tables: &'a ClampedTables<T>,
         lattice: &'a Lattice,
         k: usize,
         bx: TranslationBox,
-    ) -> Scan<'a, T> {
-        Scan {
+    ) -> Correlation<'a, T> {
+        Correlation {
             fast,
             tables,
             lattice,
@@ -396,10 +267,10 @@ mod tests {
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
                 for bx in [TranslationBox::all(&lattice), inner] {
-                    let psi = correlate(&scan(&fast, &tables, &lattice, k, bx));
+                    let psi = correlate(&correlation(&fast, &tables, &lattice, k, bx));
                     assert_eq!(psi.len(), bx.na() * bx.nb());
                     // Adding in f32 rounds, by less than 10⁻⁵ of ψ.
-                    let psi32 = correlate(&scan(&fast, &rounded, &lattice, k, bx));
+                    let psi32 = correlate(&correlation(&fast, &rounded, &lattice, k, bx));
                     for (a, b) in psi.iter().zip(&psi32) {
                         assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
                     }
@@ -434,18 +305,16 @@ mod tests {
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         for k in (0..lattice.ntheta).step_by(5) {
             let bx = TranslationBox::all(&lattice);
-            let portable = correlate_body(&scan(&fast, &tables, &lattice, k, bx));
-            assert_eq!(correlate(&scan(&fast, &tables, &lattice, k, bx)), portable);
-            let portable = correlate_body(&scan(&fast, &rounded, &lattice, k, bx));
-            assert_eq!(correlate(&scan(&fast, &rounded, &lattice, k, bx)), portable);
+            let portable = correlate_body(&correlation(&fast, &tables, &lattice, k, bx));
+            assert_eq!(
+                correlate(&correlation(&fast, &tables, &lattice, k, bx)),
+                portable
+            );
+            let portable = correlate_body(&correlation(&fast, &rounded, &lattice, k, bx));
+            assert_eq!(
+                correlate(&correlation(&fast, &rounded, &lattice, k, bx)),
+                portable
+            );
         }
-    }
-
-    /// Without an unknown cap there is no table (off-grid cells are not all at the cap).
-    #[test]
-    fn no_tables_for_a_psi_that_is_not_overlap_aware() {
-        let world = rooms(20, 20, 0.1, 3);
-        let fast = FastPsi::truncated(&world, &world, DistanceKind::Euclidean, 4.0).unwrap();
-        assert!(clamped_tables::<f64>(&fast).is_none());
     }
 }

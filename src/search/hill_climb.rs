@@ -23,6 +23,7 @@
 //! change the algorithm. Candidates leaving the box are reflected into it and θ wraps
 //! ([`Scaled::fold`]).
 
+use super::scaled::{Sample, key};
 use super::{Evaluator, Problem, Scaled, SearchObserver, SearchRequest, SearchResult};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -55,29 +56,8 @@ impl Default for Options {
     }
 }
 
-/// A point in scaled coordinates with its ψ.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Sample {
-    pub(crate) u: [f64; 3],
-    pub(crate) psi: f64,
-}
-
-/// A hashable key of a scaled point (1e-6 units), to recognise a candidate seen before.
-pub(crate) fn key(u: [f64; 3]) -> [i64; 3] {
-    u.map(|v| (v * 1e6).round() as i64)
-}
-
-/// Runs Algorithm 2 with [`Options::default`].
-pub fn search(
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    search_with(problem, request, &Options::default(), observer)
-}
-
 /// Runs Algorithm 2 with `options` until `request.budget` ψ evaluations are spent.
-pub fn search_with(
+pub fn run(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
@@ -145,6 +125,7 @@ pub fn search_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::search::Algorithm;
     use crate::search::testing::{self, Rates};
 
     #[test]
@@ -159,7 +140,7 @@ mod tests {
         space.y = [c[1] - 0.3, c[1] + 0.3];
         space.theta = [c[2] - 0.1, c[2] + 0.1];
         let r = testing::run_in(&case, space, 7, 400, |p, q, o| {
-            search_with(p, q, &Options::default(), o)
+            run(p, q, &Options::default(), o)
         });
         let (cells, rad) = space.pose_error(&r.best.pose, &case.truth);
         assert!(cells <= 2.0 && rad <= 1f64.to_radians(), "{cells} {rad}");
@@ -167,14 +148,14 @@ mod tests {
 
     #[test]
     fn budget_determinism_and_seeds() {
-        testing::check_budget_and_determinism(search);
+        testing::check_budget_and_determinism(Algorithm::HillClimb);
     }
 
     #[test]
     fn success_rate_at_the_papers_budget() {
         // Measured 0.30 on these 20 runs (0.39 on 200 other seeds): most climbs end in a
         // wrong basin; the restarts are what succeeds.
-        let rates: Rates = testing::success_rates("hill-climb", search);
+        let rates: Rates = testing::success_rates(Algorithm::HillClimb);
         rates.assert_at_least(0.25);
     }
 }

@@ -11,14 +11,22 @@
 //!
 //! **The strategies.** The five of the paper's Table 1 — [`brute_force`], [`hill_climb`]
 //! (Algorithm 2), [`annealing`] (Algorithm 3), [`random_walk`] and [`adaptive_walk`]
-//! (Algorithm 1, definitions 5–7) — and [`branch_and_bound`]. Each has an `Options` struct
-//! whose `Default` is documented there, `search` (defaults) and `search_with` (options);
-//! [`search`] and [`search_with`] dispatch on an [`Algorithm`]. Every strategy evaluates
+//! (Algorithm 1, definitions 5–7) — and [`branch_and_bound`] and [`coarse_to_fine`]. Each
+//! has an `Options` struct whose `Default` is documented there and one entry point,
+//! `run(problem, request, options, observer)`; [`search_with`] dispatches on an
+//! [`Algorithm`] ([`search`] with the default options). Every strategy evaluates
 //! through an [`Evaluator`], so a budget counts ψ evaluations everywhere, and seeds a
 //! `ChaCha8Rng` from `request.seed`, so a seed reproduces a run on any machine. The stochastic
 //! ones work in the scaled coordinates of [`Scaled`] (cells, and rotation units that move map
-//! 2's farthest known cell by one cell). [`cases`] builds problems with a known answer and
-//! measures success rates on them.
+//! 2's farthest known cell by one cell).
+//!
+//! **Shared pieces.** The exact strategies share the cell-anchored pose [`lattice`], the map
+//! [`pyramid`] (halving and the windows of finer levels), the [`clamped`] distance tables and
+//! the [`correlate`] (ψ of a rotation's translations at once) that read them, the [`coarse`]
+//! modes (every pose of the halved maps scored) and the [`compass`] search below the
+//! lattice. Strategies depend on these, not on each other, except [`coarse_to_fine`], which
+//! is built from [`branch_and_bound`]. [`cases`] builds problems with a known answer and
+//! measures success rates on them (a test fixture).
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -114,9 +122,9 @@ pub trait SearchObserver {
     /// Called after evaluation number `k` (0-based) of `pose`, with the best so far.
     fn candidate(&mut self, k: usize, pose: &Pose2, evaluation: &Evaluation, best: &Scored);
 
-    /// Called for pose number `k` of a scan that scored it with ψ alone, no ω (the
+    /// Called for pose number `k` of a correlation that scored it with ψ alone, no ω (the
     /// correlation windows of [`coarse_to_fine`]); by default nothing is done.
-    fn scanned(&mut self, _k: usize, _pose: &Pose2, _psi: f64) {}
+    fn correlated(&mut self, _k: usize, _pose: &Pose2, _psi: f64) {}
 }
 
 /// An observer that numbers what it forwards from `offset` on: searches made of several
@@ -132,8 +140,8 @@ impl SearchObserver for Numbered<'_> {
             .candidate(self.offset + k, pose, evaluation, best);
     }
 
-    fn scanned(&mut self, k: usize, pose: &Pose2, psi: f64) {
-        self.inner.scanned(self.offset + k, pose, psi);
+    fn correlated(&mut self, k: usize, pose: &Pose2, psi: f64) {
+        self.inner.correlated(self.offset + k, pose, psi);
     }
 }
 
@@ -176,6 +184,20 @@ pub struct SearchResult {
     /// compares the winner with them ([`crate::merge::evidence`]).
     #[serde(default)]
     pub alternatives: Vec<Scored>,
+}
+
+impl SearchResult {
+    /// The result of a search that ran after `earlier` evaluations of the same search: its
+    /// evaluation numbers (count, `found_at`, trace) moved onto the whole search's timeline,
+    /// as [`Numbered`] moves an observer's.
+    pub(crate) fn after(mut self, earlier: usize) -> SearchResult {
+        self.evaluations += earlier;
+        self.found_at += earlier;
+        for t in &mut self.trace {
+            t.0 += earlier;
+        }
+        self
+    }
 }
 
 /// Counts evaluations, keeps the best and the trace, and feeds the observer: every strategy
@@ -266,17 +288,23 @@ impl<'a, 'o> Evaluator<'a, 'o> {
 
 pub mod adaptive_walk;
 pub mod annealing;
-pub mod bound_scan;
 pub mod branch_and_bound;
 pub mod brute_force;
+#[doc(hidden)]
 pub mod cases;
+pub mod clamped;
+pub mod coarse;
 pub mod coarse_to_fine;
+pub mod compass;
 pub mod correlate;
 pub mod hill_climb;
+pub mod lattice;
+pub mod pyramid;
 pub mod random_walk;
 pub mod scaled;
 #[cfg(test)]
-mod testing;
+#[doc(hidden)]
+pub mod testing;
 
 pub use scaled::Scaled;
 
@@ -367,24 +395,6 @@ impl std::str::FromStr for Algorithm {
     }
 }
 
-/// Runs `algorithm` on `problem` with each strategy's default options.
-pub fn search(
-    algorithm: Algorithm,
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    match algorithm {
-        Algorithm::AdaptiveWalk => adaptive_walk::search(problem, request, observer),
-        Algorithm::RandomWalk => random_walk::search(problem, request, observer),
-        Algorithm::HillClimb => hill_climb::search(problem, request, observer),
-        Algorithm::Annealing => annealing::search(problem, request, observer),
-        Algorithm::BruteForce => brute_force::search(problem, request, observer),
-        Algorithm::BranchAndBound => branch_and_bound::search(problem, request, observer),
-        Algorithm::CoarseToFine => coarse_to_fine::search(problem, request, observer),
-    }
-}
-
 /// The options of every strategy, e.g. from a TOML table with one sub-table per strategy
 /// (`[hill-climb]`, `[adaptive-walk]`, …); `Default` gives each strategy's documented defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -400,14 +410,31 @@ pub struct StrategyOptions {
     pub random_walk: random_walk::Options,
     /// [`adaptive_walk::Options`].
     pub adaptive_walk: adaptive_walk::Options,
-    /// [`branch_and_bound::BnbOptions`].
-    pub branch_and_bound: branch_and_bound::BnbOptions,
+    /// [`branch_and_bound::Options`].
+    pub branch_and_bound: branch_and_bound::Options,
     /// [`coarse_to_fine::Options`].
     pub coarse_to_fine: coarse_to_fine::Options,
 }
 
-/// Runs `algorithm` on `problem` with its options from `options` ([`search`] with
-/// [`StrategyOptions::default`] is the same run).
+/// Runs `algorithm` on `problem` with each strategy's default options (what
+/// [`search_with`] does with [`StrategyOptions::default`]).
+pub fn search(
+    algorithm: Algorithm,
+    problem: &Problem,
+    request: &SearchRequest,
+    observer: Option<&mut dyn SearchObserver>,
+) -> SearchResult {
+    search_with(
+        algorithm,
+        problem,
+        request,
+        &StrategyOptions::default(),
+        observer,
+    )
+}
+
+/// Runs `algorithm` on `problem` with its options from `options`: the one dispatch over
+/// the strategies, each called as `run(problem, request, options, observer)`.
 pub fn search_with(
     algorithm: Algorithm,
     problem: &Problem,
@@ -415,28 +442,15 @@ pub fn search_with(
     options: &StrategyOptions,
     observer: Option<&mut dyn SearchObserver>,
 ) -> SearchResult {
+    let (p, r, o) = (problem, request, observer);
     match algorithm {
-        Algorithm::AdaptiveWalk => {
-            adaptive_walk::search_with(problem, request, &options.adaptive_walk, observer)
-        }
-        Algorithm::RandomWalk => {
-            random_walk::search_with(problem, request, &options.random_walk, observer)
-        }
-        Algorithm::HillClimb => {
-            hill_climb::search_with(problem, request, &options.hill_climb, observer)
-        }
-        Algorithm::Annealing => {
-            annealing::search_with(problem, request, &options.annealing, observer)
-        }
-        Algorithm::BruteForce => {
-            brute_force::search_with(problem, request, &options.brute_force, observer)
-        }
-        Algorithm::BranchAndBound => {
-            branch_and_bound::search_with(problem, request, &options.branch_and_bound, observer).0
-        }
-        Algorithm::CoarseToFine => {
-            coarse_to_fine::search_with(problem, request, &options.coarse_to_fine, observer)
-        }
+        Algorithm::AdaptiveWalk => adaptive_walk::run(p, r, &options.adaptive_walk, o),
+        Algorithm::RandomWalk => random_walk::run(p, r, &options.random_walk, o),
+        Algorithm::HillClimb => hill_climb::run(p, r, &options.hill_climb, o),
+        Algorithm::Annealing => annealing::run(p, r, &options.annealing, o),
+        Algorithm::BruteForce => brute_force::run(p, r, &options.brute_force, o),
+        Algorithm::BranchAndBound => branch_and_bound::run(p, r, &options.branch_and_bound, o),
+        Algorithm::CoarseToFine => coarse_to_fine::run(p, r, &options.coarse_to_fine, o),
     }
 }
 

@@ -21,10 +21,10 @@
 //!
 //! Candidates leaving the box are reflected into it and θ wraps ([`Scaled::fold`]).
 
+use super::scaled::gaussian;
 use super::{Evaluator, Problem, Scaled, SearchObserver, SearchRequest, SearchResult};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the fixed random walk; see the module docs for the choices.
@@ -47,28 +47,9 @@ impl Default for Options {
     }
 }
 
-/// A draw of `N(μ, σ²·I)` in three dimensions.
-pub(crate) fn gaussian<R: RngExt + ?Sized>(rng: &mut R, mu: [f64; 3], sigma: f64) -> [f64; 3] {
-    let mut v = mu;
-    for x in &mut v {
-        let z: f64 = rng.sample(StandardNormal);
-        *x += sigma * z;
-    }
-    v
-}
-
-/// Runs the fixed Gaussian random walk with [`Options::default`].
-pub fn search(
-    problem: &Problem,
-    request: &SearchRequest,
-    observer: Option<&mut dyn SearchObserver>,
-) -> SearchResult {
-    search_with(problem, request, &Options::default(), observer)
-}
-
 /// Runs the fixed Gaussian random walk with `options` until `request.budget` ψ evaluations
 /// are spent.
-pub fn search_with(
+pub fn run(
     problem: &Problem,
     request: &SearchRequest,
     options: &Options,
@@ -99,18 +80,18 @@ pub fn search_with(
 
 #[cfg(test)]
 mod tests {
-    use super::*;
+    use crate::search::Algorithm;
     use crate::search::testing;
 
     #[test]
     fn budget_determinism_and_seeds() {
-        testing::check_budget_and_determinism(search);
+        testing::check_budget_and_determinism(Algorithm::RandomWalk);
     }
 
     #[test]
     fn success_rate_at_the_papers_budget() {
         // Measured 0.30 on these 20 runs (0.28 on 200 other seeds).
-        let rates = testing::success_rates("random-walk", search);
+        let rates = testing::success_rates(Algorithm::RandomWalk);
         rates.assert_at_least(0.25);
     }
 }

@@ -1,4 +1,5 @@
-//! Scaled search coordinates shared by the strategies of the paper's Table 1.
+//! Scaled search coordinates shared by the strategies of the paper's Table 1, and the
+//! samples and Gaussian steps those strategies take in them.
 //!
 //! A candidate `(cx, cy, θ)` of a [`SearchSpace`] mixes metres and radians, so no single
 //! step size or covariance suits both. The strategies work in *scaled* coordinates
@@ -21,6 +22,7 @@
 use super::{Problem, SearchSpace, known_box};
 use crate::geometry::Pose2;
 use rand::RngExt;
+use rand_distr::StandardNormal;
 use std::f64::consts::PI;
 
 /// A [`SearchSpace`] in scaled coordinates; see the module docs.
@@ -172,6 +174,28 @@ fn reflect(v: f64, hi: f64) -> f64 {
     }
     let m = v.rem_euclid(2.0 * hi);
     if m > hi { 2.0 * hi - m } else { m }
+}
+
+/// A point in scaled coordinates with its ψ (the samples of hill climbing and annealing).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sample {
+    pub(crate) u: [f64; 3],
+    pub(crate) psi: f64,
+}
+
+/// A hashable key of a scaled point (1e-6 units), to recognise a candidate seen before.
+pub(crate) fn key(u: [f64; 3]) -> [i64; 3] {
+    u.map(|v| (v * 1e6).round() as i64)
+}
+
+/// A draw of `N(μ, σ²·I)` in three dimensions (a step of the Gaussian random walks).
+pub(crate) fn gaussian<R: RngExt + ?Sized>(rng: &mut R, mu: [f64; 3], sigma: f64) -> [f64; 3] {
+    let mut v = mu;
+    for x in &mut v {
+        let z: f64 = rng.sample(StandardNormal);
+        *x += sigma * z;
+    }
+    v
 }
 
 #[cfg(test)]

@@ -1,15 +1,19 @@
 //! Shared checks of the strategies' unit tests: budget, observer, determinism and measured
 //! success rates on the standard cases of [`super::cases`].
 
-use super::cases::{self, Case};
-use super::{Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace};
+use super::cases::{self, PairCase};
+use super::{
+    Algorithm, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace, search,
+};
 use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
 use crate::metric::Evaluation;
+use crate::synthetic::{keep_window, moved_copy, padded, rooms};
 
 /// Two partial views of a 40 × 36-cell room layout (0.1 m cells), the second (the east
-/// part) seen from a frame moved by (0.3 m, −0.2 m, 0.4 rad): the scans' test pair.
-pub fn views_of_rooms() -> (crate::grid::BeliefGrid, crate::grid::BeliefGrid) {
-    use crate::synthetic::{keep_window, moved_copy, rooms};
+/// part) seen from a frame moved by (0.3 m, −0.2 m, 0.4 rad): the correlations' and the
+/// pooled bounds' test pair.
+pub fn views_of_rooms() -> (BeliefGrid, BeliefGrid) {
     let world = rooms(40, 36, 0.1, 5);
     let m1 = keep_window(&world, 0, 0, 28, 36)
         .crop_to_known(0)
@@ -22,12 +26,18 @@ pub fn views_of_rooms() -> (crate::grid::BeliefGrid, crate::grid::BeliefGrid) {
 }
 
 /// The standard case `i`.
-pub fn case(i: usize) -> Case {
+pub fn case(i: usize) -> PairCase {
     cases::standard(i)
 }
 
 /// Runs `run` on `case` in `space` with `seed` and `budget`.
-pub fn run_in<F>(case: &Case, space: SearchSpace, seed: u64, budget: usize, run: F) -> SearchResult
+pub fn run_in<F>(
+    case: &PairCase,
+    space: SearchSpace,
+    seed: u64,
+    budget: usize,
+    run: F,
+) -> SearchResult
 where
     F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult,
 {
@@ -62,10 +72,10 @@ impl SearchObserver for Log {
 /// when it is spent), the observer sees each evaluation once in order and its best is the
 /// result, the same seed gives the same run (pose, ψ, trace, observed sequence) and other
 /// seeds give other runs, and every evaluated candidate lies in the search box.
-pub fn check_budget_and_determinism<F>(run: F)
-where
-    F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult,
-{
+pub fn check_budget_and_determinism(algorithm: Algorithm) {
+    let run = |p: &Problem, q: &SearchRequest, o: Option<&mut dyn SearchObserver>| {
+        search(algorithm, p, q, o)
+    };
     let case = case(1);
     let objective = case.objective();
     let problem = Problem {
@@ -140,13 +150,13 @@ impl Rates {
     }
 }
 
-/// Measures (and prints) the success rate of `run`; see [`Rates`].
-pub fn success_rates<F>(name: &'static str, run: F) -> Rates
-where
-    F: Fn(&Problem, &SearchRequest, Option<&mut dyn SearchObserver>) -> SearchResult + Sync,
-{
-    let cases: Vec<Case> = (0..cases::STANDARD.len()).map(case).collect();
-    let (overall, per_case) = cases::success_rate(&cases, 0..20, 2000, |p, q| run(p, q, None));
+/// Measures (and prints) the success rate of `algorithm` with its default options; see
+/// [`Rates`].
+pub fn success_rates(algorithm: Algorithm) -> Rates {
+    let name = algorithm.name();
+    let cases: Vec<PairCase> = (0..cases::STANDARD.len()).map(case).collect();
+    let (overall, per_case) =
+        cases::success_rate(&cases, 0..20, 2000, |p, q| search(algorithm, p, q, None));
     eprintln!(
         "{name}: success rate {overall:.2} over 20 seeds on the 4 standard cases at budget 2000 \
          (successes per case of 5: {per_case:?})"
@@ -156,4 +166,46 @@ where
         overall,
         per_case,
     }
+}
+
+/// ψ variants branch-and-bound's bounds must hold for: (cap, unknown cap) — the paper's,
+/// truncated, overlap-aware.
+pub const PSI_VARIANTS: [(f32, Option<f32>); 3] =
+    [(f32::INFINITY, None), (4.0, None), (4.0, Some(2.0))];
+
+/// Two partial views of one world (each ~2/3 of it), the second seen from a frame that is
+/// rotated by θ about the world's centre and shifted by `shift` metres; returns the
+/// views and the true pose of the second in the first (branch-and-bound's test pairs).
+pub fn rotated_views(
+    size: usize,
+    seed: u64,
+    shift: [f64; 2],
+    theta: f64,
+) -> (BeliefGrid, BeliefGrid, Pose2) {
+    let res = 0.1;
+    let world = padded(&rooms(size, size, res, seed), size / 2);
+    let w = world.width();
+    let m1 = keep_window(&world, 0, 0, size / 2 + size * 2 / 3, w)
+        .crop_to_known(0)
+        .unwrap();
+    let c = world.cell_center(w / 2, w / 2);
+    let r = Pose2::new(0.0, 0.0, theta).rotate(c);
+    let truth = Pose2::new(c[0] - r[0] + shift[0], c[1] - r[1] + shift[1], theta);
+    // The copy's frame sees the world through `truth`; keep the part of the world right
+    // of its first third (in world cells) as the second view.
+    let copy = moved_copy(&world, &truth);
+    let inv = truth;
+    let mut m2 = copy.clone();
+    for j in 0..w {
+        for i in 0..w {
+            let p = inv.apply(copy.cell_center(i, j));
+            let keep = world
+                .cell_at(p)
+                .is_some_and(|(a, _)| a >= size / 2 + size / 3);
+            if !keep {
+                m2.set(i, j, 0);
+            }
+        }
+    }
+    (m1, m2.crop_to_known(0).unwrap(), truth)
 }

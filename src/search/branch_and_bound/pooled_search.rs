@@ -1,6 +1,6 @@
-//! Branch-and-bound by scanned bounds: the exact lattice search for overlap-aware ψ with
+//! Branch-and-bound by pooled bounds: the exact lattice search for overlap-aware ψ with
 //! capped distances (the merge's ψ), bounding eight boxes at a time from min-pooled tables
-//! ([`crate::search::bound_scan`]) instead of one node at a time from min pyramids.
+//! ([`super::pooled`]) instead of one node at a time from min pyramids.
 //!
 //! Every node covers one lattice rotation (the pooled tables make single-rotation bounds
 //! cheap, and rotation groups prune little with capped distances). The search runs in
@@ -11,13 +11,13 @@
 //! 2. **Incumbent.** Beams: from the [`BEAM`]`[0]` top-level boxes of lowest bound, then
 //!    level after level the [`BEAM`]`[l]` of lowest bound among their children, down to
 //!    single poses; and, where the maps are large enough to be halved, from the level-3 boxes
-//!    around each distinct coarse mode of coarse-to-fine's first steps (its coarse scan of
-//!    the halved maps, [`coarse_to_fine`]). The poses they end on are evaluated; the best is
+//!    around each distinct coarse mode of coarse-to-fine's first steps (every pose of the
+//!    halved maps scored, [`coarse_modes`]). The poses they end on are evaluated; the best is
 //!    the incumbent `U`, an upper bound of the lattice optimum. Only the search's time, not
 //!    its result, depends on how good `U` is: a threshold near ψ of no overlap at all would
 //!    keep most of the lattice.
 //! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
-//!    [`super::BnbOptions::margin_cap`] when the runner-up margin is wanted) is split, level
+//!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split, level
 //!    after level, keeping the children whose bound is at most `T`; the poses left at
 //!    level 0 are evaluated (in parallel over rotations, recorded in rotation order).
 //!
@@ -27,13 +27,15 @@
 //! `margin_cap` of it, if any, is the runner-up the two-search path would find. The
 //! threshold is fixed before the descent, so the result and every count are the same on any
 //! number of threads.
-use super::{BnbOptions, BnbStats, Lattice, Near, refine};
+use super::near::Near;
+use super::pooled::{LANES, LevelShape, PooledBounds, RotationLevel};
+use super::{Options, Stats};
 use crate::geometry::Pose2;
 use crate::metric::{Evaluation, FastPsi};
-use crate::search::bound_scan::{BoundScan, LANES, LevelShape, RotationLevel};
-use crate::search::{
-    Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, coarse_to_fine,
-};
+use crate::search::coarse::{ModeOptions, coarse_modes};
+use crate::search::compass::refine;
+use crate::search::lattice::Lattice;
+use crate::search::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -109,7 +111,7 @@ struct Descent {
 /// Phase 3 at rotation `k`: the boxes of the top level kept at `threshold`, split down to
 /// level 0.
 fn descend(
-    scan: &BoundScan,
+    pooled: &PooledBounds,
     lattice: &Lattice,
     k: usize,
     top: Vec<BoxIndex>,
@@ -120,13 +122,13 @@ fn descend(
         ..Descent::default()
     };
     let mut kept = top;
-    let landing = (!kept.is_empty()).then(|| scan.landing(k));
+    let landing = (!kept.is_empty()).then(|| pooled.landing(k));
     for (l, &shape) in SHAPES.iter().enumerate().skip(1) {
         let Some(landing) = landing.as_ref().filter(|_| !kept.is_empty()) else {
             break;
         };
         let boxes = children(lattice, shape, &kept);
-        let rotation = scan.rotation(landing, l);
+        let rotation = pooled.rotation(landing, l);
         let bounds = bounds_of(&rotation, &boxes);
         kept = boxes
             .iter()
@@ -191,7 +193,7 @@ fn best_of(mut boxes: Vec<Ranked>, n: usize) -> Vec<Ranked> {
 /// `widths[0]` of lowest bound, then level after level the `widths[n]` of lowest bound among
 /// their children; the lattice poses `(k, a, b)` it ends on.
 fn beam(
-    scan: &BoundScan,
+    pooled: &PooledBounds,
     lattice: &Lattice,
     level: usize,
     start: Vec<Ranked>,
@@ -201,7 +203,7 @@ fn beam(
     for (l, &width) in (level + 1..SHAPES.len()).zip(&widths[1..]) {
         kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
         let groups = by_rotation(kept.iter().map(|r| (r.k, r.at)));
-        let next = bound_groups(scan, l, &groups, |boxes| {
+        let next = bound_groups(pooled, l, &groups, |boxes| {
             children(lattice, SHAPES[l], boxes)
         });
         kept = best_of(next, width);
@@ -226,7 +228,7 @@ fn by_rotation(boxes: impl Iterator<Item = (usize, BoxIndex)>) -> Vec<(usize, Ve
 /// The boxes `expand(boxes)` of level index `l` for every group, with their bounds (in
 /// parallel over the groups, in group order).
 fn bound_groups(
-    scan: &BoundScan,
+    pooled: &PooledBounds,
     l: usize,
     groups: &[(usize, Vec<BoxIndex>)],
     expand: impl Fn(&[BoxIndex]) -> Vec<BoxIndex> + Sync,
@@ -235,7 +237,7 @@ fn bound_groups(
         .par_iter()
         .flat_map_iter(|(k, boxes)| {
             let boxes = expand(boxes);
-            let bounds = bounds_of(&scan.rotation(&scan.landing(*k), l), &boxes);
+            let bounds = bounds_of(&pooled.rotation(&pooled.landing(*k), l), &boxes);
             boxes
                 .into_iter()
                 .zip(bounds)
@@ -291,23 +293,23 @@ fn around_modes(
     by_rotation(pairs.into_iter())
 }
 
-/// The tables of the scanned search for `fast` on `lattice`, or `None` when it has none
+/// The tables of the pooled search for `fast` on `lattice`, or `None` when it has none
 /// (not overlap-aware, or a class of positive weight missing from a map).
-pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<BoundScan<'a>> {
-    BoundScan::new(fast, lattice, &SHAPES)
+pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<PooledBounds<'a>> {
+    PooledBounds::new(fast, lattice, &SHAPES)
 }
 
-/// The scanned search (see the module docs) with the tables of [`tables`].
+/// The pooled search (see the module docs) with the tables of [`tables`].
 pub(super) fn search(
     problem: &Problem,
     request: &SearchRequest,
-    scan: &BoundScan,
+    pooled: &PooledBounds,
     lattice: &Lattice,
-    options: &BnbOptions,
+    options: &Options,
     observer: Option<&mut dyn SearchObserver>,
-) -> (SearchResult, BnbStats) {
+) -> (SearchResult, Stats) {
     let t0 = Instant::now();
-    let mut stats = BnbStats::empty(lattice);
+    let mut stats = Stats::empty(lattice);
     stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
     // Phase 1: every top-level box at every rotation.
     let (ni, nj) = boxes_along(lattice, SHAPES[0]);
@@ -315,7 +317,7 @@ pub(super) fn search(
     let top: Vec<(Vec<f64>, usize)> = (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
-            let rotation = scan.rotation(&scan.landing(k), 0);
+            let rotation = pooled.rotation(&pooled.landing(k), 0);
             (bounds_of(&rotation, &all), rotation.terms_per_box())
         })
         .collect();
@@ -333,14 +335,13 @@ pub(super) fn search(
     // enough to be halved (the top-level bounds rank boxes too loosely to find the optimum
     // alone: on the spurious scenario's pair the global beam's best pose had ψ 5.51, the
     // optimum 4.86); then the global beam is narrow.
-    let c2f = coarse_to_fine::Options::default();
-    let coarse = coarse_to_fine::coarse_modes(problem, request, &c2f);
+    let coarse = coarse_modes(problem, request, &ModeOptions::default());
     let widths = if coarse.is_some() {
         &NARROW_BEAM
     } else {
         &BEAM
     };
-    let mut dive_poses = beam(scan, lattice, 0, ranked, widths);
+    let mut dive_poses = beam(pooled, lattice, 0, ranked, widths);
     if let Some(coarse) = coarse {
         let modes: Vec<(Pose2, f64)> = coarse
             .candidates
@@ -349,10 +350,10 @@ pub(super) fn search(
             .collect();
         let levels = coarse.pyramid.len() - 1;
         let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
-        let start = bound_groups(scan, MODE_LEVEL, &groups, |boxes: &[BoxIndex]| {
+        let start = bound_groups(pooled, MODE_LEVEL, &groups, |boxes: &[BoxIndex]| {
             boxes.to_vec()
         });
-        dive_poses.extend(beam(scan, lattice, MODE_LEVEL, start, &MODE_BEAM));
+        dive_poses.extend(beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM));
         stats.coarse_scored = coarse.scored;
     }
     // Each pose once (the beams may meet), in lattice order.
@@ -396,7 +397,7 @@ pub(super) fn search(
                 .filter(|(_, b)| **b <= threshold)
                 .map(|(x, _)| *x)
                 .collect();
-            let mut d = descend(scan, lattice, k, kept, threshold);
+            let mut d = descend(pooled, lattice, k, kept, threshold);
             let pl = &mut d.per_level[0];
             pl[0] = all.len() as u64;
             pl[1] = (all.len() * top[k].1) as u64;

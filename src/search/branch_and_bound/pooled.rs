@@ -42,8 +42,9 @@
 use crate::metric::psi::{CellTransform, PreparedMap};
 use crate::metric::{FastPsi, floor_to_i64};
 
-use super::branch_and_bound::{EPS, Lattice};
-use super::correlate::ClampedTable;
+use super::EPS;
+use crate::search::clamped::ClampedTable;
+use crate::search::lattice::Lattice;
 use rayon::prelude::*;
 
 /// Boxes bounded together: the lanes of one gather.
@@ -56,7 +57,7 @@ pub const LANES: usize = 8;
 /// (125 against 96 MB; real pair 374 against 288 MB).
 const WIDTHS12: usize = 2;
 
-/// One level of the scan: box side `2^level`, and the block side exponent per class (free,
+/// One level of the pooled bounds: box side `2^level`, and the block side exponent per class (free,
 /// occupied), at most `level`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LevelShape {
@@ -203,7 +204,7 @@ struct Level {
 }
 
 /// The bounds of one pair on one lattice: the pooled tables of every level.
-pub struct BoundScan<'a> {
+pub struct PooledBounds<'a> {
     fast: &'a FastPsi,
     lattice: &'a Lattice,
     levels: Vec<Level>,
@@ -230,7 +231,7 @@ struct ClassLanding {
     from1: Vec<[i64; 2]>,
 }
 
-/// Where both maps' cells land at one rotation ([`BoundScan::landing`]).
+/// Where both maps' cells land at one rotation ([`PooledBounds::landing`]).
 pub struct Landing {
     classes: [ClassLanding; 2],
     /// The inverse pose's linear part.
@@ -300,7 +301,7 @@ fn landing_range(corners: [f64; 4], t: &CellTransform) -> ([i64; 2], [i64; 2]) {
     (lo, hi)
 }
 
-impl<'a> BoundScan<'a> {
+impl<'a> PooledBounds<'a> {
     /// The tables of `fast` on `lattice` for `shapes`, or `None` unless `fast` is overlap-aware
     /// with capped distances and every class of positive weight has cells in both maps.
     pub fn new(fast: &'a FastPsi, lattice: &'a Lattice, shapes: &[LevelShape]) -> Option<Self> {
@@ -380,7 +381,7 @@ impl<'a> BoundScan<'a> {
             Some(Level { shape, classes })
         };
         let levels = shapes.par_iter().map(build).collect::<Option<Vec<_>>>()?;
-        Some(BoundScan {
+        Some(PooledBounds {
             fast,
             lattice,
             levels,
@@ -733,14 +734,14 @@ mod tests {
                 .with_class_weights(weights)
                 .unwrap();
             let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
-            let scan = BoundScan::new(&fast, &lattice, &shapes).expect("overlap-aware");
+            let pooled = PooledBounds::new(&fast, &lattice, &shapes).expect("overlap-aware");
             for (l, shape) in shapes.iter().enumerate() {
                 let s = 1i64 << shape.level;
                 let ni = (lattice.nx as i64 + s - 1) / s;
                 let nj = (lattice.ny as i64 + s - 1) / s;
                 for _ in 0..12 {
                     let k = rng.random_range(0..lattice.ntheta);
-                    let rotation = scan.rotation(&scan.landing(k), l);
+                    let rotation = pooled.rotation(&pooled.landing(k), l);
                     let lanes = rng.random_range(1..=LANES);
                     let boxes: Vec<(i64, i64)> = (0..lanes)
                         .map(|_| (rng.random_range(0..ni), rng.random_range(0..nj)))
@@ -812,6 +813,6 @@ mod tests {
         let fast = FastPsi::truncated(&m1, &m2, DistanceKind::Euclidean, 4.0).unwrap();
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         let shapes = [LevelShape::new(1, 0, 0)];
-        assert!(BoundScan::new(&fast, &lattice, &shapes).is_none());
+        assert!(PooledBounds::new(&fast, &lattice, &shapes).is_none());
     }
 }

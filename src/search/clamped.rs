@@ -1,0 +1,150 @@
+//! The clamped distance tables of the correlations (beyond the paper): a map's distance map
+//! extended past its grid by a ring that holds the outside cap, so that a lookup anywhere is
+//! one clamped index. The correlation and branch-and-bound's pooled bounds read them.
+
+use crate::metric::{DistanceMap, FastPsi};
+
+/// The number type a correlation adds in: `f64` (sums of f32 distances in f64 are exact: the
+/// fast ψ's values) or `f32` (twice the lanes per vector addition, rounded: what a coarse pass
+/// that only ranks poses uses).
+pub trait Sum: Copy + Default + std::ops::AddAssign + Send + Sync + 'static {
+    /// A distance in this type.
+    fn of(d: f32) -> Self;
+    /// The sum as f64.
+    fn to_f64(self) -> f64;
+}
+
+impl Sum for f64 {
+    #[inline(always)]
+    fn of(d: f32) -> f64 {
+        d as f64
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Sum for f32 {
+    #[inline(always)]
+    fn of(d: f32) -> f32 {
+        d
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
+/// `cap + 1` cells on every side, so that the outermost ring holds the outside cap, which is
+/// what every cell beyond it costs; a lookup clamps its cell into the table.
+pub struct ClampedTable<T> {
+    values: Vec<T>,
+    /// Width of the table.
+    width: i64,
+    /// The lowest column (and row) of the table, in the grid's cells.
+    lo: i64,
+    /// The highest column and row of the table, in the grid's cells.
+    hi: [i64; 2],
+}
+
+impl<T: Sum> ClampedTable<T> {
+    /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
+    /// the grid costs its distance, which no ring holds).
+    pub fn new(map: &DistanceMap) -> Option<ClampedTable<T>> {
+        let cap = map.outside_cap();
+        if !cap.is_finite() {
+            return None;
+        }
+        let ring = cap.ceil().max(0.0) as i64 + 1;
+        let (w, h) = (map.width() as i64, map.height() as i64);
+        let values = (-ring..h + ring)
+            .flat_map(|j| (-ring..w + ring).map(move |i| T::of(map.get_extended(i, j))))
+            .collect();
+        Some(ClampedTable {
+            values,
+            width: w + 2 * ring,
+            lo: -ring,
+            hi: [w + ring - 1, h + ring - 1],
+        })
+    }
+
+    /// The largest distance in the table (every lookup is at most this).
+    pub fn largest(&self) -> f64 {
+        self.values.iter().map(|v| v.to_f64()).fold(0.0, f64::max)
+    }
+
+    /// The extended distance of cell `(i, j)`.
+    #[inline(always)]
+    pub fn get(&self, i: i64, j: i64) -> T {
+        let x = i.clamp(self.lo, self.hi[0]) - self.lo;
+        let y = j.clamp(self.lo, self.hi[1]) - self.lo;
+        self.values[(y * self.width + x) as usize]
+    }
+
+    /// Writes the distances of cells `(x0 + n, y)`, `n = 0 .. out.len()`, to `out` (cells left
+    /// and right of the table cost what its first and last columns hold, the cap).
+    pub fn copy_row(&self, out: &mut [T], x0: i64, y: i64) {
+        out.fill(T::default());
+        self.add_row(out, x0, y);
+    }
+
+    /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells
+    /// left and right of the table cost what its first and last columns hold (the cap).
+    #[inline(always)]
+    pub(crate) fn add_row(&self, acc: &mut [T], x0: i64, y: i64) {
+        let n = acc.len() as i64;
+        let yy = y.clamp(self.lo, self.hi[1]) - self.lo;
+        let row = &self.values[(yy * self.width) as usize..][..self.width as usize];
+        let left = (self.lo - x0).clamp(0, n);
+        let right = (self.hi[0] + 1 - x0).clamp(left, n);
+        let (head, rest) = acc.split_at_mut(left as usize);
+        let (middle, tail) = rest.split_at_mut((right - left) as usize);
+        for s in head {
+            *s += row[0];
+        }
+        if !middle.is_empty() {
+            let start = (x0 + left - self.lo) as usize;
+            for (s, &v) in middle.iter_mut().zip(&row[start..]) {
+                *s += v;
+            }
+        }
+        let last = row[row.len() - 1];
+        for s in tail {
+            *s += last;
+        }
+    }
+}
+
+/// Per class, the [`ClampedTable`]s of map 1's and map 2's distance maps.
+pub type ClampedTables<T> = [[ClampedTable<T>; 2]; 2];
+
+/// The tables a correlation looks up, made once per fast ψ: `None` unless `fast` is an
+/// overlap-aware ψ with capped distances (every cell counts, off the grid at most the cap).
+pub fn clamped_tables<T: Sum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
+    fast.unknown_cap()?;
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let class = |c: usize| -> Option<[ClampedTable<T>; 2]> {
+        Some([
+            ClampedTable::new(&m1.classes[c].distance)?,
+            ClampedTable::new(&m2.classes[c].distance)?,
+        ])
+    };
+    Some([class(0)?, class(1)?])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::DistanceKind;
+    use crate::synthetic::rooms;
+
+    /// Without an unknown cap there is no table (off-grid cells are not all at the cap).
+    #[test]
+    fn no_tables_for_a_psi_that_is_not_overlap_aware() {
+        let world = rooms(20, 20, 0.1, 3);
+        let fast = FastPsi::truncated(&world, &world, DistanceKind::Euclidean, 4.0).unwrap();
+        assert!(clamped_tables::<f64>(&fast).is_none());
+    }
+}
