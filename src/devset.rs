@@ -873,31 +873,21 @@ fn refine_offset(coarse: &Score, fine: &Score, pose: &dyn Fn(&Offset) -> Pose2) 
             }
         }
     }
-    let mut at = best.0;
-    let mut score = fine(&pose(&at));
-    let (mut step_m, mut step_t) = (0.1, 0.25f64.to_radians());
+    let mut score = fine(&pose(&best.0));
+    let step = [0.1, 0.1, 0.25f64.to_radians()];
     let limits = [REFINE_M, REFINE_M, REFINE_DEGREES.to_radians()];
-    while step_m >= 0.0125 - 1e-9 {
-        let mut improved = false;
-        for (k, limit) in limits.iter().enumerate() {
-            for sign in [-1.0, 1.0] {
-                let mut o = at;
-                o.0[k] += sign * if k == 2 { step_t } else { step_m };
-                if o.0[k].abs() > limit + 1e-9 {
-                    continue;
-                }
-                let s = fine(&pose(&o));
-                if s > score {
-                    (at, score, improved) = (o, s, true);
-                }
-            }
+    let at = crate::search::compass::compass(best.0.0, step, 0.0125 - 1e-9, |o| {
+        if (0..3).any(|k| o[k].abs() > limits[k] + 1e-9) {
+            return Some(false);
         }
-        if !improved {
-            step_m /= 2.0;
-            step_t /= 2.0;
+        let s = fine(&pose(&Offset(o)));
+        let taken = s > score;
+        if taken {
+            score = s;
         }
-    }
-    (at, score)
+        Some(taken)
+    });
+    (Offset(at), score)
 }
 
 /// `../shared/data/real` beside the crate (or `MAPMERGE_REAL_DATA`), for tests and benches;

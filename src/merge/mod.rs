@@ -539,37 +539,23 @@ fn polish(
         options.polish_degrees.to_radians(),
     );
     let min_overlap = (start_eval.overlap as f64 * 0.8).ceil() as usize;
-    let mut c = c0;
     let mut best = *start_eval;
     let mut used = 0;
     // Steps: one cell and a quarter degree, halved down to 1/8 cell.
-    let mut step = [res, res, 0.25f64.to_radians()];
-    while step[0] >= res / 8.0 {
-        let mut moved = false;
-        for axis in 0..3 {
-            for sign in [-1.0, 1.0] {
-                let mut q = c;
-                q[axis] += sign * step[axis];
-                if (q[0] - c0[0]).hypot(q[1] - c0[1]) > max_d || (q[2] - c0[2]).abs() > max_a {
-                    continue;
-                }
-                let e = objective.evaluate(&space.pose(q[0], q[1], q[2]).normalized());
-                used += 1;
-                let better =
-                    e.omega > best.omega || (e.omega == best.omega && e.overlap > best.overlap);
-                if better && e.overlap >= min_overlap {
-                    best = e;
-                    c = q;
-                    moved = true;
-                }
-            }
+    let step = [res, res, 0.25f64.to_radians()];
+    let c = crate::search::compass::compass(c0, step, res / 8.0, |q| {
+        if (q[0] - c0[0]).hypot(q[1] - c0[1]) > max_d || (q[2] - c0[2]).abs() > max_a {
+            return Some(false);
         }
-        if !moved {
-            for s in &mut step {
-                *s *= 0.5;
-            }
+        let e = objective.evaluate(&space.pose(q[0], q[1], q[2]).normalized());
+        used += 1;
+        let better = e.omega > best.omega || (e.omega == best.omega && e.overlap > best.overlap);
+        let taken = better && e.overlap >= min_overlap;
+        if taken {
+            best = e;
         }
-    }
+        Some(taken)
+    });
     (space.pose(c[0], c[1], c[2]).normalized(), best, used)
 }
 
