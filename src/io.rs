@@ -15,6 +15,14 @@ pub enum OutputError {
         /// The output path.
         path: PathBuf,
     },
+    /// The output's place cannot take a new file (checked before long work starts).
+    #[error("cannot write {path}: {reason}")]
+    Unwritable {
+        /// The output path.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
     /// Creating, writing or renaming failed.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -56,17 +64,71 @@ where
     Ok(())
 }
 
+/// The file `path` names, as far as can be told before it exists: the canonical path if it
+/// exists, else its canonical directory joined with its name, else `path` itself.
+pub fn resolve(path: &Path) -> PathBuf {
+    if let Ok(c) = std::fs::canonicalize(path) {
+        return c;
+    }
+    match (path.parent(), path.file_name()) {
+        (Some(d), Some(n)) => {
+            let d = if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            };
+            std::fs::canonicalize(d).map_or_else(|_| path.to_path_buf(), |d| d.join(n))
+        }
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Whether `a` and `b` name the same file (by [`resolve`]).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    resolve(a) == resolve(b)
+}
+
 /// Fails with [`OutputError::WouldOverwriteInput`] if `output` names the same file as any of
-/// `inputs` (compared after resolving links where the files exist).
+/// `inputs` (by [`resolve`]).
 pub fn ensure_not_input(output: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
-    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let out = canon(output);
-    if inputs.iter().any(|i| canon(i) == out) {
+    if inputs.iter().any(|i| same_file(i, output)) {
         return Err(OutputError::WouldOverwriteInput {
             path: output.to_path_buf(),
         });
     }
     Ok(())
+}
+
+/// Fails with [`OutputError::Unwritable`] unless `path` can be created: it is no directory,
+/// its directory exists and takes a new file (checked by creating and removing a temporary
+/// file there), so that long work does not end in an unwritable output.
+pub fn check_writable(path: &Path) -> Result<(), OutputError> {
+    let unwritable = |reason: String| OutputError::Unwritable {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if path.is_dir() {
+        return Err(unwritable("it is a directory".into()));
+    }
+    if path.file_name().is_none() {
+        return Err(unwritable("it is not a file name".into()));
+    }
+    if !dir.is_dir() {
+        return Err(unwritable(format!(
+            "directory {} does not exist",
+            dir.display()
+        )));
+    }
+    tempfile::Builder::new()
+        .prefix(".mapmerge-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(|e| unwritable(format!("directory {} is not writable ({e})", dir.display())))
 }
 
 #[cfg(test)]
@@ -103,5 +165,19 @@ mod tests {
         let alias = dir.path().join(".").join("a.yaml");
         assert!(ensure_not_input(&alias, &[&a]).is_err());
         assert!(ensure_not_input(&dir.path().join("b.yaml"), &[&a]).is_ok());
+        // A file that does not exist yet, named two ways.
+        let c = dir.path().join("c.png");
+        assert!(same_file(&c, &dir.path().join(".").join("c.png")));
+    }
+
+    #[test]
+    fn unwritable_outputs_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = check_writable(&dir.path().join("no/such/x.png")).unwrap_err();
+        assert!(e.to_string().contains("does not exist"), "{e}");
+        let e = check_writable(dir.path()).unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        check_writable(&dir.path().join("x.png")).unwrap();
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 }

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod app;
 pub mod bench;
 pub mod devset;
 pub mod eval;
@@ -11,9 +12,10 @@ pub mod merge;
 pub mod metric;
 pub mod plot;
 pub mod record;
-pub mod run;
 pub mod scenario;
 pub mod score;
 pub mod search;
 pub mod sim;
 pub mod synthetic;
+
+pub use app::run;

@@ -1,18 +1,15 @@
 //! The `mapmerge` command line: parses arguments and calls the library.
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
+use mapmerge::app;
 use mapmerge::bench;
 use mapmerge::geometry::Pose2;
-use mapmerge::grid::png::{PALETTE, overlay_image, save_overlay_png, save_png};
-use mapmerge::grid::{BeliefGrid, ros};
-use mapmerge::io::ensure_not_input;
-use mapmerge::merge::{AcceptanceOptions, MergeError, MergeOptions, MergeOutcome, merge_maps};
+use mapmerge::merge::{AcceptanceOptions, MergeOptions};
 use mapmerge::metric::{self, DistanceKind};
-use mapmerge::record::{RecordError, Recorder};
 use mapmerge::search::Algorithm;
 use mapmerge::sim::{SimulateOptions, run_simulate};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Merge partial occupancy-grid maps whose relative pose is unknown (Birk & Carpin,
@@ -51,6 +48,21 @@ enum Command {
     /// Build the development set of real map pairs with truth (carpin runs and Halmstad E5
     /// maps; see `mapmerge::devset`): one directory per case, index.json, e5-pairs.json/.md.
     Devset(DevsetArgs),
+    /// Make the documentation's pictures (docs/img): the arena with the robots' paths, the
+    /// merged map, the overlay of the merged maps and the merged map over the truth.
+    Pictures(PicturesArgs),
+}
+
+#[derive(Args)]
+struct PicturesArgs {
+    /// Where to write the pictures (created if missing).
+    #[arg(long, default_value = "docs/img")]
+    out: PathBuf,
+    /// Scenario file; default: the built-in scenario.
+    scenario: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -136,12 +148,17 @@ struct RunArgs {
     /// Override the scenario's seed (simulation and search).
     #[arg(long)]
     seed: Option<u64>,
-    /// Write a rerun recording here (view it with `rerun FILE`).
-    #[arg(long)]
+    /// Write the rerun recording here (view it with `rerun FILE`); default: run.rrd in the
+    /// output folder.
+    #[arg(long, value_name = "FILE.rrd")]
     rrd: Option<PathBuf>,
-    /// Write the maps, pictures and report.json into this directory.
-    #[arg(long)]
+    /// Write the maps, pictures and report.json into this folder; default:
+    /// mapmerge-out/<scenario>/ (the scenario file's stem, `default` for the built-in one).
+    #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Write no file: print the report only.
+    #[arg(long, conflicts_with_all = ["out", "rrd"])]
+    no_output: bool,
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
@@ -279,6 +296,7 @@ fn main() -> ExitCode {
         Command::Cases(a) => cases(a),
         Command::Eval(a) => eval(a),
         Command::Devset(a) => devset(a),
+        Command::Pictures(a) => pictures(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -289,110 +307,77 @@ fn main() -> ExitCode {
     }
 }
 
-fn eval(args: EvalArgs) -> CliResult {
-    use mapmerge::eval;
-    let mut found = Vec::new();
-    for path in &args.cases {
-        found.extend(eval::find_cases(path)?);
-    }
-    let options = MergeOptions {
-        algorithm: args.algo,
+/// The merge options of `--algo` and `--min-confidence` over the defaults.
+fn merge_options(algorithm: Algorithm, min_confidence: f64) -> MergeOptions {
+    MergeOptions {
+        algorithm,
         acceptance: AcceptanceOptions {
-            min_confidence: args.min_confidence,
+            min_confidence,
             ..AcceptanceOptions::default()
         },
         ..MergeOptions::default()
-    };
-    let mut results = Vec::new();
-    for (dir, name) in &found {
-        let case = eval::load_case(dir, name)?;
-        let rows = eval::evaluate(&case, &options)?;
-        if !args.json {
-            for r in &rows {
-                let error = match (r.error_m, r.error_deg) {
-                    (Some(d), Some(a)) => format!("{d:.2} m {a:.1}°"),
-                    _ => "no truth".to_string(),
-                };
-                println!(
-                    "{}#{} {} {} ({error}) confidence {:.2}, {:.2} s: {}",
-                    r.case,
-                    r.map,
-                    if r.right { "right" } else { "wrong" },
-                    if r.accepted { "accepted" } else { "declined" },
-                    r.confidence,
-                    r.seconds,
-                    r.reason
-                );
-            }
-        }
-        results.extend(rows);
     }
-    let summary = eval::summarise(&results);
-    if args.json {
-        let v = serde_json::json!({"results": results, "families": summary});
-        println!("{}", serde_json::to_string_pretty(&v)?);
+}
+
+/// A progress bar on a terminal, else a hidden one.
+fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
     } else {
-        print!("{}", eval::markdown(&summary));
+        indicatif::ProgressBar::new(0)
+    }
+}
+
+/// A progress bar following a simulation.
+struct Progress(indicatif::ProgressBar);
+
+impl mapmerge::sim::SimObserver for Progress {
+    fn on_progress(&mut self, t: f64, total: f64) {
+        self.0.set_length(total as u64);
+        self.0.set_position(t as u64);
+    }
+}
+
+fn eval(args: EvalArgs) -> CliResult {
+    let options = app::EvalOptions {
+        cases: args.cases,
+        merge: merge_options(args.algo, args.min_confidence),
+    };
+    let json = args.json;
+    let report = app::eval(&options, &mut |r| {
+        if !json {
+            println!("{}", app::evaluate::result_line(r));
+        }
+    })?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report.json())?);
+    } else {
+        print!("{}", report.markdown());
     }
     Ok(())
 }
 
 fn info(args: InfoArgs) -> CliResult {
-    let grid = ros::load_map(&args.map)?;
-    let c = grid.counts();
-    let known = grid.known_bounds();
+    let report = app::info(&args.map)?;
     if args.json {
-        let v = serde_json::json!({
-            "map": args.map,
-            "width": grid.width(),
-            "height": grid.height(),
-            "resolution": grid.resolution(),
-            "origin": grid.origin(),
-            "free": c.free,
-            "occupied": c.occupied,
-            "unknown": c.unknown,
-            "known_bounds": known.map(|(i0, j0, i1, j1)| [i0, j0, i1, j1]),
-        });
-        println!("{v}");
+        println!("{}", report.json());
     } else {
-        println!("map:        {}", args.map.display());
-        println!(
-            "size:       {} × {} cells ({:.2} m × {:.2} m)",
-            grid.width(),
-            grid.height(),
-            grid.extent()[0],
-            grid.extent()[1]
-        );
-        println!("resolution: {} m/cell", grid.resolution());
-        println!("origin:     ({}, {}) m", grid.origin()[0], grid.origin()[1]);
-        println!("free:       {}", c.free);
-        println!("occupied:   {}", c.occupied);
-        println!("unknown:    {}", c.unknown);
-        if let Some((i0, j0, i1, j1)) = known {
-            println!("known cells span columns {i0}..={i1}, rows {j0}..={j1}");
-        }
+        print!("{}", report.text());
     }
     Ok(())
 }
 
 fn psi(args: PsiArgs) -> CliResult {
-    let a = ros::load_map(&args.a)?;
-    let b = ros::load_map(&args.b)?;
-    let pose = Pose2::new(args.x, args.y, args.theta);
-    let report = metric::compare(&a, &b, &pose, args.distance.into())?;
+    let report = app::psi(&app::PsiOptions {
+        a: args.a,
+        b: args.b,
+        pose: Pose2::new(args.x, args.y, args.theta),
+        distance: args.distance.into(),
+    })?;
     if args.json {
-        println!("{}", serde_json::to_string(&report)?);
+        println!("{}", serde_json::to_string(&report.0)?);
     } else {
-        println!(
-            "pose of B in A: x = {} m, y = {} m, θ = {} rad",
-            pose.x, pose.y, pose.theta
-        );
-        println!("ψ reference: {:.6}", report.reference.psi);
-        println!("ψ fast:      {:.6}", report.fast.psi);
-        println!(
-            "ω:           {:.4} over {} cells known in both",
-            report.reference.omega, report.reference.overlap
-        );
+        print!("{}", report.text());
     }
     Ok(())
 }
@@ -415,7 +400,7 @@ fn simulate(args: SimulateArgs) -> CliResult {
     Ok(())
 }
 
-/// `--free-weight`: a finite number ≥ 0.
+/// `--min-confidence`: a number in [0, 1].
 fn parse_probability(s: &str) -> Result<f64, String> {
     let v: f64 = s
         .parse()
@@ -427,6 +412,7 @@ fn parse_probability(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--free-weight`: a finite number ≥ 0.
 fn parse_weight(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
@@ -450,6 +436,7 @@ fn parse_unknown_cap(s: &str) -> Result<UnknownCap, String> {
     }
 }
 
+/// `--algos`: `all` or a comma-separated list.
 fn parse_algorithms(list: &str) -> Result<Vec<Algorithm>, String> {
     if list == "all" {
         return Ok(Algorithm::ALL.to_vec());
@@ -459,41 +446,29 @@ fn parse_algorithms(list: &str) -> Result<Vec<Algorithm>, String> {
 
 fn bench(args: BenchArgs) -> CliResult {
     let algorithms = parse_algorithms(&args.algos).map_err(|e| format!("--algos: {e}"))?;
-    let mut cases = Vec::new();
-    if args.cases.is_empty() {
-        cases.extend(bench::cases_of_simulation(
-            &mapmerge::scenario::Scenario::builtin_default(),
-            "default",
-        )?);
-    }
-    for c in &args.cases {
-        cases.extend(bench::cases_from_path(c)?);
-    }
-    let options = bench::BenchOptions {
-        algorithms,
-        runs: args.runs,
-        budget: args.budget,
-        seed: args.seed,
-        truncation: args.truncation,
-        unknown_cap: args.unknown_cap.0,
-        free_weight: args.free_weight,
-        ..bench::BenchOptions::default()
+    let options = app::BenchCommandOptions {
+        cases: args.cases,
+        bench: bench::BenchOptions {
+            algorithms,
+            runs: args.runs,
+            budget: args.budget,
+            seed: args.seed,
+            truncation: args.truncation,
+            unknown_cap: args.unknown_cap.0,
+            free_weight: args.free_weight,
+            ..bench::BenchOptions::default()
+        },
+        out: args.out,
     };
-    let bar = if args.quiet || !std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(0)
-    };
-    let result = bench::run_bench(&cases, &options, &|done, total| {
+    let bar = progress_bar(args.quiet);
+    let report = app::bench(&options, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
-    println!("{}", result.markdown());
-    if let Some(dir) = &args.out {
-        for f in result.write(dir)? {
-            eprintln!("wrote {}", f.display());
-        }
+    println!("{}", report.result.markdown());
+    for f in &report.written {
+        eprintln!("wrote {}", f.display());
     }
     Ok(())
 }
@@ -511,32 +486,31 @@ fn devset(args: DevsetArgs) -> CliResult {
 }
 
 fn cases(args: CasesArgs) -> CliResult {
-    for case in bench::real_cases(&args.real, args.seed)? {
-        let name: String = case
-            .name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        let dir = args.out.join(name);
-        bench::write_case(&case, &dir)?;
+    let dirs = app::cases(&app::CasesOptions {
+        real: args.real,
+        out: args.out,
+        seed: args.seed,
+    })?;
+    for dir in dirs {
         println!("{}", dir.display());
     }
     Ok(())
 }
 
-struct Progress(indicatif::ProgressBar);
-
-impl mapmerge::sim::SimObserver for Progress {
-    fn on_progress(&mut self, t: f64, total: f64) {
-        self.0.set_length(total as u64);
-        self.0.set_position(t as u64);
+fn pictures(args: PicturesArgs) -> CliResult {
+    let mut progress = Progress(progress_bar(args.quiet));
+    let written = app::pictures(
+        &app::PicturesOptions {
+            out: args.out,
+            scenario: args.scenario,
+        },
+        &mut progress,
+    )?;
+    progress.0.finish_and_clear();
+    for f in written {
+        println!("wrote {}", f.display());
     }
+    Ok(())
 }
 
 fn run(args: RunArgs) -> ExitCode {
@@ -547,12 +521,12 @@ fn run(args: RunArgs) -> ExitCode {
         rrd: args.rrd,
         out: args.out,
     };
-    let bar = if args.quiet || !std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::hidden()
+    let options = if args.no_output {
+        options
     } else {
-        indicatif::ProgressBar::new(0)
+        options.with_default_outputs()
     };
-    let mut progress = Progress(bar);
+    let mut progress = Progress(progress_bar(args.quiet));
     let report = match mapmerge::run::run(&options, &mut progress) {
         Ok(r) => r,
         Err(e) => {
@@ -571,6 +545,12 @@ fn run(args: RunArgs) -> ExitCode {
         }
     } else {
         println!("{}", mapmerge::run::summary_markdown(&report));
+        if let Some(dir) = &report.out {
+            println!("maps, pictures and report.json in {}/", dir.display());
+        }
+        if let Some(rrd) = &report.recording {
+            println!("recording: {0} (open it with `rerun {0}`)", rrd.display());
+        }
     }
     let met = report.expectation.as_ref().is_none_or(|e| e.met);
     if args.check && !met {
@@ -578,79 +558,6 @@ fn run(args: RunArgs) -> ExitCode {
     } else {
         ExitCode::SUCCESS
     }
-}
-
-/// Names of the overlay colours of [`PALETTE`], in order.
-const COLOUR_NAMES: [&str; 8] = [
-    "red", "blue", "green", "orange", "purple", "brown", "pink", "teal",
-];
-const _: () = assert!(COLOUR_NAMES.len() == PALETTE.len());
-
-/// The overlay PNG written beside `--png FILE`: `<stem>.overlay.png`.
-fn overlay_path_for(png: &Path) -> PathBuf {
-    png.with_extension("overlay.png")
-}
-
-/// Fails unless `path` can be created: its directory exists and takes a new file (checked
-/// by creating and removing a temporary file there), so that a long merge does not end in
-/// an unwritable output.
-fn check_writable(path: &Path) -> Result<(), String> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if path.is_dir() {
-        return Err(format!(
-            "cannot write {}: it is a directory",
-            path.display()
-        ));
-    }
-    if path.file_name().is_none() {
-        return Err(format!(
-            "cannot write {}: it is not a file name",
-            path.display()
-        ));
-    }
-    if !dir.is_dir() {
-        return Err(format!(
-            "cannot write {}: directory {} does not exist",
-            path.display(),
-            dir.display()
-        ));
-    }
-    tempfile::Builder::new()
-        .prefix(".mapmerge-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map(drop)
-        .map_err(|e| {
-            format!(
-                "cannot write {}: directory {} is not writable ({e})",
-                path.display(),
-                dir.display()
-            )
-        })
-}
-
-/// The same file, as far as can be told before it exists.
-fn same_file(a: &Path, b: &Path) -> bool {
-    let canon = |p: &Path| -> PathBuf {
-        if let Ok(c) = std::fs::canonicalize(p) {
-            return c;
-        }
-        match (p.parent(), p.file_name()) {
-            (Some(d), Some(n)) => {
-                let d = if d.as_os_str().is_empty() {
-                    Path::new(".")
-                } else {
-                    d
-                };
-                std::fs::canonicalize(d).map_or_else(|_| p.to_path_buf(), |d| d.join(n))
-            }
-            _ => p.to_path_buf(),
-        }
-    };
-    canon(a) == canon(b)
 }
 
 fn merge(args: MergeArgs) -> CliResult {
@@ -671,249 +578,32 @@ fn merge(args: MergeArgs) -> CliResult {
             )
             .exit();
     }
-
-    // Inputs: every YAML and the image it names; each load error names its file.
-    let mut maps: Vec<BeliefGrid> = Vec::with_capacity(args.maps.len());
-    let mut inputs: Vec<PathBuf> = Vec::new();
-    for path in &args.maps {
-        maps.push(ros::load_map(path)?);
-        inputs.push(path.clone());
-        inputs.push(ros::read_map_yaml(path)?.image);
-    }
-    for (path, m) in args.maps.iter().zip(&maps) {
-        if m.counts().known() == 0 {
-            return Err(format!(
-                "{}: the map has no free and no occupied cell, nothing to match",
-                path.display()
-            )
-            .into());
-        }
-    }
-
-    // Outputs: checked before the search, so that a bad path fails at once.
-    let mut outputs: Vec<(&str, PathBuf)> = Vec::new();
-    if let Some(out) = &args.out {
-        outputs.push(("--out", out.clone()));
-        outputs.push(("--out (its image)", ros::image_path_for(out)));
-    }
-    if let Some(png) = &args.png {
-        outputs.push(("--png", png.clone()));
-        outputs.push(("--png (its overlay)", overlay_path_for(png)));
-    }
-    if let Some(rrd) = &args.rrd {
-        outputs.push(("--rrd", rrd.clone()));
-    }
-    let input_refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    for (k, (flag, path)) in outputs.iter().enumerate() {
-        ensure_not_input(path, &input_refs).map_err(|e| format!("{flag}: {e}"))?;
-        if let Some((other, _)) = outputs[..k].iter().find(|(_, p)| same_file(p, path)) {
-            return Err(format!(
-                "{flag} and {other} both name {}: give them different files",
-                path.display()
-            )
-            .into());
-        }
-        check_writable(path).map_err(|e| format!("{flag}: {e}"))?;
-    }
-
-    let options = MergeOptions {
-        algorithm: args.algo,
-        budget: args.budget as usize,
-        seed: args.seed,
-        acceptance: AcceptanceOptions {
-            min_confidence: args.min_confidence,
-            ..AcceptanceOptions::default()
+    let options = app::MergeFilesOptions {
+        maps: args.maps,
+        merge: MergeOptions {
+            budget: args.budget as usize,
+            seed: args.seed,
+            ..merge_options(args.algo, args.min_confidence)
         },
-        ..MergeOptions::default()
+        out: args.out,
+        png: args.png,
+        rrd: args.rrd,
     };
-    let recorder = args.rrd.as_deref().map(Recorder::create).transpose()?;
-    let result = merge_and_write(&args, &maps, &options, recorder.as_ref());
-    let (outcome, written) = match result {
-        Ok(r) => r,
-        Err(e) => {
-            if let Some(r) = recorder {
-                r.discard();
-            }
-            return Err(e);
-        }
-    };
-    let mut written = written;
-    if let Some(r) = recorder {
-        if let Err(e) = record_merge(&r, &args, &maps, &outcome) {
-            r.discard();
-            return Err(e.into());
-        }
-        written.push(r.finish()?);
-    }
-
-    let declined: Vec<usize> = (0..maps.len())
-        .filter(|&k| !outcome.maps[k].accepted)
-        .collect();
+    let report = app::merge_files(&options)?;
     if args.json {
-        println!("{}", merge_json(&args, &outcome, &written));
-        for &k in &declined {
+        println!("{}", report.json());
+        for k in report.declined() {
             eprintln!(
                 "mapmerge: map {k} ({}) was declined and not merged: {}",
-                args.maps[k].display(),
-                outcome.maps[k].reason
+                report.maps[k].display(),
+                report.outcome.maps[k].reason
             );
         }
     } else {
-        print!("{}", merge_summary(&args, &outcome));
-        for f in &written {
+        print!("{}", report.summary());
+        for f in &report.written {
             eprintln!("wrote {}", f.display());
         }
     }
     Ok(())
-}
-
-/// Runs the merge and writes `--out` and `--png`; returns the outcome and the files written.
-fn merge_and_write(
-    args: &MergeArgs,
-    maps: &[BeliefGrid],
-    options: &MergeOptions,
-    recorder: Option<&Recorder>,
-) -> Result<(MergeOutcome, Vec<PathBuf>), Box<dyn std::error::Error>> {
-    let outcome = match recorder {
-        Some(r) => merge_maps(maps, options, Some(&mut r.merge_observer())),
-        None => merge_maps(maps, options, None),
-    }
-    .map_err(|e| match e {
-        MergeError::Map { index, source } => format!("{}: {source}", args.maps[index].display()),
-        other => format!("merging: {other}"),
-    })?;
-    let mut written = Vec::new();
-    if let Some(out) = &args.out {
-        ros::save_map(&outcome.merged, out)?;
-        written.push(ros::image_path_for(out));
-        written.push(out.clone());
-    }
-    if let Some(png) = &args.png {
-        save_png(&outcome.merged, png)?;
-        written.push(png.clone());
-        let overlay = overlay_path_for(png);
-        save_overlay_png(&merged_layers(maps, &outcome), &overlay)?;
-        written.push(overlay);
-    }
-    Ok((outcome, written))
-}
-
-/// The accepted maps and their found poses, in input order (map 0 first).
-fn merged_layers<'a>(
-    maps: &'a [BeliefGrid],
-    outcome: &MergeOutcome,
-) -> Vec<(&'a BeliefGrid, Pose2)> {
-    maps.iter()
-        .zip(&outcome.maps)
-        .filter(|(_, m)| m.accepted)
-        .map(|(g, m)| (g, m.transform))
-        .collect()
-}
-
-/// Logs the result into the recording: the merged map (in map 0's frame), the overlay of the
-/// merged inputs, the found poses and the text summary.
-fn record_merge(
-    r: &Recorder,
-    args: &MergeArgs,
-    maps: &[BeliefGrid],
-    outcome: &MergeOutcome,
-) -> Result<(), RecordError> {
-    r.log_grid("result/merged", &outcome.merged, &Pose2::IDENTITY)?;
-    if let Ok(img) = overlay_image(&merged_layers(maps, outcome)) {
-        r.log_image("result/overlay", &img)?;
-    }
-    for (k, m) in outcome.maps.iter().enumerate() {
-        let state = if m.accepted { "found" } else { "declined" };
-        r.log_poses(
-            &format!("result/poses/map{k}"),
-            &[(m.transform, format!("map{k} {state}"))],
-            k,
-        )?;
-    }
-    r.log_markdown(
-        "result/summary",
-        &format!(
-            "# mapmerge merge\n\n```text\n{}```\n",
-            merge_summary(args, outcome)
-        ),
-    )
-}
-
-/// The `--json` object (see the README).
-fn merge_json(args: &MergeArgs, outcome: &MergeOutcome, written: &[PathBuf]) -> serde_json::Value {
-    let pose = |p: &Pose2| serde_json::json!({"x": p.x, "y": p.y, "theta": p.theta});
-    let m = &outcome.maps;
-    serde_json::json!({
-        "algorithm": args.algo.name(),
-        "maps": args.maps.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
-        "transforms": m.iter().map(|o| pose(&o.transform)).collect::<Vec<_>>(),
-        "accepted": m.iter().map(|o| o.accepted).collect::<Vec<_>>(),
-        "acceptance": m.iter().map(|o| o.omega).collect::<Vec<_>>(),
-        "confidence": m.iter().map(|o| o.confidence).collect::<Vec<_>>(),
-        "psi": m.iter().map(|o| o.psi).collect::<Vec<_>>(),
-        "evaluations": outcome.evaluations,
-        "seconds": outcome.seconds,
-        "overlap": m.iter().map(|o| o.overlap).collect::<Vec<_>>(),
-        "matched_to": m.iter().map(|o| o.matched_to).collect::<Vec<_>>(),
-        "reasons": m.iter().map(|o| o.reason.as_str()).collect::<Vec<_>>(),
-        "order": outcome.order,
-        "budget": args.budget,
-        "seed": args.seed,
-        "written": written.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
-    })
-}
-
-/// The text report: one line per map, then what was declined.
-fn merge_summary(args: &MergeArgs, outcome: &MergeOutcome) -> String {
-    let n = outcome.maps.len();
-    let mut s = format!(
-        "{n} maps, {} (budget {}, seed {}): {} ψ evaluations in {:.2} s\n",
-        args.algo, args.budget, args.seed, outcome.evaluations, outcome.seconds
-    );
-    let mut colour = 0;
-    for (k, m) in outcome.maps.iter().enumerate() {
-        let file = args.maps[k].display();
-        let t = &m.transform;
-        let shade = if m.accepted {
-            colour += 1;
-            format!(
-                ", {} in the overlay",
-                COLOUR_NAMES[(colour - 1) % COLOUR_NAMES.len()]
-            )
-        } else {
-            String::new()
-        };
-        if k == 0 {
-            s += &format!("map 0 {file}: the reference frame{shade}\n");
-            continue;
-        }
-        let pose = format!(
-            "x = {:.3} m, y = {:.3} m, θ = {:.2}° ({:.4} rad)",
-            t.x,
-            t.y,
-            t.theta.to_degrees(),
-            t.theta
-        );
-        if m.accepted {
-            let via = m
-                .matched_to
-                .map_or(String::new(), |j| format!(" via map {j}"));
-            s += &format!(
-                "map {k} {file}: merged at {pose}{via}{shade}; ψ {:.3}; {}\n",
-                m.psi, m.reason
-            );
-        } else {
-            s += &format!(
-                "map {k} {file}: DECLINED, not merged (best guess {pose}): {}\n",
-                m.reason
-            );
-        }
-    }
-    let declined = outcome.maps.iter().filter(|m| !m.accepted).count();
-    if declined > 0 {
-        s += &format!("{declined} of {n} maps declined, left out of the merged map\n");
-    } else {
-        s += &format!("all {n} maps merged\n");
-    }
-    s
 }

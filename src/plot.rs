@@ -1,6 +1,6 @@
 //! Plots for people: ψ against the iteration for several strategies (the paper's Fig. 6d),
 //! drawn with plotters into a PNG (text in the embedded DejaVu Sans font, so no system font
-//! is needed).
+//! is needed; the map pictures' legends use it too).
 
 use crate::grid::png::PALETTE;
 use crate::io::{OutputError, write_atomically};
@@ -10,8 +10,9 @@ use std::sync::Once;
 
 static FONT: Once = Once::new();
 
-/// DejaVu Sans (see `assets/DejaVuSans.LICENSE`), registered once as plotters' sans-serif.
-fn register_font() {
+/// DejaVu Sans (see `assets/DejaVuSans.LICENSE`), registered once as plotters' sans-serif
+/// (the plots' and the pictures' legends' text).
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         let _ = plotters::style::register_font(
             "sans-serif",

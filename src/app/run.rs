@@ -1,10 +1,11 @@
 //! The end-to-end job behind `mapmerge run`: simulate a scenario, merge the partial maps,
-//! score every recovered pose against the truth, and write pictures, a report and (if asked)
-//! a rerun recording.
+//! score every recovered pose against the truth, and write maps, pictures, a report and a
+//! rerun recording (the command line writes them to [`DEFAULT_OUT_ROOT`]`/<scenario>/` unless
+//! told otherwise; see [`RunOptions::with_default_outputs`]).
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::grid::png::{PngError, save_overlay_png, save_png};
+use crate::grid::png::{PngError, save_arena_png, save_overlay_png, save_png};
 use crate::io::{OutputError, write_atomically};
 use crate::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
 use crate::record::{RecordError, Recorder, SimRecording};
@@ -73,6 +74,40 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
 }
 
+/// The folder under which `mapmerge run` writes each scenario's outputs by default.
+pub const DEFAULT_OUT_ROOT: &str = "mapmerge-out";
+
+/// The recording's file name in the output folder.
+pub const DEFAULT_RRD_NAME: &str = "run.rrd";
+
+impl RunOptions {
+    /// The short name of the scenario: the file's stem, or `default` for the built-in one.
+    pub fn scenario_slug(&self) -> String {
+        self.scenario
+            .as_deref()
+            .and_then(Path::file_stem)
+            .map_or_else(
+                || "default".to_string(),
+                |s| s.to_string_lossy().into_owned(),
+            )
+    }
+
+    /// These options with the outputs the command line writes unless told otherwise: `out`
+    /// defaults to `mapmerge-out/<scenario>` (see [`Self::scenario_slug`]) and `rrd` to
+    /// `run.rrd` in it.
+    pub fn with_default_outputs(mut self) -> Self {
+        let out = self
+            .out
+            .take()
+            .unwrap_or_else(|| Path::new(DEFAULT_OUT_ROOT).join(self.scenario_slug()));
+        if self.rrd.is_none() {
+            self.rrd = Some(out.join(DEFAULT_RRD_NAME));
+        }
+        self.out = Some(out);
+        self
+    }
+}
+
 /// The score of one map of the run.
 #[derive(Debug, Clone, Serialize)]
 pub struct MapScore {
@@ -129,6 +164,10 @@ pub struct RunReport {
     pub times: StageTimes,
     /// The scenario's `[expect]` bounds, checked; `None` if it states none.
     pub expectation: Option<ExpectationCheck>,
+    /// The folder the maps, pictures and report were written to, if any.
+    pub out: Option<PathBuf>,
+    /// The rerun recording written, if any.
+    pub recording: Option<PathBuf>,
 }
 
 /// The scenario's `[expect]` section against what the run achieved.
@@ -208,17 +247,39 @@ pub fn merge_options(scenario: &Scenario, options: &RunOptions) -> Result<MergeO
     Ok(m)
 }
 
-/// Runs the whole job; `progress` (e.g. a progress bar) observes the simulation.
-pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunReport, RunError> {
+/// A simulated scenario and its merge, before scoring.
+pub(crate) struct Job {
+    /// The scenario, overrides applied.
+    pub scenario: Scenario,
+    /// The merge options used.
+    pub merge_options: MergeOptions,
+    /// The simulation's result.
+    pub sim: SimOutput,
+    /// The merge's result.
+    pub outcome: MergeOutcome,
+    /// Simulation and merge seconds.
+    pub times: StageTimes,
+}
+
+/// The scenario of `options` and its merge options, checked.
+pub(crate) fn prepare(options: &RunOptions) -> Result<(Scenario, MergeOptions), RunError> {
     let scenario = load_scenario(options)?;
-    let merge_opts = merge_options(&scenario, options)?;
-    let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
-    if let Some(r) = &recorder {
+    let merge_options = merge_options(&scenario, options)?;
+    Ok((scenario, merge_options))
+}
+
+/// Simulates `scenario` and merges its maps; both stages are recorded into `recorder` if
+/// given.
+pub(crate) fn simulate_and_merge(
+    (scenario, merge_options): (Scenario, MergeOptions),
+    progress: &mut dyn SimObserver,
+    recorder: Option<&Recorder>,
+) -> Result<Job, RunError> {
+    if let Some(r) = recorder {
         r.log_walls(&scenario.world.outlines())?;
     }
-
     let t0 = Instant::now();
-    let sim = match &recorder {
+    let sim = match recorder {
         Some(r) => {
             let mut rec = SimRecording::new(r);
             let out = simulate(&scenario, &mut Tee(vec![progress, &mut rec]))?;
@@ -231,35 +292,98 @@ pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunRe
 
     let t1 = Instant::now();
     let maps: Vec<BeliefGrid> = sim.robots.iter().map(|r| r.map.clone()).collect();
-    let outcome = match &recorder {
-        Some(r) => merge_maps(&maps, &merge_opts, Some(&mut r.merge_observer()))?,
-        None => merge_maps(&maps, &merge_opts, None)?,
+    let outcome = match recorder {
+        Some(r) => merge_maps(&maps, &merge_options, Some(&mut r.merge_observer()))?,
+        None => merge_maps(&maps, &merge_options, None)?,
     };
     let merge_s = t1.elapsed().as_secs_f64();
-
-    let t2 = Instant::now();
-    let scores = score_maps(&sim, &outcome, &merge_opts)?;
-    let expectation = check_expectation(&scenario, &scores);
-    let mut report = RunReport {
-        scenario: scenario.name.clone(),
-        seed: scenario.seed,
-        algorithm: merge_opts.algorithm,
-        maps: scores,
-        evaluations: outcome.evaluations,
+    Ok(Job {
+        scenario,
+        merge_options,
+        sim,
+        outcome,
         times: StageTimes {
             simulate_s,
             merge_s,
             score_s: 0.0,
         },
+    })
+}
+
+/// Creates `dir` (and its parents) if missing.
+pub(crate) fn create_dir(dir: &Path) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// Runs the whole job; `progress` (e.g. a progress bar) observes the simulation. The scenario
+/// is read first (a bad one leaves no file behind); then the output folder is created and the
+/// recording opened, before the simulation starts, so that a bad path fails at once.
+pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunReport, RunError> {
+    let prepared = prepare(options)?;
+    if let Some(dir) = &options.out {
+        create_dir(dir)?;
+    }
+    let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
+    let job = match simulate_and_merge(prepared, progress, recorder.as_ref()) {
+        Ok(job) => job,
+        Err(e) => {
+            if let Some(r) = recorder {
+                r.discard();
+            }
+            return Err(e);
+        }
+    };
+    let result = finish(options, job, recorder.as_ref());
+    match (result, recorder) {
+        (Ok(mut report), Some(r)) => {
+            report.recording = Some(r.finish()?);
+            Ok(report)
+        }
+        (Ok(report), None) => Ok(report),
+        (Err(e), Some(r)) => {
+            r.discard();
+            Err(e)
+        }
+        (Err(e), None) => Err(e),
+    }
+}
+
+/// Scores the job, writes the outputs of `options` and logs the result into `recorder`.
+fn finish(
+    options: &RunOptions,
+    job: Job,
+    recorder: Option<&Recorder>,
+) -> Result<RunReport, RunError> {
+    let Job {
+        scenario,
+        merge_options,
+        sim,
+        outcome,
+        times,
+    } = job;
+    let t2 = Instant::now();
+    let scores = score_maps(&sim, &outcome, &merge_options)?;
+    let expectation = check_expectation(&scenario, &scores);
+    let mut report = RunReport {
+        scenario: scenario.name.clone(),
+        seed: scenario.seed,
+        algorithm: merge_options.algorithm,
+        maps: scores,
+        evaluations: outcome.evaluations,
+        times,
         expectation,
+        out: options.out.clone(),
+        recording: options.rrd.clone(),
     };
     if let Some(dir) = &options.out {
         write_run_outputs(&scenario, &sim, &outcome, &report, dir)?;
     }
     report.times.score_s = t2.elapsed().as_secs_f64();
     if let Some(r) = recorder {
-        record_result(&r, &sim, &outcome, &report)?;
-        r.finish()?;
+        record_result(r, &sim, &outcome, &report)?;
     }
     Ok(report)
 }
@@ -346,9 +470,8 @@ fn check_expectation(scenario: &Scenario, scores: &[MapScore]) -> Option<Expecta
     })
 }
 
-/// Writes the partial maps and truth (as `mapmerge simulate` does), the merged map (ROS and
-/// PNG), an overlay of the inputs by the recovered poses, the merged map over the ground
-/// truth, and `report.json`.
+/// Writes the partial maps and truth (as `mapmerge simulate` does), the merged map (ROS), the
+/// pictures of [`write_pictures`], and `report.json`.
 fn write_run_outputs(
     scenario: &Scenario,
     sim: &SimOutput,
@@ -356,27 +479,10 @@ fn write_run_outputs(
     report: &RunReport,
     dir: &Path,
 ) -> Result<(), RunError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    create_dir(dir)?;
     write_outputs(scenario, sim, dir)?;
     crate::grid::ros::save_map(&outcome.merged, &dir.join("merged.yaml"))?;
-    save_png(&outcome.merged, &dir.join("merged.png"))?;
-    let layers: Vec<(&BeliefGrid, Pose2)> = sim
-        .robots
-        .iter()
-        .zip(&outcome.maps)
-        .filter(|(_, m)| m.accepted)
-        .map(|(r, m)| (&r.map, m.transform))
-        .collect();
-    save_overlay_png(&layers, &dir.join("overlay.png"))?;
-    // The merged map is in map 0's frame; map 0's frame sits at its true pose in the world.
-    let frame0 = sim.robots[0].frame_in_world;
-    save_overlay_png(
-        &[(&sim.truth, Pose2::IDENTITY), (&outcome.merged, frame0)],
-        &dir.join("merged_over_truth.png"),
-    )?;
+    write_pictures(sim, outcome, dir)?;
     let path = dir.join("report.json");
     let text = serde_json::to_string_pretty(report).unwrap_or_default();
     write_atomically::<OutputError>(&path, |w| {
@@ -388,6 +494,61 @@ fn write_run_outputs(
             })
     })?;
     Ok(())
+}
+
+/// Writes the pictures of a run into `dir` and returns their paths: `arena.png` (the world
+/// with the robots' true paths), `merged.png` (the merged map), `overlay.png` (the accepted
+/// maps placed by their recovered poses, one colour each) and `merged_over_truth.png` (the
+/// merged map placed by map 0's true frame over the world).
+pub(crate) fn write_pictures(
+    sim: &SimOutput,
+    outcome: &MergeOutcome,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, RunError> {
+    let paths: Vec<Vec<[f64; 2]>> = sim
+        .robots
+        .iter()
+        .map(|r| {
+            r.true_trajectory
+                .iter()
+                .map(|s| [s.pose.x, s.pose.y])
+                .collect()
+        })
+        .collect();
+    let tracks: Vec<(&str, &[[f64; 2]])> = sim
+        .robots
+        .iter()
+        .zip(&paths)
+        .map(|(r, p)| (r.name.as_str(), p.as_slice()))
+        .collect();
+    let arena = dir.join("arena.png");
+    save_arena_png(&sim.truth, &tracks, &arena)?;
+    let merged = dir.join("merged.png");
+    save_png(&outcome.merged, &merged)?;
+    let accepted: Vec<(&crate::sim::RobotOutput, Pose2)> = sim
+        .robots
+        .iter()
+        .zip(&outcome.maps)
+        .filter(|(_, m)| m.accepted)
+        .map(|(r, m)| (r, m.transform))
+        .collect();
+    let layers: Vec<(&BeliefGrid, Pose2)> = accepted.iter().map(|(r, p)| (&r.map, *p)).collect();
+    let labels: Vec<String> = accepted
+        .iter()
+        .map(|(r, _)| format!("{}'s map", r.name))
+        .collect();
+    let labels: Vec<&str> = labels.iter().map(String::as_str).collect();
+    let overlay = dir.join("overlay.png");
+    save_overlay_png(&layers, &labels, &overlay)?;
+    // The merged map is in map 0's frame; map 0's frame sits at its true pose in the world.
+    let frame0 = sim.robots[0].frame_in_world;
+    let over_truth = dir.join("merged_over_truth.png");
+    save_overlay_png(
+        &[(&sim.truth, Pose2::IDENTITY), (&outcome.merged, frame0)],
+        &["the world (truth)", "the merged map"],
+        &over_truth,
+    )?;
+    Ok(vec![arena, merged, overlay, over_truth])
 }
 
 /// Logs the result: the merged map in the world, the inputs overlaid, true against recovered
