@@ -1,6 +1,7 @@
 //! `mapmerge run` end to end, as a user calls it: the built-in default scenario meets its
-//! bounds with the default strategy, the scenario without overlap is declined, the command
-//! writes what it says, and bad arguments fail cleanly.
+//! bounds with the default strategy and leaves its maps, pictures and recording in
+//! `mapmerge-out/default/`, the scenario without overlap is declined, `--no-output` writes
+//! nothing, and bad arguments fail cleanly.
 
 use std::path::Path;
 use std::process::Command;
@@ -17,19 +18,28 @@ fn scenario(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn default_run_meets_the_papers_case_bounds_and_writes_everything() {
+    // `mapmerge run` with no flags, as a user first calls it, in an empty folder.
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    let rrd = dir.path().join("run.rrd");
     let r = mapmerge()
-        .args(["run", "--json", "--quiet", "--check", "--out"])
-        .arg(&out)
-        .arg("--rrd")
-        .arg(&rrd)
+        .args(["run", "--quiet", "--check"])
+        .current_dir(dir.path())
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let text = String::from_utf8_lossy(&r.stdout);
+    let out = dir.path().join("mapmerge-out").join("default");
+    let rrd = out.join("run.rrd");
+    assert!(text.contains("| map | accepted |"), "{text}");
+    assert!(text.contains("in mapmerge-out/default/"), "{text}");
+    assert!(
+        text.contains("`rerun mapmerge-out/default/run.rrd`"),
+        "{text}"
+    );
+    // report.json holds what `--json` prints.
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(v["algorithm"], "coarse-to-fine");
+    assert_eq!(v["recording"], "mapmerge-out/default/run.rrd");
     let maps = v["maps"].as_array().unwrap();
     assert_eq!(maps.len(), 2);
     let m = &maps[1];
@@ -53,13 +63,28 @@ fn default_run_meets_the_papers_case_bounds_and_writes_everything() {
         "merged.png",
         "overlay.png",
         "merged_over_truth.png",
+        "arena.png",
         "truth.json",
         "report.json",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // The pictures are large enough to read; the ROS map images stay one pixel per cell.
+    for f in ["arena.png", "overlay.png", "merged.png"] {
+        let (w, h) = image::image_dimensions(out.join(f)).unwrap();
+        assert!(w.max(h) >= 800, "{f}: {w} × {h}");
+    }
+    let map0: serde_yaml_ng::Value =
+        serde_yaml_ng::from_str(&std::fs::read_to_string(out.join("robot0.yaml")).unwrap())
+            .unwrap();
+    let pgm = out.join(map0["image"].as_str().unwrap());
+    let grid = mapmerge::grid::ros::load_map(&out.join("robot0.yaml")).unwrap();
+    assert_eq!(
+        image::image_dimensions(&pgm).unwrap(),
+        (grid.width() as u32, grid.height() as u32)
+    );
     assert!(rrd.is_file());
-    assert!(!dir.path().join("run.rrd.partial").exists());
+    assert!(!out.join("run.rrd.partial").exists());
     match Command::new("rerun")
         .args(["rrd", "verify"])
         .arg(&rrd)
@@ -82,9 +107,11 @@ fn default_run_meets_the_papers_case_bounds_and_writes_everything() {
 
 #[test]
 fn maps_that_share_nothing_are_declined() {
+    let dir = tempfile::tempdir().unwrap();
     let r = mapmerge()
-        .args(["run", "--json", "--quiet", "--check"])
+        .args(["run", "--json", "--quiet", "--check", "--no-output"])
         .arg(scenario("split_pair.toml"))
+        .current_dir(dir.path())
         .output()
         .unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -98,6 +125,9 @@ fn maps_that_share_nothing_are_declined() {
     );
     assert_eq!(v["expectation"]["declined"], true);
     assert_eq!(v["expectation"]["met"], true);
+    // `--no-output` writes nothing.
+    assert_eq!(v["out"], serde_json::Value::Null);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 
 #[test]
@@ -107,14 +137,33 @@ fn bad_arguments_fail_cleanly() {
         .output()
         .unwrap();
     assert_eq!(r.status.code(), Some(2));
+    let r = mapmerge()
+        .args(["run", "--no-output", "--out", "x"])
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2));
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nope.toml");
-    let r = mapmerge().arg("run").arg(&missing).output().unwrap();
+    let r = mapmerge()
+        .arg("run")
+        .arg(&missing)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("nope.toml"));
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "a file was left"
+    );
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "world = \"arena10\"\nsede = 3\n[[robots]]\nname = \"a\"\ntype = \"papa\"\nstart = \"left\"\n").unwrap();
-    let r = mapmerge().arg("run").arg(&bad).output().unwrap();
+    let r = mapmerge()
+        .args(["run", "--no-output"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     assert_eq!(r.status.code(), Some(1));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("bad.toml") && err.contains("sede"), "{err}");
