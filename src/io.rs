@@ -35,6 +35,7 @@ pub enum OutputError {
 
 /// Writes `path` atomically: `fill` writes into a temporary file in the same directory,
 /// which is renamed over `path` only when `fill` succeeded. On error nothing is left behind.
+/// The file gets the permissions of a newly created file (on Unix, 0o666 less the umask).
 pub fn write_atomically<E>(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> Result<(), E>,
@@ -50,11 +51,16 @@ where
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".mapmerge-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .map_err(io_err)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".mapmerge-").suffix(".tmp");
+    // Outputs get the permissions of any new file (0o666 less the umask), not a temporary
+    // file's owner-only ones.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(&dir).map_err(io_err)?;
     {
         let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
         fill(&mut buf)?;
