@@ -545,7 +545,7 @@ pub(crate) fn write_pictures(
     let over_truth = dir.join("merged_over_truth.png");
     save_overlay_png(
         &[(&sim.truth, Pose2::IDENTITY), (&outcome.merged, frame0)],
-        &["the world (truth)", "the merged map"],
+        &["the true world", "the merged map"],
         &over_truth,
     )?;
     Ok(vec![arena, merged, overlay, over_truth])
