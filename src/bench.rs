@@ -220,6 +220,20 @@ pub fn real_cases(dir: &Path, seed: u64) -> Result<Vec<Case>, BenchError> {
     Ok(out)
 }
 
+/// A case's name as a file or folder name: characters other than ASCII letters, digits and
+/// `-` replaced by `_`.
+pub fn file_stem_of(case: &str) -> String {
+    case.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
 /// Writes a case as a directory `mapmerge bench` reads: `robot0.yaml`, `robot1.yaml` (ROS
 /// files) and `truth.json` in the `mapmerge simulate` format.
 pub fn write_case(case: &Case, dir: &Path) -> Result<(), BenchError> {
@@ -575,17 +589,7 @@ impl BenchResult {
         let mut cases: Vec<&str> = self.rows.iter().map(|r| r.case.as_str()).collect();
         cases.dedup();
         for case in cases {
-            let file: String = case
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || c == '-' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            let path = dir.join(format!("psi_{file}.png"));
+            let path = dir.join(format!("psi_{}.png", file_stem_of(case)));
             crate::plot::psi_traces(
                 &path,
                 &format!("{case}: best ψ so far (first run of each strategy)"),

@@ -60,23 +60,12 @@ pub struct CasesOptions {
     pub seed: u64,
 }
 
-/// Runs `mapmerge cases`: writes one folder per case (named after the case, characters other
-/// than letters, digits and `-` replaced by `_`) and returns the folders.
+/// Runs `mapmerge cases`: writes one folder per case (named by [`bench::file_stem_of`]) and
+/// returns the folders.
 pub fn cases(options: &CasesOptions) -> Result<Vec<PathBuf>, BenchError> {
     let mut dirs = Vec::new();
     for case in bench::real_cases(&options.real, options.seed)? {
-        let name: String = case
-            .name
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        let dir = options.out.join(name);
+        let dir = options.out.join(bench::file_stem_of(&case.name));
         bench::write_case(&case, &dir)?;
         dirs.push(dir);
     }

@@ -202,7 +202,7 @@ pub struct MergeOptions {
 
 /// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
 /// coarse-to-fine ([`crate::search::coarse_to_fine`]). Measured on the scenario library
-/// (`mapmerge run --algo …`, README "Measured results"): it is deterministic, takes about
+/// (`mapmerge run --algo …`, docs/results.md): it is deterministic, takes about
 /// 0.05 s per pair of 200 × 200 maps (0.22 s for the real 450 × 300 runs), and recovers the
 /// poses the adaptive walk recovers at the paper's budget of 2000 evaluations and more (the
 /// walk misses the narrow basin of the overlap-aware ψ on most scenario maps); exact
