@@ -73,6 +73,7 @@
 //!   implies `sim` and `record`).
 #![warn(missing_docs)]
 
+pub mod app;
 pub mod bench;
 pub mod devset;
 pub mod eval;
@@ -84,7 +85,6 @@ pub mod metric;
 pub mod plot;
 pub mod real_data;
 pub mod record;
-pub mod run;
 pub mod scenario;
 pub mod score;
 pub mod search;

@@ -37,8 +37,8 @@ fn load(name: &str) -> Scenario {
 }
 
 /// `mapmerge run scenarios/FILE` with the scenario's own options.
-fn run_options(file: &str) -> mapmerge::run::RunOptions {
-    mapmerge::run::RunOptions {
+fn run_options(file: &str) -> mapmerge::app::run::RunOptions {
+    mapmerge::app::run::RunOptions {
         scenario: Some(
             Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("scenarios")
@@ -128,8 +128,8 @@ fn library_runs_end_to_end_and_never_accepts_a_wrong_pose() {
     let mut missed = Vec::new();
     for (file, bounds) in LIBRARY {
         let options = run_options(file);
-        let report =
-            mapmerge::run::run(&options, &mut NoObserver).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let report = mapmerge::app::run::run(&options, &mut NoObserver)
+            .unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(
             report.algorithm,
             mapmerge::merge::DEFAULT_ALGORITHM,
@@ -181,8 +181,8 @@ fn every_scenario_file_is_in_the_library() {
 #[test]
 fn drift_is_accepted_by_default_and_declined_when_stricter() {
     let options = run_options("drift.toml");
-    let scenario = mapmerge::run::load_scenario(&options).expect("drift.toml loads");
-    let defaults = mapmerge::run::merge_options(&scenario, &options).expect("valid [merge]");
+    let scenario = mapmerge::app::run::load_scenario(&options).expect("drift.toml loads");
+    let defaults = mapmerge::app::run::merge_options(&scenario, &options).expect("valid [merge]");
     assert_eq!(
         defaults.acceptance,
         mapmerge::merge::AcceptanceOptions::default()
