@@ -546,8 +546,6 @@ mod tests {
         assert_eq!(counts.occupied, occupied_blocks);
         assert_eq!(counts.known() + counts.unknown, 300);
         assert_eq!(counts.unknown, 0, "rooms is fully known");
-        // The pyramid's halving is this resampling.
-        assert_eq!(crate::search::branch_and_bound::halved(&g), c);
         // A size that does not divide: the last column and row are partial.
         let odd = g.window(0, 0, 39, 29).unwrap().resampled(0.1);
         assert_eq!((odd.width(), odd.height()), (20, 15));

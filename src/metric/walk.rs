@@ -370,9 +370,8 @@ impl RunWalk {
 }
 
 /// Four f64 partial sums of f32 distances, so that the additions of consecutive cells do not
-/// wait on each other. Sums of f32 distances in f64 are exact (the property the bounds of
-/// [`crate::search::branch_and_bound`] rely on), so the order of the additions does not
-/// change ψ.
+/// wait on each other. Sums of f32 distances in f64 are exact (a property that bounds on ψ
+/// built from such sums can rely on), so the order of the additions does not change ψ.
 #[derive(Default)]
 pub(super) struct Sum4([f64; 4]);
 
