@@ -5,7 +5,7 @@
 //! time by gathers (`super::simd`); elsewhere, and for a run's last cells, it is scalar.
 //!
 //! The cells a walk visits, and the values it adds, are those of the straightforward walk
-//! (a cell at a time, a bounds test each; `psi::walk_runs`): the tests compare the two bit
+//! (a cell at a time, a bounds test each; `psi::fast::walk_runs`): the tests compare the two bit
 //! for bit. Sums of f32 distances in f64 are exact, so the order of the additions and the
 //! split into inside, margin and beyond do not change ψ.
 

@@ -1,379 +1,21 @@
-//! The dissimilarity ψ of the paper's section 3 and the acceptance index ω, in two
-//! evaluators: [`psi_reference`] (the definition taken literally) and [`FastPsi`].
-//!
-//! ψ(m1, m2) = Σ_{c ∈ {free, occupied}} d(m1, m2, c) + d(m2, m1, c), where d(a, b, c) is the
-//! mean, over the cells of class c in a, of the distance (in cells) to the nearest cell of
-//! class c in b. Values are in cells of map 1, comparable with the paper's Table 1.
-//!
-//! **Empty classes.** d(a, b, c) = 0 when a has no cell of class c (there is nothing to
-//! measure), and d(a, b, c) = `w + h` of map 1's grid (the largest Manhattan distance inside
-//! it) when a has cells of class c but b has none. ψ is therefore always finite.
-//!
-//! **Truncation (beyond the paper).** ψ of two *partial* maps is dominated by the cells one
-//! map has and the other does not: their distances to the other map's nearest cell are large
-//! and shrink when the maps are pushed onto each other, so plain ψ favours more overlap than
-//! the truth has. Truncated ψ caps every per-cell distance at `cap` cells: a cell further
-//! than that from any match costs `cap`, whatever the pose, so unexplained cells stop pulling.
-//! `cap = ∞` is the paper's ψ; the empty-class value is then `min(w + h, cap)`.
-//!
-//! **Overlap-aware truncation (beyond the paper; what merges minimise).** Truncated ψ still
-//! cannot tell "this wall of m2 lies where m1 saw nothing" (no evidence either way) from
-//! "this wall of m2 lies in m1's open free space" (a contradiction): both cost `cap`. And
-//! eq. 2 drops the m2 cells that land off m1's grid, so a pose where a small corner of m2
-//! overlaps m1 well gets a small mean: on partial maps of rectilinear arenas the optimum of
-//! truncated ψ is often a 90° turn or a sliver of overlap. [`FastPsi::overlap_aware`] fixes
-//! both: every known cell of either map counts (fixed denominators, so leaving the overlap
-//! is not free), and a cell that lands on an *unknown* cell of the other map, or off its
-//! grid, costs at most `unknown_cap` (< `cap`), while a cell that lands on *known* cells
-//! of the other class costs up to `cap`. At the truth, shared cells cost about their noise
-//! and the rest at most `unknown_cap`; a wrong pose pays `cap` for every contradiction,
-//! and a pose with less overlap pays `unknown_cap` for cells that would have matched.
-//!
-//! **The two evaluators.** The reference moves m2 into m1's domain as in eq. 2 (nearest-cell
-//! resampling, what falls outside m1's grid is dropped), computes four distance maps and
-//! sums: O(N·M) per evaluation. The fast evaluator computes the distance maps of both maps
-//! once; an evaluation transforms only known cells, m2's into m1's grid by the pose and m1's
-//! into m2's grid by its inverse, and looks them up:
-//! - an m2 cell that lands off m1's grid is dropped, exactly as in eq. 2;
-//! - an m1 cell that lands off m2's grid is counted with its distance to m2's edge plus the
-//!   distance map at the nearest edge cell ([`DistanceMap::get_extended`]: exact for
-//!   Manhattan distances). Unlike the reference, the fast evaluator lets m1's cells see m2
-//!   cells that lie outside m1's domain, so the two agree (up to resampling) exactly when
-//!   the moved m2 lies inside m1's grid; the tests bound the difference on real and built
-//!   maps.
+//! The fast ψ evaluator: both maps prepared once, an evaluation walks only the known cells'
+//! runs through the other map's distance maps (see the [`super`] docs for how it differs
+//! from the reference).
 
-use super::MetricError;
-use super::distance::{DistanceKind, DistanceMap};
-use super::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
+#[cfg(test)]
+use super::prepared::Run;
+use super::prepared::{CellTransform, PreparedMap};
+use super::{Evaluation, Objective, empty_class_penalty, ratio};
 use crate::geometry::Pose2;
-use crate::grid::{BeliefGrid, CellClass};
-use serde::{Deserialize, Serialize};
-
-/// What one evaluation of a pose yields: ψ, and the acceptance index ω with the number of
-/// cells it was computed from.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Evaluation {
-    /// The dissimilarity ψ, in cells of map 1.
-    pub psi: f64,
-    /// ω = agr / (agr + dis) over the cells known in both maps (0 when there are none).
-    pub omega: f64,
-    /// The number of cells known in both maps, agr + dis.
-    pub overlap: usize,
-}
-
-/// Anything that scores a pose of map 2 in map 1's frame; the search strategies minimise it.
-pub trait Objective: Sync {
-    /// ψ, ω and overlap at `pose` (the pose of map 2's frame in map 1's frame).
-    fn evaluate(&self, pose: &Pose2) -> Evaluation;
-
-    /// The objective as a [`FastPsi`], if it is one: branch-and-bound then bounds exactly
-    /// this function (same distance, same truncation).
-    fn as_fast_psi(&self) -> Option<&FastPsi> {
-        None
-    }
-}
-
-const CLASSES: [CellClass; 2] = [CellClass::Free, CellClass::Occupied];
-
-/// The finite value d(a, b, c) takes when b has no cell of class c.
-fn empty_class_penalty(m1: &BeliefGrid) -> f64 {
-    (m1.width() + m1.height()) as f64
-}
-
-/// The paper's ψ taken literally (section 3 with eq. 2), and ω, at `pose` of m2 in m1.
-/// O(N·M) per call: the oracle for tests, and the ψ reported in Table 1 style.
-pub fn psi_reference(
-    m1: &BeliefGrid,
-    m2: &BeliefGrid,
-    pose: &Pose2,
-    kind: DistanceKind,
-) -> Result<Evaluation, MetricError> {
-    psi_reference_truncated(m1, m2, pose, kind, f32::INFINITY)
-}
-
-/// [`psi_reference`] with every per-cell distance capped at `cap` cells (truncated ψ).
-pub fn psi_reference_truncated(
-    m1: &BeliefGrid,
-    m2: &BeliefGrid,
-    pose: &Pose2,
-    kind: DistanceKind,
-    cap: f32,
-) -> Result<Evaluation, MetricError> {
-    super::check_pair(m1, m2)?;
-    let moved = move_into_domain(m1, m2, pose);
-    let (w, h) = (m1.width(), m1.height());
-    let penalty = empty_class_penalty(m1).min(cap as f64);
-    let mut psi = 0.0;
-    for class in CLASSES {
-        let in1: Vec<bool> = m1
-            .cells()
-            .iter()
-            .map(|&v| CellClass::of(v) == class)
-            .collect();
-        let in2: Vec<bool> = moved.iter().map(|&v| CellClass::of(v) == class).collect();
-        let d1 = distance_map(w, h, &in1, kind).truncated(cap);
-        let d2 = distance_map(w, h, &in2, kind).truncated(cap);
-        psi += mean_distance(&in1, &d2, penalty) + mean_distance(&in2, &d1, penalty);
-    }
-    let (mut agree, mut overlap) = (0usize, 0usize);
-    for (&a, &b) in m1.cells().iter().zip(&moved) {
-        if a != 0 && b != 0 {
-            overlap += 1;
-            agree += usize::from((a > 0) == (b > 0));
-        }
-    }
-    Ok(Evaluation {
-        psi,
-        omega: ratio(agree, overlap),
-        overlap,
-    })
-}
-
-/// `T_pose(m2)` on m1's domain (eq. 2): every cell of m1's grid takes the belief of the m2
-/// cell its centre falls in under the inverse pose, or 0 where that is off m2.
-pub fn move_into_domain(m1: &BeliefGrid, m2: &BeliefGrid, pose: &Pose2) -> Vec<i16> {
-    let inv = pose.inverse();
-    let mut out = Vec::with_capacity(m1.width() * m1.height());
-    for j in 0..m1.height() {
-        for i in 0..m1.width() {
-            let q = inv.apply(m1.cell_center(i, j));
-            out.push(m2.cell_at(q).map_or(0, |(a, b)| m2.get(a, b)));
-        }
-    }
-    out
-}
-
-fn distance_map(w: usize, h: usize, targets: &[bool], kind: DistanceKind) -> DistanceMap {
-    match kind {
-        DistanceKind::Manhattan => DistanceMap::manhattan(w, h, targets),
-        DistanceKind::Euclidean => DistanceMap::euclidean(w, h, targets),
-    }
-}
-
-fn mean_distance(from: &[bool], to: &DistanceMap, penalty: f64) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for (&f, &d) in from.iter().zip(to.values()) {
-        if f {
-            sum += d as f64;
-            n += 1;
-        }
-    }
-    match n {
-        0 => 0.0,
-        _ if sum.is_infinite() => penalty,
-        _ => sum / n as f64,
-    }
-}
-
-fn ratio(a: usize, b: usize) -> f64 {
-    if b == 0 { 0.0 } else { a as f64 / b as f64 }
-}
-
-/// A maximal horizontal run of cells of one class: cells (i0..i0+len, j).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Run {
-    /// First column.
-    pub i0: u32,
-    /// Row.
-    pub j: u32,
-    /// Number of cells.
-    pub len: u32,
-}
-
-/// The cells of one class of a prepared map, as runs, with the distance map to that class.
-#[derive(Debug, Clone)]
-pub struct ClassCells {
-    /// The class.
-    pub class: CellClass,
-    /// Row runs of the class's cells, bottom row first.
-    pub runs: Vec<Run>,
-    /// Number of cells of the class.
-    pub count: usize,
-    /// Distance (cells) from every cell of the grid to the nearest cell of the class.
-    pub distance: DistanceMap,
-}
-
-/// A map prepared once for fast evaluations: its classes as runs and their distance maps.
-#[derive(Debug, Clone)]
-pub struct PreparedMap {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// Metres per cell.
-    pub resolution: f64,
-    /// Lower-left corner, metres.
-    pub origin: [f64; 2],
-    /// Free cells, then occupied cells.
-    pub classes: [ClassCells; 2],
-    /// The sign of every cell (1 free, -1 occupied, 0 unknown), row-major from the bottom.
-    pub signs: Vec<i8>,
-    /// Row runs of known cells, both classes together: what an evaluation that weights both
-    /// classes walks when they are much fewer than the classes' runs
-    /// ([`PreparedMap::walks_known_runs`]).
-    pub known_runs: Vec<Run>,
-    /// Per cell, row-major: 1 if occupied, else 0 (the class index of a known cell).
-    occupied: Vec<u8>,
-    /// Per cell, row-major: 1.0 if occupied, else 0.0 (selects a known run's occupied terms).
-    occupied_mask: Vec<f64>,
-    /// `occupied_before[k]`: the number of occupied cells among cells `0..k`, row-major, so
-    /// that a known run's occupied cells are counted without walking them.
-    occupied_before: Vec<u32>,
-}
-
-impl PreparedMap {
-    /// Prepares `grid` with distance maps of `kind`.
-    pub fn new(grid: &BeliefGrid, kind: DistanceKind) -> PreparedMap {
-        Self::truncated(grid, kind, f32::INFINITY)
-    }
-
-    /// Prepares `grid` with distance maps of `kind` capped at `cap` cells.
-    pub fn truncated(grid: &BeliefGrid, kind: DistanceKind, cap: f32) -> PreparedMap {
-        Self::overlap_aware(grid, kind, cap, None)
-    }
-
-    /// Prepares `grid` with distance maps of `kind` capped at `cap` cells, and, with
-    /// `unknown_cap`, at `unknown_cap` on unknown cells and off the grid (see the module docs).
-    pub fn overlap_aware(
-        grid: &BeliefGrid,
-        kind: DistanceKind,
-        cap: f32,
-        unknown_cap: Option<f32>,
-    ) -> PreparedMap {
-        let unknown: Vec<bool> = grid.cells().iter().map(|&v| v == 0).collect();
-        let prep = |class| {
-            let mut runs = Vec::new();
-            let mut count = 0;
-            for j in 0..grid.height() {
-                let mut i = 0;
-                while i < grid.width() {
-                    if grid.class(i, j) == class {
-                        let i0 = i;
-                        while i < grid.width() && grid.class(i, j) == class {
-                            i += 1;
-                        }
-                        runs.push(Run {
-                            i0: i0 as u32,
-                            j: j as u32,
-                            len: (i - i0) as u32,
-                        });
-                        count += i - i0;
-                    } else {
-                        i += 1;
-                    }
-                }
-            }
-            let mut distance = DistanceMap::of_grid(grid, class, kind).truncated(cap);
-            if let Some(u) = unknown_cap {
-                distance = distance.capped_where_unknown(&unknown, u);
-            }
-            ClassCells {
-                class,
-                runs,
-                count,
-                distance,
-            }
-        };
-        let classes = [prep(CellClass::Free), prep(CellClass::Occupied)];
-        let occupied: Vec<u8> = grid.cells().iter().map(|&v| u8::from(v < 0)).collect();
-        let mut occupied_before = Vec::with_capacity(occupied.len() + 1);
-        occupied_before.push(0u32);
-        for &o in &occupied {
-            occupied_before.push(occupied_before[occupied_before.len() - 1] + u32::from(o));
-        }
-        PreparedMap {
-            width: grid.width(),
-            height: grid.height(),
-            resolution: grid.resolution(),
-            origin: grid.origin(),
-            known_runs: known_runs(grid),
-            occupied_mask: occupied.iter().map(|&o| f64::from(o)).collect(),
-            occupied,
-            occupied_before,
-            classes,
-            signs: grid.cells().iter().map(|&v| v.signum() as i8).collect(),
-        }
-    }
-}
-
-impl PreparedMap {
-    /// Whether an evaluation that needs both classes walks [`PreparedMap::known_runs`]
-    /// rather than each class's runs: a known run costs more per cell (its cells' classes
-    /// are looked up), a run less than its set-up. Measured (`cargo bench --bench metric`):
-    /// on the 200 × 200 pair, a seventh as many runs, 52 µs against 66 µs (scalar loop; AVX2
-    /// loop 44 µs against 66 µs); on the real 450 × 300 maps, whose free space is broken by
-    /// unknown cells, 0.43 as many, 258 µs against 209 µs (AVX2: 244 against 191 µs). So:
-    /// when at most a third as many.
-    pub fn walks_known_runs(&self) -> bool {
-        3 * self.known_runs.len() <= self.classes[0].runs.len() + self.classes[1].runs.len()
-    }
-}
-
-/// The maximal row runs of known cells of `grid`.
-fn known_runs(grid: &BeliefGrid) -> Vec<Run> {
-    let mut runs = Vec::new();
-    for (j, row) in grid.cells().chunks(grid.width().max(1)).enumerate() {
-        let mut i = 0;
-        while i < row.len() {
-            if row[i] == 0 {
-                i += 1;
-                continue;
-            }
-            let i0 = i;
-            while i < row.len() && row[i] != 0 {
-                i += 1;
-            }
-            runs.push(Run {
-                i0: i0 as u32,
-                j: j as u32,
-                len: (i - i0) as u32,
-            });
-        }
-    }
-    runs
-}
-
-/// The affine map from `from`'s cell coordinates to `to`'s cell coordinates under `pose`
-/// (the pose of `from`'s frame in `to`'s frame): `u_to = R·u_from + b`, both in cells with
-/// cell (i, j) covering [i, i+1) × [j, j+1).
-#[derive(Debug, Clone, Copy)]
-pub struct CellTransform {
-    /// cos θ.
-    pub cos: f64,
-    /// sin θ.
-    pub sin: f64,
-    /// Offset, cells.
-    pub b: [f64; 2],
-}
-
-impl CellTransform {
-    /// The transform taking `from` cells to `to` cells; resolutions must be equal.
-    pub fn new(from: &PreparedMap, to: &PreparedMap, pose: &Pose2) -> CellTransform {
-        let (sin, cos) = pose.theta.sin_cos();
-        let r = to.resolution;
-        let o = pose.apply(from.origin);
-        CellTransform {
-            cos,
-            sin,
-            b: [(o[0] - to.origin[0]) / r, (o[1] - to.origin[1]) / r],
-        }
-    }
-
-    /// Where the centre of cell (i, j) of `from` lands, in `to`'s cell coordinates.
-    #[inline]
-    pub fn apply(&self, i: f64, j: f64) -> [f64; 2] {
-        let (x, y) = (i + 0.5, j + 0.5);
-        [
-            self.cos * x - self.sin * y + self.b[0],
-            self.sin * x + self.cos * y + self.b[1],
-        ]
-    }
-}
+use crate::grid::BeliefGrid;
+use crate::metric::MetricError;
+use crate::metric::distance::{DistanceKind, DistanceMap};
+use crate::metric::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
 
 /// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
 /// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
-/// two integer additions per cell. The straightforward walk [`FastPsi`] evaluated with until
-/// the clipped, padded walk of `super::walk` replaced it; kept as the tests' reference.
+/// two integer additions per cell. The straightforward walk, a bounds test per cell: the
+/// tests' reference for the clipped, padded walk of `metric::walk` that [`FastPsi`] uses.
 #[cfg(test)]
 #[inline]
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
@@ -399,7 +41,7 @@ struct DirectionSums {
     counts: (usize, usize),
 }
 
-/// The fast ψ evaluator: see the module docs for how it differs from the reference.
+/// The fast ψ evaluator: see the [`psi`](super) docs for how it differs from the reference.
 #[derive(Debug, Clone)]
 pub struct FastPsi {
     m1: PreparedMap,
@@ -421,7 +63,7 @@ impl FastPsi {
     }
 
     /// The evaluator of truncated ψ: every per-cell distance capped at `cap` cells (see the
-    /// module docs). `cap = ∞` is the paper's ψ.
+    /// [`psi`](super) docs). `cap = ∞` is the paper's ψ.
     pub fn truncated(
         m1: &BeliefGrid,
         m2: &BeliefGrid,
@@ -431,10 +73,10 @@ impl FastPsi {
         Self::build(m1, m2, kind, cap, None)
     }
 
-    /// The evaluator of overlap-aware truncated ψ (see the module docs): distances capped
-    /// at `cap` cells where the other map knows the cell, at `unknown_cap` where it does
-    /// not or off its grid, every known cell of both maps counted. An `unknown_cap` above
-    /// `cap` is taken as `cap`.
+    /// The evaluator of overlap-aware truncated ψ (see the [`psi`](super) docs): distances
+    /// capped at `cap` cells where the other map knows the cell, at `unknown_cap` where it
+    /// does not or off its grid, every known cell of both maps counted. An `unknown_cap`
+    /// above `cap` is taken as `cap`.
     pub fn overlap_aware(
         m1: &BeliefGrid,
         m2: &BeliefGrid,
@@ -453,7 +95,7 @@ impl FastPsi {
         cap: f32,
         unknown_cap: Option<f32>,
     ) -> Result<Self, MetricError> {
-        super::check_pair(m1_grid, m2)?;
+        crate::metric::check_pair(m1_grid, m2)?;
         let unknown_cap = unknown_cap.map(|u| u.min(cap));
         let (m1, m2) = (
             PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
@@ -480,8 +122,8 @@ impl FastPsi {
     }
 
     /// The evaluator with the free and the occupied terms weighted by `weights` (the paper's
-    /// ψ is `[1, 1]`; see the module docs on why merges weight free space less). Fails unless
-    /// both weights are finite and ≥ 0.
+    /// ψ is `[1, 1]`; see the [`psi`](super) docs on why merges weight free space less).
+    /// Fails unless both weights are finite and ≥ 0.
     pub fn with_class_weights(mut self, weights: [f64; 2]) -> Result<FastPsi, MetricError> {
         if !weights.iter().all(|w| w.is_finite() && *w >= 0.0) {
             return Err(MetricError::BadClassWeights {
@@ -549,7 +191,7 @@ impl FastPsi {
         &self.m2
     }
 
-    /// The value of an empty class term (see the module docs).
+    /// The value of an empty class term (see the [`psi`](super) docs).
     pub fn empty_class_penalty(&self) -> f64 {
         self.penalty
     }
@@ -585,7 +227,7 @@ impl FastPsi {
     /// ψ (and with `with_omega`, ω and overlap) at `pose`.
     ///
     /// Each run is clipped to the steps landing inside the target's padded grid
-    /// (`super::walk`): those are summed without a bounds test, the rest by the extended
+    /// (`metric::walk`): those are summed without a bounds test, the rest by the extended
     /// distance (or dropped, m2's cells off m1's grid unless overlap-aware). The cells
     /// visited and their values are those of the straightforward walk, and sums of f32
     /// distances in f64 are exact, so ψ is bit-identical to it (tested against
@@ -781,67 +423,13 @@ impl FastPsi {
     }
 }
 
-/// The reference evaluator as an [`Objective`] (slow: for tests and Table 1 reports).
-#[derive(Debug, Clone)]
-pub struct ReferencePsi {
-    m1: BeliefGrid,
-    m2: BeliefGrid,
-    kind: DistanceKind,
-    cap: f32,
-}
-
-impl ReferencePsi {
-    /// Checks the pair once so that evaluations cannot fail.
-    pub fn new(m1: &BeliefGrid, m2: &BeliefGrid, kind: DistanceKind) -> Result<Self, MetricError> {
-        Self::truncated(m1, m2, kind, f32::INFINITY)
-    }
-
-    /// The reference evaluator of truncated ψ (distances capped at `cap` cells).
-    pub fn truncated(
-        m1: &BeliefGrid,
-        m2: &BeliefGrid,
-        kind: DistanceKind,
-        cap: f32,
-    ) -> Result<Self, MetricError> {
-        super::check_pair(m1, m2)?;
-        Ok(ReferencePsi {
-            m1: m1.clone(),
-            m2: m2.clone(),
-            kind,
-            cap,
-        })
-    }
-}
-
-impl Objective for ReferencePsi {
-    fn evaluate(&self, pose: &Pose2) -> Evaluation {
-        psi_reference_truncated(&self.m1, &self.m2, pose, self.kind, self.cap)
-            .expect("the pair was checked when the evaluator was built")
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::fixtures::*;
+    use super::super::{CLASSES, ReferencePsi};
     use super::*;
-    use crate::synthetic::{keep_window, moved_copy, padded, rooms};
+    use crate::synthetic::{keep_window, moved_copy, rooms};
     use std::f64::consts::PI;
-
-    const KINDS: [DistanceKind; 2] = [DistanceKind::Manhattan, DistanceKind::Euclidean];
-
-    #[test]
-    fn psi_of_a_map_with_itself_is_zero() {
-        let m = rooms(60, 50, 0.05, 1);
-        for kind in KINDS {
-            let r = psi_reference(&m, &m, &Pose2::IDENTITY, kind).unwrap();
-            assert_eq!(r.psi, 0.0);
-            assert_eq!((r.omega, r.overlap), (1.0, 60 * 50));
-            let f = FastPsi::new(&m, &m, kind)
-                .unwrap()
-                .evaluate(&Pose2::IDENTITY);
-            assert_eq!(f.psi, 0.0);
-            assert_eq!((f.omega, f.overlap), (1.0, 60 * 50));
-        }
-    }
 
     #[test]
     fn truncated_fast_equals_truncated_reference_for_whole_cell_shifts() {
@@ -862,102 +450,6 @@ mod tests {
         let far = Pose2::new(30.0, 0.0, 1.0);
         assert!(fast.evaluate(&far).psi <= 16.0 + 1e-9);
         assert!(plain.evaluate(&far).psi > 100.0);
-    }
-
-    #[test]
-    fn psi_is_symmetric() {
-        let a = keep_window(&rooms(60, 60, 0.05, 2), 0, 0, 40, 60);
-        let b = keep_window(&rooms(60, 60, 0.05, 3), 15, 5, 60, 55);
-        for kind in KINDS {
-            let ab = psi_reference(&a, &b, &Pose2::IDENTITY, kind).unwrap().psi;
-            let ba = psi_reference(&b, &a, &Pose2::IDENTITY, kind).unwrap().psi;
-            assert!(ab > 1.0);
-            assert!((ab - ba).abs() < 1e-9, "{ab} vs {ba}");
-            let fab = FastPsi::new(&a, &b, kind)
-                .unwrap()
-                .evaluate(&Pose2::IDENTITY)
-                .psi;
-            let fba = FastPsi::new(&b, &a, kind)
-                .unwrap()
-                .evaluate(&Pose2::IDENTITY)
-                .psi;
-            assert!((fab - fba).abs() < 1e-9, "{fab} vs {fba}");
-        }
-    }
-
-    #[test]
-    fn empty_class_gives_the_documented_finite_value() {
-        let all_free = BeliefGrid::from_cells(4, 3, 0.1, [0.0, 0.0], vec![255; 12]).unwrap();
-        let mut mixed = all_free.clone();
-        mixed.set(1, 1, -255);
-        for kind in KINDS {
-            // d(mixed, all_free, occupied) is the penalty w + h = 7; d(all_free, mixed, free)
-            // is 1/12 (one of 12 free cells is one cell from a free cell); the rest are 0.
-            let expected = 7.0 + 1.0 / 12.0;
-            let r = psi_reference(&mixed, &all_free, &Pose2::IDENTITY, kind).unwrap();
-            assert!((r.psi - expected).abs() < 1e-12, "{}", r.psi);
-            for (a, b) in [(&mixed, &all_free), (&all_free, &mixed)] {
-                let f = FastPsi::new(a, b, kind).unwrap().evaluate(&Pose2::IDENTITY);
-                assert!((f.psi - expected).abs() < 1e-12, "{}", f.psi);
-            }
-        }
-        let unknown = BeliefGrid::new(4, 3, 0.1, [0.0, 0.0]).unwrap();
-        assert_eq!(
-            FastPsi::new(&mixed, &unknown, DistanceKind::Euclidean).unwrap_err(),
-            MetricError::NoKnownCells { which: 2 }
-        );
-        let coarse = BeliefGrid::from_cells(4, 3, 0.2, [0.0, 0.0], vec![255; 12]).unwrap();
-        assert!(matches!(
-            psi_reference(&mixed, &coarse, &Pose2::IDENTITY, DistanceKind::Euclidean),
-            Err(MetricError::ResolutionMismatch { .. })
-        ));
-    }
-
-    /// A lattice of poses around `truth`: ±`n` cells by 1 cell, ±`r` steps of `step` rad.
-    fn lattice(truth: &Pose2, res: f64, n: i32, r: i32, step: f64) -> Vec<Pose2> {
-        let mut out = Vec::new();
-        for a in -r..=r {
-            for dx in -n..=n {
-                for dy in -n..=n {
-                    out.push(Pose2::new(
-                        truth.x + dx as f64 * res,
-                        truth.y + dy as f64 * res,
-                        truth.theta + a as f64 * step,
-                    ));
-                }
-            }
-        }
-        out
-    }
-
-    fn argmin(o: &dyn Objective, poses: &[Pose2]) -> (Pose2, f64) {
-        poses
-            .iter()
-            .map(|p| (*p, o.evaluate(p).psi))
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .unwrap()
-    }
-
-    #[test]
-    fn psi_is_minimal_at_the_true_pose_of_a_moved_copy() {
-        let res = 0.05;
-        // Unknown all around, so that the moved copy keeps every known cell.
-        let world = padded(&rooms(90, 80, res, 7), 30);
-        let truth = Pose2::new(0.35, -0.2, 25f64.to_radians());
-        let copy = moved_copy(&world, &truth).crop_to_known(0).unwrap();
-        let poses = lattice(&truth, res, 3, 3, 2f64.to_radians());
-        for kind in KINDS {
-            let reference = ReferencePsi::new(&world, &copy, kind).unwrap();
-            let fast = FastPsi::new(&world, &copy, kind).unwrap();
-            for o in [&reference as &dyn Objective, &fast] {
-                let (best, _) = argmin(o, &poses);
-                assert!(
-                    best.translation_distance(&truth) < 1e-9,
-                    "{kind:?} {best:?}"
-                );
-                assert!(best.rotation_distance(&truth) < 1e-9, "{kind:?} {best:?}");
-            }
-        }
     }
 
     #[test]
@@ -1144,7 +636,7 @@ mod tests {
         assert!(best.rotation_distance(&truth) < 1e-9, "{best:?}");
     }
 
-    /// The clipped walk of [`FastPsi::terms`] against the straightforward walk it replaced
+    /// The clipped walk of [`FastPsi::terms`] against the straightforward walk
     /// (`terms_by_walk`): ψ, ω and overlap exactly equal (bit for bit) on random poses, for
     /// the paper's, truncated and overlap-aware ψ, both distances, with and without ω, by
     /// known runs and by class runs, with the AVX2 inner loop (where the CPU has it) and the
@@ -1207,7 +699,7 @@ mod tests {
                     .with_class_weights([0.0, 1.0])
                     .unwrap(),
             ];
-            let simd = super::super::simd::available();
+            let simd = crate::metric::simd::available();
             assert!(
                 evaluators
                     .iter()
