@@ -1,10 +1,13 @@
 //! Distance maps: for every cell, the distance (in cells) to the nearest cell of one class.
 //!
-//! Two transforms, both linear in the number of cells:
+//! Three transforms, all linear in the number of cells:
 //! - [`DistanceMap::manhattan`] is the paper's Algorithm 4 (section 3), two raster passes;
 //! - [`DistanceMap::euclidean`] is the exact Euclidean transform of Felzenszwalb and
 //!   Huttenlocher ("Distance Transforms of Sampled Functions", 2012): a lower-envelope-of-
-//!   parabolas pass along the columns, then along the rows.
+//!   parabolas pass along the columns, then along the rows;
+//! - [`chamfer`] is Algorithm 4's two raster passes over the 8 neighbours of a cell, with
+//!   integer steps of 10 (orthogonal) and 14 (diagonal) in a capped `u16` buffer: a cheap
+//!   approximation of the Euclidean distance, in tenths of a cell.
 
 use crate::grid::{BeliefGrid, CellClass};
 
@@ -53,9 +56,20 @@ impl DistanceMap {
             .iter()
             .map(|&v| CellClass::of(v) == class)
             .collect();
+        Self::of_targets(grid.width(), grid.height(), &targets, kind)
+    }
+
+    /// The transform of `kind` for the `targets` cells of a `width` × `height` grid;
+    /// `targets` is row-major from the bottom row.
+    pub fn of_targets(
+        width: usize,
+        height: usize,
+        targets: &[bool],
+        kind: DistanceKind,
+    ) -> DistanceMap {
         match kind {
-            DistanceKind::Manhattan => Self::manhattan(grid.width(), grid.height(), &targets),
-            DistanceKind::Euclidean => Self::euclidean(grid.width(), grid.height(), &targets),
+            DistanceKind::Manhattan => Self::manhattan(width, height, targets),
+            DistanceKind::Euclidean => Self::euclidean(width, height, targets),
         }
     }
 
@@ -67,34 +81,8 @@ impl DistanceMap {
         const INF: u32 = u32::MAX / 4;
         // Lines 1-6: 0 on the class, infinity elsewhere.
         let mut d: Vec<u32> = targets.iter().map(|&t| if t { 0 } else { INF }).collect();
-        // Lines 7-10: forward pass, neighbours (x-1, y) and (x, y-1).
-        for y in 0..height {
-            for x in 0..width {
-                let k = y * width + x;
-                let mut h = INF;
-                if x > 0 {
-                    h = h.min(d[k - 1] + 1);
-                }
-                if y > 0 {
-                    h = h.min(d[k - width] + 1);
-                }
-                d[k] = d[k].min(h);
-            }
-        }
-        // Lines 11-14: backward pass, neighbours (x+1, y) and (x, y+1).
-        for y in (0..height).rev() {
-            for x in (0..width).rev() {
-                let k = y * width + x;
-                let mut h = INF;
-                if x + 1 < width {
-                    h = h.min(d[k + 1] + 1);
-                }
-                if y + 1 < height {
-                    h = h.min(d[k + width] + 1);
-                }
-                d[k] = d[k].min(h);
-            }
-        }
+        // Lines 7-14: the two raster passes, orthogonal neighbours at 1.
+        raster_passes(&mut d, width, height, 1, None);
         let values = d
             .into_iter()
             .map(|v| if v >= INF { f32::INFINITY } else { v as f32 })
@@ -237,6 +225,95 @@ impl DistanceMap {
     }
 }
 
+/// The orthogonal step of [`chamfer`]: one cell is 10 units.
+pub const CHAMFER_ORTHOGONAL: u16 = 10;
+
+/// The diagonal step of [`chamfer`]: 14 units, about 10·√2.
+pub const CHAMFER_DIAGONAL: u16 = 14;
+
+/// The chamfer distance transform, in place: `d` (row-major from the bottom row, `width` ×
+/// `height`) holds 0 on the target cells and a cap elsewhere; afterwards every cell holds
+/// the least of its value and its chamfer distance to the nearest target, where a step to
+/// one of the 8 neighbours costs [`CHAMFER_ORTHOGONAL`] or [`CHAMFER_DIAGONAL`] (units of a
+/// tenth of a cell, roughly). Algorithm 4's two raster passes with the diagonal neighbours
+/// added; sums saturate at `u16::MAX`.
+pub fn chamfer(d: &mut [u16], width: usize, height: usize) {
+    assert_eq!(d.len(), width * height, "one value per cell");
+    raster_passes(d, width, height, CHAMFER_ORTHOGONAL, Some(CHAMFER_DIAGONAL));
+}
+
+/// A distance value of [`raster_passes`]: adding a step saturates rather than overflows.
+trait Step: Copy + Ord {
+    /// `self + step`, at most the type's largest value.
+    fn plus(self, step: Self) -> Self;
+}
+
+impl Step for u16 {
+    fn plus(self, step: u16) -> u16 {
+        self.saturating_add(step)
+    }
+}
+
+impl Step for u32 {
+    fn plus(self, step: u32) -> u32 {
+        self.saturating_add(step)
+    }
+}
+
+/// The two raster passes of Algorithm 4 (lines 7-14) over `d`, row-major from the bottom
+/// row: forward from the bottom-left, each cell takes the least of its value and each
+/// visited neighbour's plus that neighbour's step; then backward from the top-right, the
+/// same with the other neighbours. The neighbours are the orthogonal ones at `step` and,
+/// with `diagonal`, the diagonal ones at that step.
+fn raster_passes<T: Step>(d: &mut [T], width: usize, height: usize, step: T, diagonal: Option<T>) {
+    let relax = |d: &mut [T], k: usize, m: usize, c: T| {
+        let v = d[m].plus(c);
+        if v < d[k] {
+            d[k] = v;
+        }
+    };
+    // Lines 7-10: forward pass, neighbours (x-1, y) and (x, y-1) (and (x±1, y-1)).
+    for y in 0..height {
+        for x in 0..width {
+            let k = y * width + x;
+            if x > 0 {
+                relax(d, k, k - 1, step);
+            }
+            if y > 0 {
+                relax(d, k, k - width, step);
+                if let Some(c) = diagonal {
+                    if x > 0 {
+                        relax(d, k, k - width - 1, c);
+                    }
+                    if x + 1 < width {
+                        relax(d, k, k - width + 1, c);
+                    }
+                }
+            }
+        }
+    }
+    // Lines 11-14: backward pass, neighbours (x+1, y) and (x, y+1) (and (x±1, y+1)).
+    for y in (0..height).rev() {
+        for x in (0..width).rev() {
+            let k = y * width + x;
+            if x + 1 < width {
+                relax(d, k, k + 1, step);
+            }
+            if y + 1 < height {
+                relax(d, k, k + width, step);
+                if let Some(c) = diagonal {
+                    if x + 1 < width {
+                        relax(d, k, k + width + 1, c);
+                    }
+                    if x > 0 {
+                        relax(d, k, k + width - 1, c);
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// One-dimensional squared-distance transform of `f` into `d` (Felzenszwalb–Huttenlocher,
 /// Algorithm 1): the lower envelope of the parabolas `(q - p)² + f(p)`.
 fn lower_envelope(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
@@ -341,6 +418,43 @@ mod tests {
             }
             prop_assert_eq!(d.get_extended(i, j), best);
         }
+    }
+
+    proptest! {
+        /// On a grid without obstacles the two passes give the exact 8-neighbour path cost:
+        /// 14 per diagonal and 10 per orthogonal step, capped.
+        #[test]
+        fn chamfer_equals_brute_force((w, h, t) in grid_strategy(), cap in 0u16..400) {
+            let mut d: Vec<u16> = t.iter().map(|&t| if t { 0 } else { cap }).collect();
+            chamfer(&mut d, w, h);
+            for j in 0..h {
+                for i in 0..w {
+                    let mut best = cap;
+                    for tj in 0..h {
+                        for ti in 0..w {
+                            if t[tj * w + ti] {
+                                let (a, b) = (i.abs_diff(ti) as u16, j.abs_diff(tj) as u16);
+                                let cost = 14 * a.min(b) + 10 * (a.max(b) - a.min(b));
+                                best = best.min(cost);
+                            }
+                        }
+                    }
+                    prop_assert_eq!(d[j * w + i], best, "cell ({}, {})", i, j);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn chamfer_distances() {
+        let (w, h) = (7, 5);
+        let mut d = vec![u16::MAX / 2; w * h];
+        d[2 * w + 3] = 0;
+        chamfer(&mut d, w, h);
+        assert_eq!(d[2 * w + 3], 0);
+        assert_eq!(d[2 * w + 5], 20);
+        assert_eq!(d[3 * w + 4], 14);
+        assert_eq!(d[4 * w + 3], 20);
     }
 
     #[test]

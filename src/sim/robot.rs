@@ -591,7 +591,7 @@ impl Explorer {
                 }
             }
         }
-        chamfer(&mut self.clear, ww, wh);
+        crate::metric::distance::chamfer(&mut self.clear, ww, wh);
         let start = (sj - j0) * ww + (si - i0);
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
@@ -687,51 +687,6 @@ impl Explorer {
     }
 }
 
-/// Two-pass 3-4 chamfer distance transform in place (units: 1/10 of a cell, roughly:
-/// orthogonal step 10, diagonal 14), starting from 0 at obstacles and `cap` elsewhere.
-fn chamfer(d: &mut [u16], w: usize, h: usize) {
-    let upd = |d: &mut [u16], k: usize, m: usize, c: u16| {
-        let v = d[m].saturating_add(c);
-        if v < d[k] {
-            d[k] = v;
-        }
-    };
-    for j in 0..h {
-        for i in 0..w {
-            let k = j * w + i;
-            if i > 0 {
-                upd(d, k, k - 1, 10);
-            }
-            if j > 0 {
-                upd(d, k, k - w, 10);
-                if i > 0 {
-                    upd(d, k, k - w - 1, 14);
-                }
-                if i + 1 < w {
-                    upd(d, k, k - w + 1, 14);
-                }
-            }
-        }
-    }
-    for j in (0..h).rev() {
-        for i in (0..w).rev() {
-            let k = j * w + i;
-            if i + 1 < w {
-                upd(d, k, k + 1, 10);
-            }
-            if j + 1 < h {
-                upd(d, k, k + w, 10);
-                if i + 1 < w {
-                    upd(d, k, k + w + 1, 14);
-                }
-                if i > 0 {
-                    upd(d, k, k + w - 1, 14);
-                }
-            }
-        }
-    }
-}
-
 /// The waypoint follower (see [`WaypointParams`]).
 #[derive(Debug, Clone)]
 pub struct WaypointFollower {
@@ -812,18 +767,6 @@ impl WaypointFollower {
 mod tests {
     use super::*;
     use crate::sim::sensors::{Stream, sensor_rng};
-
-    #[test]
-    fn chamfer_distances() {
-        let (w, h) = (7, 5);
-        let mut d = vec![u16::MAX / 2; w * h];
-        d[2 * w + 3] = 0;
-        chamfer(&mut d, w, h);
-        assert_eq!(d[2 * w + 3], 0);
-        assert_eq!(d[2 * w + 5], 20);
-        assert_eq!(d[3 * w + 4], 14);
-        assert_eq!(d[4 * w + 3], 20);
-    }
 
     #[test]
     fn explorer_heads_for_the_nearest_frontier_in_its_region() {

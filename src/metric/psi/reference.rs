@@ -38,8 +38,8 @@ pub fn psi_reference_truncated(
             .map(|&v| CellClass::of(v) == class)
             .collect();
         let in2: Vec<bool> = moved.iter().map(|&v| CellClass::of(v) == class).collect();
-        let d1 = distance_map(w, h, &in1, kind).truncated(cap);
-        let d2 = distance_map(w, h, &in2, kind).truncated(cap);
+        let d1 = DistanceMap::of_targets(w, h, &in1, kind).truncated(cap);
+        let d2 = DistanceMap::of_targets(w, h, &in2, kind).truncated(cap);
         psi += mean_distance(&in1, &d2, penalty) + mean_distance(&in2, &d1, penalty);
     }
     let (mut agree, mut overlap) = (0usize, 0usize);
@@ -68,13 +68,6 @@ pub fn move_into_domain(m1: &BeliefGrid, m2: &BeliefGrid, pose: &Pose2) -> Vec<i
         }
     }
     out
-}
-
-fn distance_map(w: usize, h: usize, targets: &[bool], kind: DistanceKind) -> DistanceMap {
-    match kind {
-        DistanceKind::Manhattan => DistanceMap::manhattan(w, h, targets),
-        DistanceKind::Euclidean => DistanceMap::euclidean(w, h, targets),
-    }
 }
 
 fn mean_distance(from: &[bool], to: &DistanceMap, penalty: f64) -> f64 {
