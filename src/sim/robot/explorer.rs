@@ -1,11 +1,4 @@
-//! Robots: the paper's two designs as rapier2d dynamic bodies with differential drive, and
-//! their controllers — a waypoint follower and a frontier explorer working on the robot's own
-//! map.
-//!
-//! Footprints (paper, section 4.1): papa goose 0.45 m long × 0.40 m wide, six wheels; mama
-//! goose 0.40 m × 0.30 m, tracked. A body is driven by setting its linear velocity (along its
-//! true heading) and angular velocity every physics step from the commanded `(v, ω)`; walls
-//! and the other robot stop it through contacts, so it never passes through them.
+//! The frontier explorer, working on the robot's own map.
 //!
 //! **Explorer.** At most every `replan_period_s` (and when its target is reached) the
 //! explorer searches its belief grid breadth-first (8-connected) from its *estimated* cell,
@@ -32,63 +25,14 @@
 //! behind) the footprint and stops 8 cm short; touching anything for `contact_time_s`
 //! (0.3 s) makes it back off.
 
-use crate::geometry::{Pose2, wrap_angle};
-use crate::grid::BeliefGrid;
+use super::controller::ControlInput;
+use super::drive::{DriveCommand, StuckMonitor, steer};
+use super::kind::RobotKind;
+use crate::metric::distance::chamfer;
 use crate::sim::norm;
-use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use std::collections::VecDeque;
-
-/// The two robot designs of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RobotKind {
-    /// Papa goose: six wheels, 0.45 × 0.40 m.
-    Papa,
-    /// Mama goose: tracked, 0.40 × 0.30 m.
-    Mama,
-}
-
-impl RobotKind {
-    /// Its name as in scenario files: `papa` or `mama`.
-    pub fn name(self) -> &'static str {
-        match self {
-            RobotKind::Papa => "papa",
-            RobotKind::Mama => "mama",
-        }
-    }
-
-    /// Footprint `[length along the heading, width]`, metres.
-    pub fn footprint_m(self) -> [f64; 2] {
-        match self {
-            RobotKind::Papa => [0.45, 0.40],
-            RobotKind::Mama => [0.40, 0.30],
-        }
-    }
-
-    /// Half the footprint, metres.
-    pub fn half_extents_m(self) -> [f64; 2] {
-        let f = self.footprint_m();
-        [f[0] / 2.0, f[1] / 2.0]
-    }
-
-    /// Distance between the left and right wheels (tracks), metres.
-    pub fn track_m(self) -> f64 {
-        match self {
-            RobotKind::Papa => 0.36,
-            RobotKind::Mama => 0.26,
-        }
-    }
-
-    /// Mass, kilograms.
-    pub fn mass_kg(self) -> f64 {
-        match self {
-            RobotKind::Papa => 25.0,
-            RobotKind::Mama => 15.0,
-        }
-    }
-}
 
 /// An axis-aligned rectangle of the world, metres: the operator's assignment.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -104,24 +48,6 @@ impl Region {
     /// Whether the world point `p` (metres) is inside.
     pub fn contains(&self, p: [f64; 2]) -> bool {
         p[0] >= self.min[0] && p[0] <= self.max[0] && p[1] >= self.min[1] && p[1] <= self.max[1]
-    }
-}
-
-/// A controller as written in a scenario (`[robots.controller]`, `kind = "explore"` …).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase")]
-pub enum ControllerSpec {
-    /// Frontier exploration on the robot's own map.
-    Explore(ExploreParams),
-    /// Follow world waypoints.
-    Waypoints(WaypointParams),
-    /// Stand still (the robot still scans and maps).
-    Idle,
-}
-
-impl Default for ControllerSpec {
-    fn default() -> Self {
-        ControllerSpec::Explore(ExploreParams::default())
     }
 }
 
@@ -168,180 +94,6 @@ impl Default for ExploreParams {
     }
 }
 
-/// Parameters of the waypoint follower. It steers by the robot's *true* pose (a teleoperator
-/// watching the arena), so scripted paths are followed exactly while odometry drifts.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WaypointParams {
-    /// Waypoints, world metres.
-    pub points: Vec<[f64; 2]>,
-    /// Start over after the last waypoint.
-    pub repeat: bool,
-    /// A waypoint closer than this is reached, metres.
-    pub tolerance_m: f64,
-    /// Top speed, m/s.
-    pub max_speed_mps: f64,
-    /// Top turn rate, rad/s.
-    pub max_turn_rps: f64,
-    /// A waypoint not reached in this time is skipped, seconds.
-    pub give_up_s: f64,
-}
-
-impl Default for WaypointParams {
-    fn default() -> Self {
-        WaypointParams {
-            points: Vec::new(),
-            repeat: false,
-            tolerance_m: 0.15,
-            max_speed_mps: 0.3,
-            max_turn_rps: 1.0,
-            give_up_s: 60.0,
-        }
-    }
-}
-
-/// A velocity command: forward speed (m/s) and turn rate (rad/s, counter-clockwise).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct DriveCommand {
-    /// Forward speed, m/s.
-    pub v: f64,
-    /// Turn rate, rad/s.
-    pub omega: f64,
-}
-
-/// What a controller sees at a control tick.
-#[derive(Debug, Clone, Copy)]
-pub struct ControlInput<'a> {
-    /// Simulated time, seconds.
-    pub t: f64,
-    /// The robot's estimated pose in its map frame.
-    pub estimate: Pose2,
-    /// The robot's true pose in the world.
-    pub truth: Pose2,
-    /// The robot's map.
-    pub map: &'a BeliefGrid,
-    /// The true pose of the map frame in the world (for region tests only).
-    pub map_in_world: Pose2,
-    /// Whether the body touches a wall or another robot.
-    pub in_contact: bool,
-}
-
-/// A running controller.
-#[derive(Debug, Clone)]
-pub enum Controller {
-    /// Frontier explorer.
-    Explore(Box<Explorer>),
-    /// Waypoint follower.
-    Waypoints(Box<WaypointFollower>),
-    /// Stands still.
-    Idle,
-}
-
-impl Controller {
-    /// A controller for a robot of `kind`, from its spec.
-    pub fn new(
-        spec: &ControllerSpec,
-        kind: RobotKind,
-        region: Option<Region>,
-        rng: ChaCha8Rng,
-    ) -> Self {
-        match spec {
-            ControllerSpec::Explore(p) => {
-                Controller::Explore(Box::new(Explorer::new(p.clone(), kind, region, rng)))
-            }
-            ControllerSpec::Waypoints(p) => {
-                Controller::Waypoints(Box::new(WaypointFollower::new(p.clone(), rng)))
-            }
-            ControllerSpec::Idle => Controller::Idle,
-        }
-    }
-
-    /// The command for this tick.
-    pub fn command(&mut self, input: &ControlInput) -> DriveCommand {
-        match self {
-            Controller::Explore(e) => e.command(input),
-            Controller::Waypoints(w) => w.command(input),
-            Controller::Idle => DriveCommand::default(),
-        }
-    }
-}
-
-/// Watches progress and contact; decides when the robot is stuck.
-#[derive(Debug, Clone, Default)]
-struct StuckMonitor {
-    /// (time, estimated position) when forward motion was last commanded from rest/progress.
-    anchor: Option<(f64, [f64; 2])>,
-    contact_since: Option<f64>,
-    backoff_until: f64,
-    backoff_omega: f64,
-}
-
-impl StuckMonitor {
-    fn backing_off(&self, t: f64) -> Option<DriveCommand> {
-        (t < self.backoff_until).then_some(DriveCommand {
-            v: -0.15,
-            omega: self.backoff_omega,
-        })
-    }
-
-    /// Updates with the last command; true if the robot is stuck now.
-    fn stuck(
-        &mut self,
-        input: &ControlInput,
-        last: DriveCommand,
-        stuck_time: f64,
-        contact_time: f64,
-    ) -> bool {
-        let t = input.t;
-        let p = [input.estimate.x, input.estimate.y];
-        if input.in_contact {
-            let since = *self.contact_since.get_or_insert(t);
-            if t - since >= contact_time {
-                return true;
-            }
-        } else {
-            self.contact_since = None;
-        }
-        if last.v > 0.02 {
-            match self.anchor {
-                None => self.anchor = Some((t, p)),
-                Some((t0, p0)) => {
-                    if norm(p[0] - p0[0], p[1] - p0[1]) > 0.05 {
-                        self.anchor = Some((t, p));
-                    } else if t - t0 >= stuck_time {
-                        return true;
-                    }
-                }
-            }
-        } else {
-            self.anchor = None;
-        }
-        false
-    }
-
-    fn start_backoff(&mut self, t: f64, duration: f64, rng: &mut ChaCha8Rng) {
-        self.backoff_until = t + duration;
-        self.backoff_omega = if rng.random::<bool>() { 0.7 } else { -0.7 };
-        self.anchor = None;
-        self.contact_since = None;
-    }
-}
-
-/// Steering toward a point: turn in place when far off, otherwise drive while turning.
-fn steer(from: &Pose2, to: [f64; 2], max_v: f64, max_w: f64, slow_within: f64) -> DriveCommand {
-    let dx = to[0] - from.x;
-    let dy = to[1] - from.y;
-    let err = wrap_angle(libm::atan2(dy, dx) - from.theta);
-    let omega = (2.0 * err).clamp(-max_w, max_w);
-    let v = if err.abs() > 0.7 {
-        0.0
-    } else {
-        let dist = norm(dx, dy);
-        max_v * libm::cos(err) * (dist / slow_within).clamp(0.3, 1.0)
-    };
-    DriveCommand { v, omega }
-}
-
 /// The frontier explorer (see the module docs).
 #[derive(Debug, Clone)]
 pub struct Explorer {
@@ -369,7 +121,7 @@ pub struct Explorer {
 }
 
 impl Explorer {
-    fn new(
+    pub(super) fn new(
         params: ExploreParams,
         kind: RobotKind,
         region: Option<Region>,
@@ -402,7 +154,7 @@ impl Explorer {
         self.done
     }
 
-    fn command(&mut self, input: &ControlInput) -> DriveCommand {
+    pub(super) fn command(&mut self, input: &ControlInput) -> DriveCommand {
         let cmd = self.decide(input);
         // The stuck monitor judges the wish: a robot held still by its guard in front of
         // an obstacle is as stuck as one pushing against it.
@@ -591,7 +343,7 @@ impl Explorer {
                 }
             }
         }
-        crate::metric::distance::chamfer(&mut self.clear, ww, wh);
+        chamfer(&mut self.clear, ww, wh);
         let start = (sj - j0) * ww + (si - i0);
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
@@ -687,85 +439,12 @@ impl Explorer {
     }
 }
 
-/// The waypoint follower (see [`WaypointParams`]).
-#[derive(Debug, Clone)]
-pub struct WaypointFollower {
-    params: WaypointParams,
-    next: usize,
-    since: f64,
-    monitor: StuckMonitor,
-    last: DriveCommand,
-    rng: ChaCha8Rng,
-}
-
-impl WaypointFollower {
-    fn new(params: WaypointParams, rng: ChaCha8Rng) -> Self {
-        WaypointFollower {
-            params,
-            next: 0,
-            since: 0.0,
-            monitor: StuckMonitor::default(),
-            last: DriveCommand::default(),
-            rng,
-        }
-    }
-
-    /// Index of the waypoint being driven to (= number of waypoints when finished).
-    pub fn next_waypoint(&self) -> usize {
-        self.next
-    }
-
-    fn command(&mut self, input: &ControlInput) -> DriveCommand {
-        let cmd = self.decide(input);
-        self.last = cmd;
-        cmd
-    }
-
-    fn decide(&mut self, input: &ControlInput) -> DriveCommand {
-        let t = input.t;
-        let n = self.params.points.len();
-        if let Some(c) = self.monitor.backing_off(t) {
-            return c;
-        }
-        if self.next >= n {
-            if self.params.repeat && n > 0 {
-                self.next = 0;
-            } else {
-                return DriveCommand::default();
-            }
-        }
-        // The follower "sees" the true pose; progress is judged on it too.
-        let view = ControlInput {
-            estimate: input.truth,
-            ..*input
-        };
-        if self.monitor.stuck(&view, self.last, 3.0, 1.0) {
-            self.monitor.start_backoff(t, 1.0, &mut self.rng);
-            return self.monitor.backing_off(t).unwrap_or_default();
-        }
-        let q = self.params.points[self.next];
-        let tp = input.truth;
-        if norm(q[0] - tp.x, q[1] - tp.y) < self.params.tolerance_m
-            || t - self.since > self.params.give_up_s
-        {
-            self.next += 1;
-            self.since = t;
-            // Drive to the next waypoint from the next tick on.
-            return DriveCommand::default();
-        }
-        steer(
-            &tp,
-            q,
-            self.params.max_speed_mps,
-            self.params.max_turn_rps,
-            0.4,
-        )
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::Pose2;
+    use crate::grid::BeliefGrid;
+    use crate::sim::robot::{Controller, ControllerSpec};
     use crate::sim::sensors::{Stream, sensor_rng};
 
     #[test]
@@ -819,37 +498,5 @@ mod tests {
         c.command(&input);
         let Controller::Explore(e) = &c else { panic!() };
         assert!(e.path.last().unwrap()[0] > 0.9);
-    }
-
-    #[test]
-    fn stuck_robot_backs_off() {
-        let g = BeliefGrid::new(10, 10, 0.05, [0.0, 0.0]).unwrap();
-        let spec = ControllerSpec::Waypoints(WaypointParams {
-            points: vec![[5.0, 0.0]],
-            ..WaypointParams::default()
-        });
-        let mut c = Controller::new(
-            &spec,
-            RobotKind::Papa,
-            None,
-            sensor_rng(0, 0, Stream::Controller),
-        );
-        let mut backed = false;
-        for k in 0..60 {
-            let input = ControlInput {
-                t: k as f64 * 0.1,
-                estimate: Pose2::IDENTITY,
-                truth: Pose2::IDENTITY,
-                map: &g,
-                map_in_world: Pose2::IDENTITY,
-                in_contact: false,
-            };
-            let cmd = c.command(&input);
-            backed |= cmd.v < 0.0;
-        }
-        assert!(
-            backed,
-            "never moving while commanded forward must trigger a back-off"
-        );
     }
 }
