@@ -8,13 +8,13 @@ use std::time::Duration;
 
 fn ten_minutes(c: &mut Criterion) {
     let mut scenario = Scenario::builtin_default();
-    for r in &mut scenario.robots {
+    for r in &mut scenario.sim.robots {
         r.duration_s = 600.0;
     }
     let mut g = c.benchmark_group("simulate");
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     g.bench_function("default_two_robots_600s", |b| {
-        b.iter(|| simulate(&scenario, &mut NoObserver).map(|o| o.robots.len()))
+        b.iter(|| simulate(&scenario.sim, &mut NoObserver).map(|o| o.robots.len()))
     });
     g.finish();
 }

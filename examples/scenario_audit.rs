@@ -37,21 +37,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let lattice = Lattice::default();
     for (name, mut s) in scenarios {
         if noise_free {
-            s = audit::with_perfect_sensors(s);
+            s.sim = audit::with_perfect_sensors(s.sim);
         }
         if let Some(d) = duration {
-            for r in &mut s.robots {
+            for r in &mut s.sim.robots {
                 r.duration_s = d;
             }
         }
         let t = std::time::Instant::now();
-        let out = simulate(&s, &mut NoObserver)?;
+        let out = simulate(&s.sim, &mut NoObserver)?;
         println!("== {name}: simulated in {:.2} s", t.elapsed().as_secs_f64());
         let res = out.resolution;
         for (k, r) in out.robots.iter().enumerate() {
             let (fe, fr) = audit::final_odometry_error(r).unwrap_or((f64::NAN, f64::NAN));
             let (me, mr) = audit::max_odometry_error(r);
-            let cov = audit::region_coverage(&out.truth, r, s.robots[k].region.as_ref());
+            let cov = audit::region_coverage(&out.truth, r, s.sim.robots[k].region.as_ref());
             let a = audit::alignment_to_truth(&out, k, &lattice)?;
             println!(
                 "  {:<6} odo final {:.3} m {:.2}°, max {:.3} m {:.2}°; coverage {:.0} %; vs truth: off ({}, {}) cells {:.2}° ({:.3} m)",

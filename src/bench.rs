@@ -100,7 +100,7 @@ pub fn cases_from_scenario(path: &Path) -> Result<Vec<Case>, BenchError> {
 
 /// The cases of a loaded scenario (map 0 against every other map).
 pub fn cases_of_simulation(scenario: &Scenario, name: &str) -> Result<Vec<Case>, BenchError> {
-    let sim = simulate(scenario, &mut NoObserver)?;
+    let sim = simulate(&scenario.sim, &mut NoObserver)?;
     Ok((1..sim.robots.len())
         .map(|k| Case {
             name: if sim.robots.len() > 2 {

@@ -16,4 +16,5 @@ pub mod scenario;
 pub mod score;
 pub mod search;
 pub mod sim;
+pub mod simulate_cmd;
 pub mod synthetic;

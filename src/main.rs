@@ -10,7 +10,7 @@ use mapmerge::merge::{AcceptanceOptions, MergeError, MergeOptions, MergeOutcome,
 use mapmerge::metric::{self, DistanceKind};
 use mapmerge::record::{RecordError, Recorder};
 use mapmerge::search::Algorithm;
-use mapmerge::sim::{SimulateOptions, run_simulate};
+use mapmerge::simulate_cmd::{SimulateOptions, run_simulate};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

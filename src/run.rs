@@ -11,7 +11,7 @@ use crate::record::{RecordError, Recorder, SimRecording};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::{PoseError, psi_at_truth};
 use crate::search::Algorithm;
-use crate::sim::{SimError, SimObserver, SimOutput, SimulateError, simulate, write_outputs};
+use crate::sim::{OutputsError, SimError, SimObserver, SimOutput, simulate, write_outputs};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -29,7 +29,7 @@ pub enum RunError {
     Sim(#[from] SimError),
     /// Writing the simulated maps failed.
     #[error(transparent)]
-    Outputs(#[from] SimulateError),
+    Outputs(#[from] OutputsError),
     /// The merge failed.
     #[error("merging the simulated maps: {0}")]
     Merge(#[from] MergeError),
@@ -174,7 +174,7 @@ pub fn load_scenario(options: &RunOptions) -> Result<Scenario, RunError> {
         None => Scenario::builtin_default(),
     };
     if let Some(seed) = options.seed {
-        scenario.seed = seed;
+        scenario.sim.seed = seed;
     }
     Ok(scenario)
 }
@@ -214,18 +214,18 @@ pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunRe
     let merge_opts = merge_options(&scenario, options)?;
     let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
     if let Some(r) = &recorder {
-        r.log_walls(&scenario.world.outlines())?;
+        r.log_walls(&scenario.sim.world.outlines())?;
     }
 
     let t0 = Instant::now();
     let sim = match &recorder {
         Some(r) => {
             let mut rec = SimRecording::new(r);
-            let out = simulate(&scenario, &mut Tee(vec![progress, &mut rec]))?;
+            let out = simulate(&scenario.sim, &mut Tee(vec![progress, &mut rec]))?;
             rec.finish()?;
             out
         }
-        None => simulate(&scenario, progress)?,
+        None => simulate(&scenario.sim, progress)?,
     };
     let simulate_s = t0.elapsed().as_secs_f64();
 
@@ -242,7 +242,7 @@ pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunRe
     let expectation = check_expectation(&scenario, &scores);
     let mut report = RunReport {
         scenario: scenario.name.clone(),
-        seed: scenario.seed,
+        seed: scenario.sim.seed,
         algorithm: merge_opts.algorithm,
         maps: scores,
         evaluations: outcome.evaluations,
@@ -360,7 +360,7 @@ fn write_run_outputs(
         path: dir.to_path_buf(),
         source,
     })?;
-    write_outputs(scenario, sim, dir)?;
+    write_outputs(&scenario.name, &scenario.sim.world.name, sim, dir)?;
     crate::grid::ros::save_map(&outcome.merged, &dir.join("merged.yaml"))?;
     save_png(&outcome.merged, &dir.join("merged.png"))?;
     let layers: Vec<(&BeliefGrid, Pose2)> = sim

@@ -7,10 +7,10 @@
 //! `[sensors]` holds the defaults for every robot; a robot's own `[robots.sensors]` table
 //! overrides them key by key (e.g. only `compass.offset_deg`).
 
-use crate::geometry::Pose2;
 use crate::sim::mapping::MappingParams;
 use crate::sim::robot::{ControllerSpec, Region, RobotKind};
 use crate::sim::sensors::SensorParams;
+use crate::sim::setup::SimSetup;
 use crate::sim::world::{StartSpec, World, WorldError};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -156,24 +156,9 @@ struct ScenarioFile {
     expect: Option<ExpectSpec>,
 }
 
-/// One robot of a scenario, resolved and validated.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobotSpec {
-    /// Unique name.
-    pub name: String,
-    /// Design.
-    pub kind: RobotKind,
-    /// True start pose in the world.
-    pub start: Pose2,
-    /// Controller.
-    pub controller: ControllerSpec,
-    /// The operator's assignment for the explorer, world metres.
-    pub region: Option<Region>,
-    /// How long it runs, seconds (default: the scenario's `duration_s`).
-    pub duration_s: f64,
-    /// Its sensors (defaults merged with its overrides).
-    pub sensors: SensorParams,
-}
+/// One robot of a scenario, resolved and validated: its `duration_s` defaults to the
+/// scenario's, its sensors are the `[sensors]` defaults merged with its overrides.
+pub use crate::sim::setup::RobotSpec;
 
 /// A loaded, validated scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -184,22 +169,10 @@ pub struct Scenario {
     pub description: String,
     /// The world as referenced in the file.
     pub world_ref: String,
-    /// The world.
-    pub world: World,
-    /// Seed of every random stream.
-    pub seed: u64,
     /// Default run time per robot, seconds.
     pub duration_s: f64,
-    /// Physics rate, Hz.
-    pub physics_hz: f64,
-    /// Laser (and control) rate, Hz.
-    pub laser_hz: f64,
-    /// Period of map snapshots for observers, seconds.
-    pub snapshot_period_s: f64,
-    /// The robots, in file order (map 0 is the first).
-    pub robots: Vec<RobotSpec>,
-    /// Mapping parameters.
-    pub mapping: MappingParams,
+    /// What the simulator runs: the world, the robots in file order, rates, mapping, seed.
+    pub sim: SimSetup,
     /// `[merge]` (unused by the simulator).
     pub merge: Option<MergeSpec>,
     /// `[expect]` (unused by the simulator).
@@ -396,14 +369,16 @@ impl Scenario {
             name: file.to_string(),
             description: raw.description,
             world_ref: raw.world,
-            world,
-            seed: raw.seed,
             duration_s: raw.duration_s,
-            physics_hz: raw.physics_hz,
-            laser_hz: raw.laser_hz,
-            snapshot_period_s: raw.snapshot_period_s,
-            robots,
-            mapping: raw.mapping,
+            sim: SimSetup {
+                world,
+                seed: raw.seed,
+                physics_hz: raw.physics_hz,
+                laser_hz: raw.laser_hz,
+                snapshot_period_s: raw.snapshot_period_s,
+                robots,
+                mapping: raw.mapping,
+            },
             merge: raw.merge,
             expect: raw.expect,
         })
@@ -411,7 +386,7 @@ impl Scenario {
 
     /// When the last robot stops, seconds.
     pub fn end_s(&self) -> f64 {
-        self.robots.iter().map(|r| r.duration_s).fold(0.0, f64::max)
+        self.sim.end_s()
     }
 }
 
@@ -637,6 +612,7 @@ mod tests {
     #[test]
     fn builtin_default_is_the_papers_case() {
         let s = Scenario::builtin_default();
+        let s = s.sim;
         assert_eq!(s.world.name, "arena10");
         assert_eq!(s.robots.len(), 2);
         assert_eq!(s.robots[0].kind, RobotKind::Papa);

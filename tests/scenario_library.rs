@@ -86,7 +86,7 @@ fn library_bounds_are_achievable() {
     let lattice = Lattice::default();
     for (file, bounds) in LIBRARY {
         let s = load(file);
-        let out = simulate(&s, &mut NoObserver).unwrap();
+        let out = simulate(&s.sim, &mut NoObserver).unwrap();
         for k in 1..out.robots.len() {
             let rel = out.relative_truth(k);
             let ov = overlap_fraction(&out.robots[0].map, &out.robots[k].map, &rel);
@@ -196,7 +196,7 @@ fn drift_is_accepted_by_default_and_declined_when_stricter() {
         defaults.acceptance,
         mapmerge::merge::AcceptanceOptions::default()
     );
-    let sim = mapmerge::sim::simulate(&scenario, &mut NoObserver).expect("simulates");
+    let sim = mapmerge::sim::simulate(&scenario.sim, &mut NoObserver).expect("simulates");
     let maps: Vec<_> = sim.robots.iter().map(|r| r.map.clone()).collect();
     let outcome = mapmerge::merge::merge_maps(&maps, &defaults, None).expect("merges");
     let m = &outcome.maps[1];

@@ -16,15 +16,16 @@ fn load(name: &str) -> Scenario {
 }
 
 fn with_duration(mut s: Scenario, d: f64) -> Scenario {
-    for r in &mut s.robots {
+    for r in &mut s.sim.robots {
         r.duration_s = d;
     }
     s
 }
 
 /// Noise-free sensors for every robot.
-fn perfect(s: Scenario) -> Scenario {
-    mapmerge::sim::audit::with_perfect_sensors(s)
+fn perfect(mut s: Scenario) -> Scenario {
+    s.sim = mapmerge::sim::audit::with_perfect_sensors(s.sim);
+    s
 }
 
 struct Penetration<'a> {
@@ -36,8 +37,12 @@ struct Penetration<'a> {
 impl SimObserver for Penetration<'_> {
     fn on_physics_step(&mut self, _t: f64, poses: &[Pose2]) {
         self.steps += 1;
-        for (r, p) in self.scenario.robots.iter().zip(poses) {
-            let d = self.scenario.world.penetration(p, r.kind.half_extents_m());
+        for (r, p) in self.scenario.sim.robots.iter().zip(poses) {
+            let d = self
+                .scenario
+                .sim
+                .world
+                .penetration(p, r.kind.half_extents_m());
             self.worst = self.worst.max(d);
         }
     }
@@ -50,7 +55,7 @@ fn assert_never_inside_walls(name: &str, seconds: f64) {
         worst: 0.0,
         steps: 0,
     };
-    let out = simulate(&s, &mut obs).unwrap();
+    let out = simulate(&s.sim, &mut obs).unwrap();
     assert_eq!(obs.steps, (seconds * 60.0).round() as usize);
     // Rapier allows a few millimetres of contact overlap; passing through would be ≥ 5 cm.
     assert!(
@@ -150,7 +155,7 @@ fn laser_ranges_match_analytic_distances() {
     for q in [0.0, 0.01] {
         let s = room_scenario(false, q);
         let mut scans = Scans(Vec::new());
-        simulate(&s, &mut scans).unwrap();
+        simulate(&s.sim, &mut scans).unwrap();
         assert!(scans.0.len() >= 5);
         let (_, ranges, truth) = &scans.0[0];
         assert_eq!(ranges.len(), 91);
@@ -175,12 +180,12 @@ fn laser_ranges_match_analytic_distances() {
 fn laser_sees_the_other_robot_but_not_itself() {
     let s = room_scenario(true, 0.0);
     let mut scans = Scans(Vec::new());
-    simulate(&s, &mut scans).unwrap();
+    simulate(&s.sim, &mut scans).unwrap();
     let (_, ranges, truth) = scans.0.iter().find(|(r, _, _)| *r == 0).unwrap();
     // The middle beam (0°) points along the robot's heading at the papa goose, which has
     // the same heading and sits on that line: it hits b's rear face, 0.225 m behind b's centre.
     let sensor = truth.compose(&Pose2::new(0.1, 0.0, 0.0));
-    let b = s.robots[1].start;
+    let b = s.sim.robots[1].start;
     let (sn, cs) = sensor.theta.sin_cos();
     let along = (b.x - sensor.x) * cs + (b.y - sensor.y) * sn;
     let mid = ranges[45].unwrap();
@@ -217,7 +222,7 @@ kind = "waypoints"
 points = [[10.0, 4.0]]
 "#;
     let s = Scenario::from_toml_str(text, "bias.toml", Path::new(".")).unwrap();
-    let out = simulate(&s, &mut NoObserver).unwrap();
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
     let r = &out.robots[0];
     let t = r.true_trajectory.last().unwrap().pose;
     let e = r.estimated_trajectory.last().unwrap().pose;
@@ -262,8 +267,8 @@ points = [[7.0, 4.0]]
                 Path::new("."),
             )
             .unwrap();
-            s.seed = seed;
-            let out = simulate(&s, &mut NoObserver).unwrap();
+            s.sim.seed = seed;
+            let out = simulate(&s.sim, &mut NoObserver).unwrap();
             let r = &out.robots[0];
             let t = r.true_trajectory.last().unwrap().pose;
             let e = r.estimated_trajectory.last().unwrap().pose;
@@ -313,12 +318,12 @@ fn occupied_agreement(map: &BeliefGrid, truth: &BeliefGrid, frame: &Pose2) -> f6
 #[test]
 fn compass_offset_rotates_the_map_by_the_offset() {
     let mut s = perfect(with_duration(Scenario::builtin_default(), 60.0));
-    s.robots.truncate(1);
-    s.robots[0].sensors.compass.offset_deg = 15.0;
-    s.robots[0].sensors.compass.weight = 0.5;
-    let out = simulate(&s, &mut NoObserver).unwrap();
+    s.sim.robots.truncate(1);
+    s.sim.robots[0].sensors.compass.offset_deg = 15.0;
+    s.sim.robots[0].sensors.compass.weight = 0.5;
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
     let r = &out.robots[0];
-    let start = s.robots[0].start;
+    let start = s.sim.robots[0].start;
     let f = r.frame_in_world;
     assert!((f.theta - (-15f64).to_radians()).abs() < 1e-9, "{f:?}");
     assert!((f.x - start.x).abs() < 1e-12 && (f.y - start.y).abs() < 1e-12);
@@ -333,7 +338,7 @@ fn compass_offset_rotates_the_map_by_the_offset() {
 #[test]
 fn noisy_maps_still_fit_the_truth_roughly() {
     let s = with_duration(Scenario::builtin_default(), 60.0);
-    let out = simulate(&s, &mut NoObserver).unwrap();
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
     for r in &out.robots {
         let fit = occupied_agreement(&r.map, &out.truth, &r.frame_in_world);
         assert!(fit > 0.6, "{}: {fit}", r.name);
@@ -347,16 +352,16 @@ fn hashes(out: &SimOutput) -> Vec<u64> {
 #[test]
 fn maps_are_reproducible_golden_hash() {
     let s = with_duration(Scenario::builtin_default(), 30.0);
-    let a = simulate(&s, &mut NoObserver).unwrap();
-    let b = simulate(&s, &mut NoObserver).unwrap();
+    let a = simulate(&s.sim, &mut NoObserver).unwrap();
+    let b = simulate(&s.sim, &mut NoObserver).unwrap();
     assert_eq!(hashes(&a), hashes(&b));
     for (ra, rb) in a.robots.iter().zip(&b.robots) {
         assert_eq!(ra.map, rb.map);
         assert_eq!(ra.estimated_trajectory, rb.estimated_trajectory);
     }
     let mut other = s.clone();
-    other.seed += 1;
-    let c = simulate(&other, &mut NoObserver).unwrap();
+    other.sim.seed += 1;
+    let c = simulate(&other.sim, &mut NoObserver).unwrap();
     assert_ne!(hashes(&a), hashes(&c), "the seed must matter");
     // Golden values: a change here means the simulation changed (update deliberately).
     assert_eq!(hashes(&a), GOLDEN.to_vec(), "golden hashes changed");
@@ -369,7 +374,7 @@ fn split_world_maps_do_not_overlap() {
     let s = with_duration(load("split_pair.toml"), 60.0);
     assert_eq!(s.expect.as_ref().and_then(|e| e.declined), Some(true));
     assert_eq!(s.merge.as_ref().and_then(|m| m.budget), Some(20000));
-    let out = simulate(&s, &mut NoObserver).unwrap();
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
     for (k, r) in out.robots.iter().enumerate() {
         let m = &r.map;
         for j in 0..m.height() {
@@ -416,7 +421,7 @@ fn observer_sees_scans_and_maps() {
         maps: 0,
         hits: 0,
     };
-    simulate(&s, &mut c).unwrap();
+    simulate(&s.sim, &mut c).unwrap();
     assert_eq!(c.scans, 2 * 51);
     assert_eq!(c.maps, 2 * (1 + 5 + 1));
     assert!(c.hits > 1000);
@@ -746,7 +751,7 @@ fn simulate_cli_reports_bad_scenarios() {
 fn perfect_sensors_give_maps_consistent_with_their_frame_truth() {
     use mapmerge::sim::audit::{Lattice, alignment_to_truth};
     let s = perfect(with_duration(Scenario::builtin_default(), 120.0));
-    let out = simulate(&s, &mut NoObserver).unwrap();
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
     for (k, r) in out.robots.iter().enumerate() {
         let a = alignment_to_truth(&out, k, &Lattice::default()).unwrap();
         assert!(
@@ -772,8 +777,8 @@ fn perfect_sensors_give_maps_consistent_with_their_frame_truth() {
 fn default_explorers_cover_their_regions() {
     use mapmerge::sim::audit::region_coverage;
     let s = Scenario::builtin_default();
-    let out = simulate(&s, &mut NoObserver).unwrap();
-    for (r, (spec, min)) in out.robots.iter().zip(s.robots.iter().zip([0.70, 0.50])) {
+    let out = simulate(&s.sim, &mut NoObserver).unwrap();
+    for (r, (spec, min)) in out.robots.iter().zip(s.sim.robots.iter().zip([0.70, 0.50])) {
         let c = region_coverage(&out.truth, r, spec.region.as_ref());
         assert!(
             c >= min,

@@ -10,7 +10,7 @@
 //! the optimum from a frame truth is the map's own inconsistency with that truth — the
 //! error no merge can remove.
 
-use super::{RobotOutput, SimOutput, compose, inverse};
+use super::{RobotOutput, SimOutput, SimSetup, compose, inverse};
 use crate::geometry::{Pose2, wrap_angle};
 use crate::grid::{BeliefGrid, CellClass};
 use crate::metric::{DistanceKind, FastPsi, MetricError, Objective};
@@ -68,10 +68,10 @@ impl Alignment {
     }
 }
 
-/// `scenario` with every sensor noise off (compass offsets kept): its maps must then sit
+/// `setup` with every sensor noise off (compass offsets kept): its maps must then sit
 /// where their frame truth says.
-pub fn with_perfect_sensors(mut scenario: crate::scenario::Scenario) -> crate::scenario::Scenario {
-    for r in &mut scenario.robots {
+pub fn with_perfect_sensors(mut setup: SimSetup) -> SimSetup {
+    for r in &mut setup.robots {
         let o = &mut r.sensors.odometry;
         o.trans_noise = 0.0;
         o.rot_noise_per_rot = 0.0;
@@ -84,7 +84,7 @@ pub fn with_perfect_sensors(mut scenario: crate::scenario::Scenario) -> crate::s
         l.spurious_prob = 0.0;
         l.dropout_prob = 0.0;
     }
-    scenario
+    setup
 }
 
 /// The truncated-ψ minimum of `map` placed in `reference` over `lattice` around `centre`

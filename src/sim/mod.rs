@@ -4,7 +4,7 @@
 //! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid), [`robot`]
 //! (bodies, drive, controllers), [`sensors`] (odometry, compass, laser), [`mapping`] (scans →
 //! belief grid), [`output`] (files of `mapmerge simulate`). [`simulate`] runs a
-//! [`Scenario`]:
+//! [`SimSetup`] ([`setup`]; scenario files are read into one):
 //!
 //! * physics at `physics_hz` (fixed step `1/physics_hz` s); per step every active robot's body
 //!   gets its commanded velocity, the world steps, and each robot's odometry integrates the
@@ -24,11 +24,11 @@ pub mod mapping;
 pub mod output;
 pub mod robot;
 pub mod sensors;
+pub mod setup;
 pub mod world;
 
 use crate::geometry::{Pose2, wrap_angle};
 use crate::grid::BeliefGrid;
-use crate::scenario::Scenario;
 use mapping::{MapFrame, Mapper};
 use rapier2d::prelude::{
     ColliderBuilder, ColliderHandle, PhysicsWorld, QueryFilter, RigidBodyBuilder, RigidBodyHandle,
@@ -38,7 +38,8 @@ use robot::{ControlInput, Controller, DriveCommand, RobotKind};
 use sensors::{Compass, Laser, Odometry, Stream, sensor_rng};
 use thiserror::Error;
 
-pub use output::{SimulateError, SimulateOptions, SimulateReport, run_simulate, write_outputs};
+pub use output::{OutputsError, write_outputs};
+pub use setup::{RobotSpec, SimSetup};
 
 /// Errors of a simulation run.
 #[derive(Debug, Error)]
@@ -283,36 +284,29 @@ fn laser_tick(
     }
 }
 
-/// Runs a scenario to the end; see the module docs for the schedule.
-pub fn simulate(
-    scenario: &Scenario,
-    observer: &mut dyn SimObserver,
-) -> Result<SimOutput, SimError> {
-    if scenario.robots.is_empty() {
+/// Runs a setup to the end; see the module docs for the schedule.
+pub fn simulate(setup: &SimSetup, observer: &mut dyn SimObserver) -> Result<SimOutput, SimError> {
+    if setup.robots.is_empty() {
         return Err(SimError::Invalid("the scenario has no robots".into()));
     }
-    if !(scenario.physics_hz > 0.0 && scenario.laser_hz > 0.0) {
+    if !(setup.physics_hz > 0.0 && setup.laser_hz > 0.0) {
         return Err(SimError::Invalid("rates must be positive".into()));
     }
-    let dt = 1.0 / scenario.physics_hz;
-    let laser_every = ((scenario.physics_hz / scenario.laser_hz).round() as u64).max(1);
-    let snapshot_every = ((scenario.snapshot_period_s * scenario.physics_hz).round() as u64).max(1);
-    let end_s = scenario
-        .robots
-        .iter()
-        .map(|r| r.duration_s)
-        .fold(0.0, f64::max);
-    let steps = (end_s * scenario.physics_hz).round() as u64;
+    let dt = 1.0 / setup.physics_hz;
+    let laser_every = ((setup.physics_hz / setup.laser_hz).round() as u64).max(1);
+    let snapshot_every = ((setup.snapshot_period_s * setup.physics_hz).round() as u64).max(1);
+    let end_s = setup.end_s();
+    let steps = (end_s * setup.physics_hz).round() as u64;
 
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::ZERO;
     world.integration_parameters.dt = dt as f32;
-    scenario.world.add_colliders(&mut world.colliders);
+    setup.world.add_colliders(&mut world.colliders);
 
-    let mapping = &scenario.mapping;
-    let (gw, gh) = mapping.grid_size(scenario.world.extent);
-    let mut robots = Vec::with_capacity(scenario.robots.len());
-    for (k, spec) in scenario.robots.iter().enumerate() {
+    let mapping = &setup.mapping;
+    let (gw, gh) = mapping.grid_size(setup.world.extent);
+    let mut robots = Vec::with_capacity(setup.robots.len());
+    for (k, spec) in setup.robots.iter().enumerate() {
         let s = spec.start;
         let body = world.insert_body(
             RigidBodyBuilder::dynamic()
@@ -334,7 +328,7 @@ pub fn simulate(
         );
         let mut compass = Compass::new(
             &spec.sensors.compass,
-            sensor_rng(scenario.seed, k, Stream::Compass),
+            sensor_rng(setup.seed, k, Stream::Compass),
         );
         // The estimation frame has the compass's axes and its origin at the start: a true
         // heading θ reads θ + offset there, which is what the fused heading converges to.
@@ -351,7 +345,7 @@ pub fn simulate(
             spec.sensors.odometry.clone(),
             spec.kind.track_m(),
             Pose2::new(0.0, 0.0, c0),
-            sensor_rng(scenario.seed, k, Stream::Odometry),
+            sensor_rng(setup.seed, k, Stream::Odometry),
         );
         robots.push(SimRobot {
             name: spec.name.clone(),
@@ -362,14 +356,14 @@ pub fn simulate(
             compass,
             laser: Laser::new(
                 spec.sensors.laser.clone(),
-                sensor_rng(scenario.seed, k, Stream::Laser),
+                sensor_rng(setup.seed, k, Stream::Laser),
             ),
             mapper: Mapper::new(mapping, gw, gh),
             controller: Controller::new(
                 &spec.controller,
                 spec.kind,
                 spec.region,
-                sensor_rng(scenario.seed, k, Stream::Controller),
+                sensor_rng(setup.seed, k, Stream::Controller),
             ),
             map_in_est,
             frame_in_world: compose(&est_in_world, &map_in_est),
@@ -461,8 +455,8 @@ pub fn simulate(
         .collect();
     Ok(SimOutput {
         robots: out_robots,
-        truth: scenario.world.truth_grid(mapping.resolution_m),
-        seed: scenario.seed,
+        truth: setup.world.truth_grid(mapping.resolution_m),
+        seed: setup.seed,
         resolution: mapping.resolution_m,
     })
 }

@@ -13,36 +13,19 @@
 //! `relative[k]` is the pose of map k's frame in map 0's frame — `p_map0 = R(θ)·p_mapk +
 //! (x, y)`, metres and radians — the convention of `mapmerge merge --json`.
 
-use super::{NoObserver, SimError, SimObserver, SimOutput, simulate};
+use super::SimOutput;
 use crate::geometry::Pose2;
 use crate::grid::png::{PngError, save_png};
 use crate::grid::ros::{RosMapError, save_map};
 use crate::io::{OutputError, write_atomically};
-use crate::scenario::{Scenario, ScenarioError};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
-/// Errors of the `simulate` command.
+/// Errors writing the files of a run.
 #[derive(Debug, Error)]
 #[non_exhaustive]
-pub enum SimulateError {
-    /// The scenario file is bad.
-    #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// The run failed.
-    #[error(transparent)]
-    Sim(#[from] SimError),
-    /// The output directory could not be created.
-    #[error("cannot create output directory {path}: {source}")]
-    OutDir {
-        /// The directory.
-        path: PathBuf,
-        /// What the operating system said.
-        source: std::io::Error,
-    },
+pub enum OutputsError {
     /// Writing a ROS map failed.
     #[error(transparent)]
     Ros(#[from] RosMapError),
@@ -107,11 +90,13 @@ struct TruthJson {
 
 /// Writes the maps, the ground truth and `truth.json` of a run into `dir` (which must exist);
 /// returns the paths written (the ROS image files next to the YAML are not listed).
+/// `truth.json` names the run's scenario and world as `scenario` and `world`.
 pub fn write_outputs(
-    scenario: &Scenario,
+    scenario: &str,
+    world: &str,
     out: &SimOutput,
     dir: &Path,
-) -> Result<Vec<PathBuf>, SimulateError> {
+) -> Result<Vec<PathBuf>, OutputsError> {
     let mut written = Vec::new();
     let mut maps = Vec::new();
     for (k, r) in out.robots.iter().enumerate() {
@@ -134,8 +119,8 @@ pub fn write_outputs(
     written.push(dir.join("world.yaml"));
     written.push(dir.join("world.png"));
     let truth = TruthJson {
-        scenario: scenario.name.clone(),
-        world: scenario.world.name.clone(),
+        scenario: scenario.to_string(),
+        world: world.to_string(),
         seed: out.seed,
         resolution: out.resolution,
         maps,
@@ -148,9 +133,9 @@ pub fn write_outputs(
             .collect(),
     };
     let text =
-        serde_json::to_string_pretty(&truth).map_err(|e| SimulateError::Json(e.to_string()))?;
+        serde_json::to_string_pretty(&truth).map_err(|e| OutputsError::Json(e.to_string()))?;
     let path = dir.join("truth.json");
-    write_atomically::<SimulateError>(&path, |w| {
+    write_atomically::<OutputsError>(&path, |w| {
         w.write_all(text.as_bytes())
             .and_then(|_| w.write_all(b"\n"))
             .map_err(|source| {
@@ -163,74 +148,4 @@ pub fn write_outputs(
     })?;
     written.push(path);
     Ok(written)
-}
-
-/// Options of `mapmerge simulate`.
-#[derive(Debug, Clone)]
-pub struct SimulateOptions {
-    /// The scenario file.
-    pub scenario: PathBuf,
-    /// Output directory (created if missing).
-    pub out: PathBuf,
-    /// Overrides the scenario's seed.
-    pub seed: Option<u64>,
-    /// No progress bar.
-    pub quiet: bool,
-}
-
-/// What `mapmerge simulate` did.
-#[derive(Debug, Clone)]
-pub struct SimulateReport {
-    /// Files written.
-    pub written: Vec<PathBuf>,
-    /// The seed used.
-    pub seed: u64,
-    /// Simulated seconds.
-    pub simulated_s: f64,
-}
-
-struct Progress(ProgressBar);
-
-impl SimObserver for Progress {
-    fn on_progress(&mut self, t: f64, _total: f64) {
-        self.0.set_position((t * 10.0) as u64);
-    }
-}
-
-/// `mapmerge simulate`: loads the scenario, runs it (with a progress bar on stderr when it is
-/// a terminal and not `quiet`) and writes the outputs.
-pub fn run_simulate(opts: &SimulateOptions) -> Result<SimulateReport, SimulateError> {
-    let mut scenario = Scenario::load(&opts.scenario)?;
-    if let Some(seed) = opts.seed {
-        scenario.seed = seed;
-    }
-    std::fs::create_dir_all(&opts.out).map_err(|source| SimulateError::OutDir {
-        path: opts.out.clone(),
-        source,
-    })?;
-    let total = scenario.end_s();
-    let output = if opts.quiet || !std::io::stderr().is_terminal() {
-        simulate(&scenario, &mut NoObserver)?
-    } else {
-        let bar = ProgressBar::with_draw_target(
-            Some((total * 10.0) as u64),
-            ProgressDrawTarget::stderr(),
-        );
-        if let Ok(style) =
-            ProgressStyle::with_template("simulating {bar:40} {msg} [{elapsed_precise}, eta {eta}]")
-        {
-            bar.set_style(style);
-        }
-        bar.set_message(format!("{total:.0} s"));
-        let mut p = Progress(bar);
-        let out = simulate(&scenario, &mut p)?;
-        p.0.finish_and_clear();
-        out
-    };
-    let written = write_outputs(&scenario, &output, &opts.out)?;
-    Ok(SimulateReport {
-        written,
-        seed: scenario.seed,
-        simulated_s: total,
-    })
 }

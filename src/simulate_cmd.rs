@@ -1,0 +1,102 @@
+//! `mapmerge simulate`: load a scenario file, run it (with a progress bar), and write the
+//! maps, the ground truth and `truth.json` into a folder ([`crate::sim::output`]).
+
+use crate::scenario::{Scenario, ScenarioError};
+use crate::sim::{NoObserver, OutputsError, SimError, SimObserver, simulate, write_outputs};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use thiserror::Error;
+
+/// Errors of the `simulate` command.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SimulateError {
+    /// The scenario file is bad.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The run failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The output directory could not be created.
+    #[error("cannot create output directory {path}: {source}")]
+    OutDir {
+        /// The directory.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// Writing the maps, the ground truth or `truth.json` failed.
+    #[error(transparent)]
+    Outputs(#[from] OutputsError),
+}
+
+/// Options of `mapmerge simulate`.
+#[derive(Debug, Clone)]
+pub struct SimulateOptions {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Output directory (created if missing).
+    pub out: PathBuf,
+    /// Overrides the scenario's seed.
+    pub seed: Option<u64>,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// What `mapmerge simulate` did.
+#[derive(Debug, Clone)]
+pub struct SimulateReport {
+    /// Files written.
+    pub written: Vec<PathBuf>,
+    /// The seed used.
+    pub seed: u64,
+    /// Simulated seconds.
+    pub simulated_s: f64,
+}
+
+struct Progress(ProgressBar);
+
+impl SimObserver for Progress {
+    fn on_progress(&mut self, t: f64, _total: f64) {
+        self.0.set_position((t * 10.0) as u64);
+    }
+}
+
+/// `mapmerge simulate`: loads the scenario, runs it (with a progress bar on stderr when it is
+/// a terminal and not `quiet`) and writes the outputs.
+pub fn run_simulate(opts: &SimulateOptions) -> Result<SimulateReport, SimulateError> {
+    let mut scenario = Scenario::load(&opts.scenario)?;
+    if let Some(seed) = opts.seed {
+        scenario.sim.seed = seed;
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|source| SimulateError::OutDir {
+        path: opts.out.clone(),
+        source,
+    })?;
+    let total = scenario.end_s();
+    let output = if opts.quiet || !std::io::stderr().is_terminal() {
+        simulate(&scenario.sim, &mut NoObserver)?
+    } else {
+        let bar = ProgressBar::with_draw_target(
+            Some((total * 10.0) as u64),
+            ProgressDrawTarget::stderr(),
+        );
+        if let Ok(style) =
+            ProgressStyle::with_template("simulating {bar:40} {msg} [{elapsed_precise}, eta {eta}]")
+        {
+            bar.set_style(style);
+        }
+        bar.set_message(format!("{total:.0} s"));
+        let mut p = Progress(bar);
+        let out = simulate(&scenario.sim, &mut p)?;
+        p.0.finish_and_clear();
+        out
+    };
+    let written = write_outputs(&scenario.name, &scenario.sim.world.name, &output, &opts.out)?;
+    Ok(SimulateReport {
+        written,
+        seed: scenario.sim.seed,
+        simulated_s: total,
+    })
+}
