@@ -43,9 +43,9 @@
 //!   maps.
 
 //!
-//! One file per part: [`reference`] is the definition taken literally, [`prepared`] the
-//! maps prepared once (runs of cells, distance maps) and the cell transform between them,
-//! [`fast`] the evaluator that walks the prepared runs.
+//! One file per part: [`reference`](mod@reference) is the definition taken literally,
+//! [`prepared`] the maps prepared once (runs of cells, distance maps) and the cell transform
+//! between them, [`fast`] the evaluator that walks the prepared runs.
 
 pub mod fast;
 pub mod prepared;
