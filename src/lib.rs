@@ -89,6 +89,7 @@ pub mod scenario;
 pub mod score;
 pub mod search;
 pub mod sim;
+pub mod simulate_cmd;
 #[doc(hidden)]
 pub mod synthetic;
 

@@ -7,7 +7,7 @@ use mapmerge::geometry::Pose2;
 use mapmerge::merge::{AcceptanceOptions, MergeOptions};
 use mapmerge::metric::{self, DistanceKind, PsiSettings};
 use mapmerge::search::Algorithm;
-use mapmerge::sim::{SimulateOptions, run_simulate};
+use mapmerge::simulate_cmd::{SimulateOptions, run_simulate};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -12,7 +12,7 @@ use crate::record::{RecordError, Recorder, SimRecording};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::{PoseError, psi_at_truth};
 use crate::search::Algorithm;
-use crate::sim::{SimError, SimObserver, SimOutput, SimulateError, simulate, write_outputs};
+use crate::sim::{OutputsError, SimError, SimObserver, SimOutput, simulate, write_outputs};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -30,7 +30,7 @@ pub enum RunError {
     Sim(#[from] SimError),
     /// Writing the simulated maps failed.
     #[error(transparent)]
-    Outputs(#[from] SimulateError),
+    Outputs(#[from] OutputsError),
     /// The merge failed.
     #[error("merging the simulated maps: {0}")]
     Merge(#[from] MergeError),
@@ -205,7 +205,7 @@ pub fn load_scenario(options: &RunOptions) -> Result<Scenario, RunError> {
         None => Scenario::builtin_default(),
     };
     if let Some(seed) = options.seed {
-        scenario.seed = seed;
+        scenario.sim.seed = seed;
     }
     Ok(scenario)
 }
@@ -265,17 +265,17 @@ pub(crate) fn simulate_and_merge(
     recorder: Option<&Recorder>,
 ) -> Result<Job, RunError> {
     if let Some(r) = recorder {
-        r.log_walls(&scenario.world.outlines())?;
+        r.log_walls(&scenario.sim.world.outlines())?;
     }
     let t0 = Instant::now();
     let sim = match recorder {
         Some(r) => {
             let mut rec = SimRecording::new(r);
-            let out = simulate(&scenario, &mut Tee(vec![progress, &mut rec]))?;
+            let out = simulate(&scenario.sim, &mut Tee(vec![progress, &mut rec]))?;
             rec.finish()?;
             out
         }
-        None => simulate(&scenario, progress)?,
+        None => simulate(&scenario.sim, progress)?,
     };
     let simulate_s = t0.elapsed().as_secs_f64();
 
@@ -358,7 +358,7 @@ fn finish(
     let expectation = check_expectation(&scenario, &scores);
     let mut report = RunReport {
         scenario: scenario.name.clone(),
-        seed: scenario.seed,
+        seed: scenario.sim.seed,
         algorithm: merge_options.algorithm,
         maps: scores,
         evaluations: outcome.evaluations,
@@ -469,7 +469,7 @@ fn write_run_outputs(
     dir: &Path,
 ) -> Result<(), RunError> {
     create_dir(dir)?;
-    write_outputs(scenario, sim, dir)?;
+    write_outputs(&scenario.name, &scenario.sim.world.name, sim, dir)?;
     crate::grid::ros::save_map(&outcome.merged, &dir.join("merged.yaml"))?;
     write_pictures(sim, outcome, dir)?;
     let path = dir.join("report.json");

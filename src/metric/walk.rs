@@ -5,7 +5,7 @@
 //! time by gathers (`super::simd`); elsewhere, and for a run's last cells, it is scalar.
 //!
 //! The cells a walk visits, and the values it adds, are those of the straightforward walk
-//! (a cell at a time, a bounds test each; `psi::walk_runs`): the tests compare the two bit
+//! (a cell at a time, a bounds test each; `psi::fast::walk_runs`): the tests compare the two bit
 //! for bit. Sums of f32 distances in f64 are exact, so the order of the additions and the
 //! split into inside, margin and beyond do not change ψ.
 
@@ -370,9 +370,8 @@ impl RunWalk {
 }
 
 /// Four f64 partial sums of f32 distances, so that the additions of consecutive cells do not
-/// wait on each other. Sums of f32 distances in f64 are exact (the property the bounds of
-/// [`crate::search::branch_and_bound`] rely on), so the order of the additions does not
-/// change ψ.
+/// wait on each other. Sums of f32 distances in f64 are exact (a property that bounds on ψ
+/// built from such sums can rely on), so the order of the additions does not change ψ.
 #[derive(Default)]
 pub(super) struct Sum4([f64; 4]);
 
