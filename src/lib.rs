@@ -82,6 +82,7 @@ pub mod grid;
 pub mod io;
 pub mod merge;
 pub mod metric;
+pub mod picture;
 pub mod plot;
 pub mod real_data;
 pub mod record;
@@ -89,7 +90,6 @@ pub mod scenario;
 pub mod score;
 pub mod search;
 pub mod sim;
-pub mod simulate_cmd;
 #[doc(hidden)]
 pub mod synthetic;
 

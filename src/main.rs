@@ -2,12 +2,12 @@
 
 use clap::{Args, CommandFactory, Parser, Subcommand};
 use mapmerge::app;
+use mapmerge::app::{SimulateOptions, run_simulate};
 use mapmerge::bench;
 use mapmerge::geometry::Pose2;
 use mapmerge::merge::{AcceptanceOptions, MergeOptions};
 use mapmerge::metric::{self, DistanceKind, PsiSettings};
 use mapmerge::search::Algorithm;
-use mapmerge::simulate_cmd::{SimulateOptions, run_simulate};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -2,7 +2,7 @@
 //! drawn with plotters into a PNG (text in the embedded DejaVu Sans font, so no system font
 //! is needed; the map pictures' legends use it too).
 
-use crate::grid::png::PALETTE;
+use crate::grid::PALETTE;
 use crate::io::{OutputError, write_atomically};
 use plotters::prelude::*;
 use std::path::Path;

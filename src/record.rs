@@ -13,7 +13,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::grid::png::PALETTE;
+use crate::grid::PALETTE;
 use crate::metric::Evaluation;
 use crate::search::{Scored, SearchObserver};
 use rerun::blueprint::{

@@ -3,24 +3,28 @@
 //! references form no cycle, and the top-level modules respect the pipeline's layers
 //! (`LAYERS`). A reference is any `crate::…`, `super::…` or `self::…` path in a file,
 //! `use` groups included; a child's references count for each of its ancestors. References
-//! to items of the parent module itself (its `mod.rs`) do not count.
+//! to items of the parent module itself (its `mod.rs`) do not count, nor does test code
+//! (`#[cfg(test)]` items and the files of test-only modules): tests may use fixtures, such as
+//! `synthetic`, that are built from the module under test.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The top-level modules from the bottom of the pipeline to the top: a module may refer only
-/// to modules of its own or a lower layer. `synthetic` (test fixtures) sits with the grids;
-/// `record` observes and nothing but the application layer refers to it.
+/// to modules of its own or a lower layer. `synthetic` (test fixtures) sits with the grids and
+/// `real_data` (where tests find the real maps) at the bottom; `record` observes, and only the
+/// application commands (`app`, `bench`) refer to it.
 const LAYERS: &[&[&str]] = &[
-    &["geometry", "io"],
+    &["geometry", "io", "real_data"],
     &["grid", "synthetic"],
     &["metric"],
     &["search"],
     &["merge"],
     &["score"],
     &["sim"],
-    &["scenario", "eval", "devset", "record", "plot"],
-    &["bench", "run", "app"],
+    &["scenario", "eval", "devset"],
+    &["record", "plot", "picture"],
+    &["bench", "app"],
 ];
 
 /// Every `.rs` file under `dir` with its module path (`["search", "branch_and_bound"]`).
@@ -199,15 +203,72 @@ fn resolve(
     Some(target)
 }
 
+/// The code without its `#[cfg(test)]` items (a braced item to its closing brace, else to its
+/// `;`), and the names of the test-only modules it declares (`#[cfg(test)] mod fixtures;`).
+fn without_tests(code: &str) -> (String, Vec<String>) {
+    let mut out = String::new();
+    let mut test_modules = Vec::new();
+    let mut rest = code;
+    while let Some(at) = rest.find("#[cfg(test)]") {
+        out.push_str(&rest[..at]);
+        let item = &rest[at + "#[cfg(test)]".len()..];
+        let brace = item.find('{');
+        let semi = item.find(';');
+        let end = match (brace, semi) {
+            (Some(b), s) if s.is_none_or(|s| b < s) => {
+                let mut depth = 0;
+                let mut end = item.len();
+                for (k, c) in item[b..].char_indices() {
+                    match c {
+                        '{' => depth += 1,
+                        '}' => {
+                            depth -= 1;
+                            if depth == 0 {
+                                end = b + k + 1;
+                                break;
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+                end
+            }
+            (_, Some(s)) => {
+                let decl = item[..s].trim();
+                if let Some(name) = decl.strip_prefix("mod ").or(decl.strip_prefix("pub mod ")) {
+                    test_modules.push(name.trim().to_string());
+                }
+                s + 1
+            }
+            _ => item.len(),
+        };
+        rest = &item[end..];
+    }
+    out.push_str(rest);
+    (out, test_modules)
+}
+
 /// Edges between modules: `from` refers to `to`.
 fn edges() -> BTreeSet<(Vec<String>, Vec<String>)> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let files = module_files(&root);
+    let mut files = module_files(&root);
+    let mut test_only = BTreeSet::new();
+    let mut codes = BTreeMap::new();
+    for (module, path) in &files {
+        let (code, tests) = without_tests(&code_only(&std::fs::read_to_string(path).unwrap()));
+        for t in tests {
+            let mut m = module.clone();
+            m.push(t);
+            test_only.insert(m);
+        }
+        codes.insert(module.clone(), code);
+    }
+    files.retain(|(m, _)| !test_only.iter().any(|t| m.starts_with(t)));
     let modules: BTreeSet<Vec<String>> = files.iter().map(|(m, _)| m.clone()).collect();
     let mut out = BTreeSet::new();
-    for (module, path) in &files {
-        let code = code_only(&std::fs::read_to_string(path).unwrap());
-        for p in referenced_paths(&code) {
+    for (module, _) in &files {
+        let code = &codes[module];
+        for p in referenced_paths(code) {
             if let Some(to) = resolve(module, &p, &modules)
                 && &to != module
             {
@@ -326,6 +387,10 @@ fn the_checker_sees_references_and_cycles() {
     let code = code_only(
         "use crate::a::{b, c::{d, e}};\n// crate::x::y\nlet s = \"crate::z\"; super::f::g();",
     );
+    let (code, test_modules) = without_tests(&format!(
+        "{code}\n#[cfg(test)]\nmod fixtures;\n#[cfg(test)]\nmod tests {{ use crate::t::u; }}"
+    ));
+    assert_eq!(test_modules, ["fixtures"]);
     let paths = referenced_paths(&code);
     let names: Vec<String> = paths.iter().map(|p| p.join("::")).collect();
     assert_eq!(

@@ -2,11 +2,12 @@
 //! path before the search, write the merged map, its pictures and a recording, and report.
 
 use crate::geometry::Pose2;
-use crate::grid::png::{PALETTE, PngError, overlay_image, save_overlay_png, save_png};
+use crate::grid::PALETTE;
 use crate::grid::{BeliefGrid, ros};
 use crate::io::{OutputError, check_writable, ensure_not_input, same_file};
 use crate::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
 use crate::metric::MetricError;
+use crate::picture::{PngError, overlay_image, save_overlay_png, save_png};
 use crate::record::{RecordError, Recorder};
 use std::path::{Path, PathBuf};
 use thiserror::Error;

@@ -9,9 +9,12 @@ pub mod inspect;
 pub mod merge_files;
 pub mod pictures;
 pub mod run;
+pub mod simulate;
+pub mod simulation_files;
 
 pub use benchmark::{BenchCommandOptions, BenchReport, CasesOptions, bench, cases};
 pub use evaluate::{EvalOptions, EvalReport, eval};
 pub use inspect::{InfoReport, PsiCommandError, PsiCommandReport, PsiOptions, info, psi};
 pub use merge_files::{MergeFilesError, MergeFilesOptions, MergeFilesReport, merge_files};
 pub use pictures::{PicturesOptions, pictures};
+pub use simulate::{SimulateError, SimulateOptions, SimulateReport, run_simulate};

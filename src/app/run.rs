@@ -3,16 +3,17 @@
 //! rerun recording (the command line writes them to [`DEFAULT_OUT_ROOT`]`/<scenario>/` unless
 //! told otherwise; see [`RunOptions::with_default_outputs`]).
 
+use super::simulation_files::{OutputsError, write_outputs};
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::grid::png::{PngError, save_arena_png, save_overlay_png, save_png};
 use crate::io::{OutputError, write_atomically};
 use crate::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
+use crate::picture::{PngError, save_arena_png, save_overlay_png, save_png};
 use crate::record::{RecordError, Recorder, SimRecording};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::{PoseError, psi_at_truth};
 use crate::search::Algorithm;
-use crate::sim::{OutputsError, SimError, SimObserver, SimOutput, simulate, write_outputs};
+use crate::sim::{SimError, SimObserver, SimOutput, simulate};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -556,7 +557,7 @@ fn record_result(
         .zip(&outcome.maps)
         .map(|(rb, m)| (&rb.map, m.transform))
         .collect();
-    if let Ok(img) = crate::grid::png::overlay_image(&layers) {
+    if let Ok(img) = crate::picture::overlay_image(&layers) {
         r.log_image("result/overlay", &img)?;
     }
     for (k, s) in report.maps.iter().enumerate() {

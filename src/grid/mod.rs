@@ -7,11 +7,23 @@
 //! the map's own frame. Grid indices stay inside this module and `metric`; everything public
 //! speaks metres.
 
-pub mod png;
 pub mod ros;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+/// The colours of maps in pictures, overlays and recordings, one per layer in order (ColorBrewer "Set1"): red, blue, green,
+/// orange, purple, brown, pink, grey-teal. Layers beyond eight reuse them cyclically.
+pub const PALETTE: [[u8; 3]; 8] = [
+    [228, 26, 28],
+    [55, 126, 184],
+    [77, 175, 74],
+    [255, 127, 0],
+    [152, 78, 163],
+    [166, 86, 40],
+    [247, 129, 191],
+    [0, 150, 150],
+];
 
 /// The strongest belief a cell can hold.
 pub const MAX_BELIEF: i16 = 255;

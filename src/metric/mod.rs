@@ -5,12 +5,11 @@ pub mod distance;
 pub mod psi;
 pub mod settings;
 mod simd;
-mod walk;
 
 pub use distance::{DistanceKind, DistanceMap};
+pub(crate) use psi::walk::floor_to_i64;
 pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, ReferencePsi, psi_reference};
 pub use settings::PsiSettings;
-pub(crate) use walk::floor_to_i64;
 
 use crate::grid::BeliefGrid;
 use thiserror::Error;

@@ -1,4 +1,4 @@
-//! AVX2 versions of the fast ψ walk's inner loop (`super::walk`): four cells at a time, their
+//! AVX2 versions of the fast ψ walk's inner loop (`super::psi::walk`): four cells at a time, their
 //! target cells computed in 64-bit lanes and their distances and ω codes gathered. Chosen at
 //! run time ([`available`]); elsewhere the scalar loop runs. Each lane adds into one of the
 //! scalar loop's four partial sums, and sums of f32 distances in f64 are exact, so the result

@@ -334,7 +334,7 @@ mod tests {
     #[test]
     fn an_observer_sees_the_final_windows_on_one_timeline() {
         let case = crate::search::cases::standard(0);
-        let objective = crate::merge::MergeOptions::default()
+        let objective = crate::metric::PsiSettings::default()
             .objective(&case.m1, &case.m2)
             .unwrap();
         let problem = case.problem(&objective);

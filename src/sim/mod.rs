@@ -21,7 +21,6 @@
 
 pub mod audit;
 pub mod mapping;
-pub mod output;
 pub mod robot;
 pub mod sensors;
 pub mod setup;
@@ -38,7 +37,6 @@ use robot::{ControlInput, Controller, DriveCommand, RobotKind};
 use sensors::{Compass, Laser, Odometry, Stream, sensor_rng};
 use thiserror::Error;
 
-pub use output::{OutputsError, write_outputs};
 pub use setup::{RobotSpec, SimSetup};
 
 /// Errors of a simulation run.

@@ -5,17 +5,17 @@
 #[cfg(test)]
 use super::prepared::Run;
 use super::prepared::{CellTransform, PreparedMap};
+use super::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
 use super::{Evaluation, Objective, empty_class_penalty, ratio};
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
 use crate::metric::MetricError;
 use crate::metric::distance::{DistanceKind, DistanceMap};
-use crate::metric::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
 
 /// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
 /// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
 /// two integer additions per cell. The straightforward walk, a bounds test per cell: the
-/// tests' reference for the clipped, padded walk of `metric::walk` that [`FastPsi`] uses.
+/// tests' reference for the clipped, padded walk of `psi::walk` that [`FastPsi`] uses.
 #[cfg(test)]
 #[inline]
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
@@ -227,7 +227,7 @@ impl FastPsi {
     /// ψ (and with `with_omega`, ω and overlap) at `pose`.
     ///
     /// Each run is clipped to the steps landing inside the target's padded grid
-    /// (`metric::walk`): those are summed without a bounds test, the rest by the extended
+    /// (`psi::walk`): those are summed without a bounds test, the rest by the extended
     /// distance (or dropped, m2's cells off m1's grid unless overlap-aware). The cells
     /// visited and their values are those of the straightforward walk, and sums of f32
     /// distances in f64 are exact, so ψ is bit-identical to it (tested against

@@ -54,6 +54,8 @@ pub mod reference;
 #[cfg(test)]
 mod fixtures;
 
+pub(crate) mod walk;
+
 pub use fast::FastPsi;
 pub use prepared::{CellTransform, ClassCells, PreparedMap, Run};
 pub use reference::{ReferencePsi, move_into_domain, psi_reference, psi_reference_truncated};

@@ -1,12 +1,11 @@
 //! Controllers: as a scenario names them (`[robots.controller]`), what they see at a control
 //! tick, and the running controller that turns it into a velocity command.
 
+pub use super::drive::ControlInput;
 use super::drive::DriveCommand;
 use super::explorer::{ExploreParams, Explorer, Region};
 use super::kind::RobotKind;
 use super::waypoints::{WaypointFollower, WaypointParams};
-use crate::geometry::Pose2;
-use crate::grid::BeliefGrid;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
@@ -26,23 +25,6 @@ impl Default for ControllerSpec {
     fn default() -> Self {
         ControllerSpec::Explore(ExploreParams::default())
     }
-}
-
-/// What a controller sees at a control tick.
-#[derive(Debug, Clone, Copy)]
-pub struct ControlInput<'a> {
-    /// Simulated time, seconds.
-    pub t: f64,
-    /// The robot's estimated pose in its map frame.
-    pub estimate: Pose2,
-    /// The robot's true pose in the world.
-    pub truth: Pose2,
-    /// The robot's map.
-    pub map: &'a BeliefGrid,
-    /// The true pose of the map frame in the world (for region tests only).
-    pub map_in_world: Pose2,
-    /// Whether the body touches a wall or another robot.
-    pub in_contact: bool,
 }
 
 /// A running controller.

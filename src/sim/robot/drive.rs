@@ -1,11 +1,28 @@
 //! Driving: the velocity command, the steering law toward a point, and the monitor that
 //! decides when a robot commanded forward is stuck (no progress, or touching something).
 
-use super::controller::ControlInput;
 use crate::geometry::{Pose2, wrap_angle};
+use crate::grid::BeliefGrid;
 use crate::sim::norm;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
+
+/// What a controller sees at a control tick.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlInput<'a> {
+    /// Simulated time, seconds.
+    pub t: f64,
+    /// The robot's estimated pose in its map frame.
+    pub estimate: Pose2,
+    /// The robot's true pose in the world.
+    pub truth: Pose2,
+    /// The robot's map.
+    pub map: &'a BeliefGrid,
+    /// The true pose of the map frame in the world (for region tests only).
+    pub map_in_world: Pose2,
+    /// Whether the body touches a wall or another robot.
+    pub in_contact: bool,
+}
 
 /// A velocity command: forward speed (m/s) and turn rate (rad/s, counter-clockwise).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

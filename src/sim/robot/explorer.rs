@@ -25,8 +25,7 @@
 //! behind) the footprint and stops 8 cm short; touching anything for `contact_time_s`
 //! (0.3 s) makes it back off.
 
-use super::controller::ControlInput;
-use super::drive::{DriveCommand, StuckMonitor, steer};
+use super::drive::{ControlInput, DriveCommand, StuckMonitor, steer};
 use super::kind::RobotKind;
 use crate::metric::distance::chamfer;
 use crate::sim::norm;

@@ -1,8 +1,7 @@
 //! The waypoint follower: drives to world waypoints in turn, steering by the robot's true
 //! pose.
 
-use super::controller::ControlInput;
-use super::drive::{DriveCommand, StuckMonitor, steer};
+use super::drive::{ControlInput, DriveCommand, StuckMonitor, steer};
 use crate::sim::norm;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;

@@ -1,8 +1,9 @@
 //! `mapmerge simulate`: load a scenario file, run it (with a progress bar), and write the
-//! maps, the ground truth and `truth.json` into a folder ([`crate::sim::output`]).
+//! maps, the ground truth and `truth.json` into a folder ([`super::simulation_files`]).
 
+use super::simulation_files::{OutputsError, write_outputs};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::{NoObserver, OutputsError, SimError, SimObserver, simulate, write_outputs};
+use crate::sim::{NoObserver, SimError, SimObserver, simulate};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;

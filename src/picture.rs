@@ -19,27 +19,14 @@
 //! uniform block of k × k pixels (k an integer, [`cell_scale`]), and a legend of the colours
 //! sits below the map. [`grid_to_rgb`] and [`overlay_image`] give one pixel per cell.
 
-use super::{BeliefGrid, CellClass};
 use crate::geometry::Pose2;
+use crate::grid::{BeliefGrid, CellClass, PALETTE};
 use crate::io::{OutputError, write_atomically};
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder, Rgb, RgbImage};
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
-
-/// The overlay's colours, one per layer in order (ColorBrewer "Set1"): red, blue, green,
-/// orange, purple, brown, pink, grey-teal. Layers beyond eight reuse them cyclically.
-pub const PALETTE: [[u8; 3]; 8] = [
-    [228, 26, 28],
-    [55, 126, 184],
-    [77, 175, 74],
-    [255, 127, 0],
-    [152, 78, 163],
-    [166, 86, 40],
-    [247, 129, 191],
-    [0, 150, 150],
-];
 
 /// The colour of cells nobody knows: mid grey.
 pub const UNKNOWN_GREY: [u8; 3] = [128, 128, 128];

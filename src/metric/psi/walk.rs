@@ -2,16 +2,16 @@
 //! pose in 32.32 fixed point, clipped to the target grid analytically, and summed from the
 //! target's distance maps padded by a margin, so that cells landing just off the grid cost
 //! a load like those inside it. Where the CPU has AVX2 the inner loop takes four cells at a
-//! time by gathers (`super::simd`); elsewhere, and for a run's last cells, it is scalar.
+//! time by gathers (`metric::simd`); elsewhere, and for a run's last cells, it is scalar.
 //!
 //! The cells a walk visits, and the values it adds, are those of the straightforward walk
 //! (a cell at a time, a bounds test each; `psi::fast::walk_runs`): the tests compare the two bit
 //! for bit. Sums of f32 distances in f64 are exact, so the order of the additions and the
 //! split into inside, margin and beyond do not change ψ.
 
-use super::distance::DistanceMap;
-use super::psi::{CellTransform, Run};
-use super::simd::{Lanes, Steps, gather_sum};
+use super::{CellTransform, Run};
+use crate::metric::distance::DistanceMap;
+use crate::metric::simd::{Lanes, Steps, gather_sum};
 
 /// Fixed-point scale of the raster walk: 32 fractional bits.
 pub(super) const FIX: f64 = 4_294_967_296.0;
@@ -123,7 +123,7 @@ pub(super) struct Target {
     /// cell).
     beyond: [Option<f64>; 2],
     /// Whether the walks into this target gather four cells at a time (AVX2, see
-    /// `super::simd`): set where the CPU has it.
+    /// `metric::simd`): set where the CPU has it.
     pub(super) simd: bool,
 }
 
@@ -175,7 +175,7 @@ impl Target {
             (cap.is_finite() && pad as f32 >= cap).then_some(cap as f64)
         });
         Target {
-            simd: super::simd::available(),
+            simd: crate::metric::simd::available(),
             pad,
             width,
             height,

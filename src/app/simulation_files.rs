@@ -13,11 +13,11 @@
 //! `relative[k]` is the pose of map k's frame in map 0's frame — `p_map0 = R(θ)·p_mapk +
 //! (x, y)`, metres and radians — the convention of `mapmerge merge --json`.
 
-use super::SimOutput;
 use crate::geometry::Pose2;
-use crate::grid::png::{PngError, save_png};
 use crate::grid::ros::{RosMapError, save_map};
 use crate::io::{OutputError, write_atomically};
+use crate::picture::{PngError, save_png};
+use crate::sim::SimOutput;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
