@@ -73,7 +73,9 @@
 //!   implies `sim` and `record`).
 #![warn(missing_docs)]
 
+#[cfg(feature = "cli")]
 pub mod app;
+#[cfg(feature = "cli")]
 pub mod bench;
 pub mod devset;
 pub mod eval;
@@ -82,13 +84,18 @@ pub mod grid;
 pub mod io;
 pub mod merge;
 pub mod metric;
+#[cfg(feature = "cli")]
 pub mod picture;
+#[cfg(feature = "cli")]
 pub mod plot;
 pub mod real_data;
+#[cfg(feature = "record")]
 pub mod record;
+#[cfg(feature = "sim")]
 pub mod scenario;
 pub mod score;
 pub mod search;
+#[cfg(feature = "sim")]
 pub mod sim;
 #[doc(hidden)]
 pub mod synthetic;

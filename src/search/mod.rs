@@ -320,7 +320,8 @@ pub struct Problem<'a> {
 }
 
 /// The strategies, by their command-line names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
     /// The paper's adaptive Gaussian random walk (Algorithm 1, definitions 5–7).
