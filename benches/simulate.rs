@@ -1,5 +1,5 @@
 //! Benchmark: the built-in scenario (two robots in the 10 m arena, laser 10 Hz, physics
-//! 60 Hz) for ten simulated minutes. Issue 4 asks for ≥ 600× real time, i.e. < 1 s.
+//! 60 Hz) for ten simulated minutes; 600× real time is < 1 s.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mapmerge::scenario::Scenario;

@@ -58,8 +58,10 @@
 //! | `sim` | the rapier2d rescue arena: worlds, robots, laser, odometry, compass, mapping (feature `sim`) |
 //! | `scenario` | scenario files (`scenarios/*.toml`): a simulation, a merge and its expected bounds (feature `sim`) |
 //! | `record` | rerun recordings (`.rrd`) of exploration and merging (feature `record`) |
-//! | `plot`, `run`, `bench` | the command line's work: pictures, `mapmerge run`, `mapmerge bench` (feature `cli`) |
-//! | [`real_data`] | where tests and benches find the real maps |
+//! | `plot`, `picture` | plots of search traces; PNG pictures of maps, overlays and the arena, with legends (feature `cli`) |
+//! | `bench` | the paper's Table 1 with ground truth (feature `cli`) |
+//! | `app` | the application commands, one function per `mapmerge` command (feature `cli`) |
+//! | [`real_data`] | where tests and benches find the real maps (`../shared/data/real`) |
 //!
 //! # Cargo features
 //!

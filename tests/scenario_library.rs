@@ -1,4 +1,4 @@
-//! The scenario library (`scenarios/*.toml`, issue 5 item 3): every scenario parses, states
+//! The scenario library (`scenarios/*.toml`): every scenario parses, states
 //! its expectations, and — simulated — produces maps for which those expectations are
 //! achievable: the truncated-ψ best alignment of each map k against map 0, searched on a
 //! lattice around `relative_truth(k)`, lies within the stated bounds, and each map overlaps
@@ -120,7 +120,7 @@ fn library_bounds_are_achievable() {
     }
 }
 
-/// Issue 5 item 4: every scenario runs end to end (simulate → merge → score) with the default
+/// Every scenario runs end to end (simulate → merge → score) with the default
 /// strategy and meets its bounds (the ones whose maps share almost nothing are declined); and
 /// each *accepted* map is within its scenario's bounds — a wrong merge is never accepted.
 #[test]

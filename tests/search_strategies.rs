@@ -131,7 +131,7 @@ fn coarse_to_fine_recovers_real_and_built_poses() {
 
 /// Exact branch-and-bound on the merge's objective: the real cases (when present), the
 /// 200 × 200 pair and the spurious scenario's simulated pair (a flat ψ landscape, where an
-/// incumbent from the bounds alone was 0.6 above the optimum and the search did not end in
+/// incumbent from the bounds alone is 0.6 above the optimum and the search does not end in
 /// minutes), within 2 cells and 1° (3 cells and 2° for the spurious pair), with a runner-up margin, and
 /// with at least 1000 times fewer ψ evaluations than its lattice has poses.
 #[test]

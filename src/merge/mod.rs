@@ -184,7 +184,8 @@ pub struct MergeOptions {
     /// Whether the objective sees the maps without their isolated occupied cells (default
     /// true; [`BeliefGrid::without_isolated_occupied`]): a lone occupied cell is a spurious
     /// return or a passing robot, and as a "wall" it contradicts the other map's free space
-    /// at the true pose. Measured on the scenario library (closing note of this change).
+    /// at the true pose (on the scenario library, despeckled maps are what lets every scenario
+    /// meet its bounds: `mapmerge run` on `scenarios/`).
     pub despeckle: bool,
 }
 

@@ -51,7 +51,7 @@
 //! without restarts and polish (Algorithm 1 as written), 0.45 for Algorithm 1 with `M` = 4
 //! and `σ_init` = 0.05·B. Restarting on *no new global best* instead of no new best of the
 //! walk measured the same within noise; widening Σ after a run of rejections (instead of
-//! only on accepted samples) measured worse and was dropped.
+//! only on accepted samples) measures worse.
 //! Candidates leaving the box are reflected into it and θ wraps ([`Scaled::fold`]).
 
 use super::scaled::gaussian;
@@ -147,6 +147,29 @@ impl Walk {
 }
 
 /// Runs the adaptive walk with `options` until `request.budget` ψ evaluations are spent.
+///
+/// # Example
+///
+/// The paper's setting: the whole search space (every placement of map 2 touching map 1, all
+/// rotations) and 2000 evaluations. Map 2 is a partial view of map 1 moved by 37° and a few
+/// cells.
+///
+/// ```
+/// use mapmerge::metric::{DistanceKind, FastPsi};
+/// use mapmerge::search::{Problem, SearchRequest, SearchSpace, adaptive_walk};
+/// # let case = mapmerge::search::cases::standard(0); // an 80 × 80-cell pair, 37° apart
+/// # let (m1, m2, truth) = (&case.m1, &case.m2, case.truth);
+///
+/// let objective = FastPsi::new(m1, m2, DistanceKind::Euclidean)?; // the paper's ψ
+/// let problem = Problem { m1, m2, objective: &objective };
+/// let space = SearchSpace::for_maps(m1, m2);
+/// let request = SearchRequest { space, budget: 2000, seed: 0 };
+/// let result = adaptive_walk::run(&problem, &request, &adaptive_walk::Options::default(), None);
+/// assert_eq!(result.evaluations, 2000);
+/// // Map 2's centre within 2 cells of where it truly lands, the rotation within 1°.
+/// assert!(space.is_near(&result.best.pose, &truth, 2.0, 1.0));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run(
     problem: &Problem,
     request: &SearchRequest,

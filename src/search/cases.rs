@@ -292,7 +292,7 @@ pub fn real_case(runs: &[BeliefGrid], a: usize, b: usize, theta: f64, shift: [f6
 }
 
 /// A success is a result within this many cells of the truth, measured where map 2's pivot
-/// lands ([`SearchSpace::pose_error`]; issue 3 asks for 2 cells and 1°).
+/// lands ([`SearchSpace::pose_error`]): 2 cells and 1°.
 pub const SUCCESS_CELLS: f64 = 2.0;
 /// A success is also within this many degrees of the truth.
 pub const SUCCESS_DEGREES: f64 = 1.0;

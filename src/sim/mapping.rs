@@ -51,9 +51,9 @@ pub struct MappingParams {
     pub free_delta: i32,
     /// Belief subtracted from the cell a beam ends in, in 1..=255. Default 48, twice the
     /// free delta: a spurious return is cleared by the next two beams that cross its cell.
-    /// (With 96 it took four, few came, and the speckle of spurious "walls" made two robots'
+    /// (With 96 it takes four, few come, and the speckle of spurious "walls" makes two robots'
     /// maps disagree at their true alignment: ω 0.85–0.93 on the scenario library, against
-    /// 0.91–0.96 now.)
+    /// 0.91–0.96 with 48.)
     pub occupied_delta: i32,
     /// Whether a beam without return clears free space up to the maximum range.
     pub clear_on_no_return: bool,

@@ -151,8 +151,8 @@ fn descend(
 /// Boxes kept per level of [`SHAPES`] by the beam of phase 2 (the top level's from phase 1).
 /// On the built-in pair the optimum's box ranks 27 000th of 462 000 at the top level, 2 300th
 /// at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
-/// 4 096 top boxes the incumbent was 5.2 against the optimum's 4.18, and the descent at that
-/// threshold took minutes).
+/// 4 096 top boxes the incumbent is 5.2 against the optimum's 4.18, and the descent at that
+/// threshold takes minutes).
 pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
 
 /// [`BEAM`] where the beams around coarse-to-fine's modes also seed the incumbent.
