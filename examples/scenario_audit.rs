@@ -8,7 +8,7 @@
 //! (no file: the built-in default scenario).
 
 use mapmerge::scenario::Scenario;
-use mapmerge::sim::audit::{self, Lattice};
+use mapmerge::sim::audit::{self, PoseWindow};
 use mapmerge::sim::{NoObserver, simulate};
 use std::path::Path;
 
@@ -34,7 +34,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|f| Ok((f.clone(), Scenario::load(Path::new(f))?)))
             .collect::<Result<_, mapmerge::scenario::ScenarioError>>()?
     };
-    let lattice = Lattice::default();
+    let lattice = PoseWindow::default();
     for (name, mut s) in scenarios {
         if noise_free {
             s.sim = audit::with_perfect_sensors(s.sim);

@@ -6,7 +6,7 @@
 
 use mapmerge::merge::AcceptanceOptions;
 use mapmerge::scenario::Scenario;
-use mapmerge::sim::audit::{Lattice, alignment_to_map0, overlap_fraction};
+use mapmerge::sim::audit::{PoseWindow, alignment_to_map0, overlap_fraction};
 use mapmerge::sim::{NoObserver, simulate};
 use std::path::Path;
 
@@ -74,7 +74,7 @@ fn library_states_its_expectations() {
 
 #[test]
 fn library_bounds_are_achievable() {
-    let lattice = Lattice::default();
+    let lattice = PoseWindow::default();
     for (file, bounds) in LIBRARY {
         let s = load(file);
         let out = simulate(&s.sim, &mut NoObserver).unwrap();

@@ -504,11 +504,11 @@ fn simulate_cli_writes_maps_and_consistent_truth() {
 /// rotated the maps.)
 #[test]
 fn perfect_sensors_give_maps_consistent_with_their_frame_truth() {
-    use mapmerge::sim::audit::{Lattice, alignment_to_truth};
+    use mapmerge::sim::audit::{PoseWindow, alignment_to_truth};
     let s = perfect(with_duration(Scenario::builtin_default(), 120.0));
     let out = simulate(&s.sim, &mut NoObserver).unwrap();
     for (k, r) in out.robots.iter().enumerate() {
-        let a = alignment_to_truth(&out, k, &Lattice::default()).unwrap();
+        let a = alignment_to_truth(&out, k, &PoseWindow::default()).unwrap();
         assert!(
             a.max_offset_cells() <= 1 && a.offset_angle.abs() <= 0.5f64.to_radians() + 1e-9,
             "{}: best alignment {:?} cells {:.2}° off frame_in_world",

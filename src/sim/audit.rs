@@ -19,10 +19,10 @@ use crate::sim::robot::Region;
 /// Distance cap (cells) of the truncated ψ used by the audits.
 pub const AUDIT_CAP_CELLS: f32 = 6.0;
 
-/// A lattice of poses around a centre: translations `−radius..=radius` cells of the
+/// A window of poses around a centre (a lattice of them): translations `−radius..=radius` cells of the
 /// reference map in x and y, angles `−half_angle..=half_angle` in steps of `angle_step`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Lattice {
+pub struct PoseWindow {
     /// Half-width of the translation lattice, in cells.
     pub radius_cells: i32,
     /// Half-width of the angle lattice, radians.
@@ -31,10 +31,10 @@ pub struct Lattice {
     pub angle_step: f64,
 }
 
-impl Default for Lattice {
+impl Default for PoseWindow {
     /// ±12 cells, ±5° in steps of 0.25°.
     fn default() -> Self {
-        Lattice {
+        PoseWindow {
             radius_cells: 12,
             half_angle: 5f64.to_radians(),
             angle_step: 0.25f64.to_radians(),
@@ -98,7 +98,7 @@ pub fn best_alignment(
     reference: &BeliefGrid,
     map: &BeliefGrid,
     centre: &Pose2,
-    lattice: &Lattice,
+    lattice: &PoseWindow,
 ) -> Result<Alignment, MetricError> {
     let psi = FastPsi::truncated(reference, map, DistanceKind::Euclidean, AUDIT_CAP_CELLS)?;
     let res = reference.resolution();
@@ -169,7 +169,7 @@ pub fn best_alignment(
 pub fn alignment_to_truth(
     out: &SimOutput,
     k: usize,
-    lattice: &Lattice,
+    lattice: &PoseWindow,
 ) -> Result<Alignment, MetricError> {
     let r = &out.robots[k];
     best_alignment(&out.truth, &r.map, &r.frame_in_world, lattice)
@@ -179,7 +179,7 @@ pub fn alignment_to_truth(
 pub fn alignment_to_map0(
     out: &SimOutput,
     k: usize,
-    lattice: &Lattice,
+    lattice: &PoseWindow,
 ) -> Result<Alignment, MetricError> {
     best_alignment(
         &out.robots[0].map,
