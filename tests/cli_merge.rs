@@ -107,7 +107,7 @@ const KEYS: [&str; 8] = [
     "maps",
     "transforms",
     "accepted",
-    "acceptance",
+    "omega",
     "psi",
     "evaluations",
     "seconds",
@@ -127,7 +127,7 @@ fn check_shape(v: &Value, maps: &[&Path]) {
         .collect();
     let given: Vec<String> = maps.iter().map(|p| p.display().to_string()).collect();
     assert_eq!(listed, given);
-    for k in ["transforms", "accepted", "acceptance", "psi"] {
+    for k in ["transforms", "accepted", "omega", "psi"] {
         assert_eq!(v[k].as_array().unwrap().len(), maps.len(), "{k}");
     }
     for t in v["transforms"].as_array().unwrap() {
@@ -139,7 +139,7 @@ fn check_shape(v: &Value, maps: &[&Path]) {
     assert_eq!(v["accepted"][0], true);
     assert!(v["evaluations"].as_u64().unwrap() > 0);
     assert!(v["seconds"].as_f64().unwrap() >= 0.0);
-    for k in ["acceptance", "psi"] {
+    for k in ["omega", "psi"] {
         assert!(v[k].as_array().unwrap().iter().all(Value::is_f64), "{k}");
     }
     assert!(
@@ -185,7 +185,7 @@ fn moved_copy_is_found_in_the_original_frames_and_outputs_are_written() {
     assert_eq!(v["algorithm"], "coarse-to-fine");
     assert_eq!(v["accepted"], serde_json::json!([true, true]), "{v}");
     assert_near(&pose_of(&v["transforms"][1]), &truth, &m2, 2.0, 1.0);
-    assert!(v["acceptance"][1].as_f64().unwrap() >= 0.95, "{v}");
+    assert!(v["omega"][1].as_f64().unwrap() >= 0.95, "{v}");
 
     // The merged map loads back, in map 0's frame: its cells line up with map 0's.
     let merged = ros::load_map(&out).unwrap();

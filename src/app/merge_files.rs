@@ -294,7 +294,7 @@ impl MergeFilesReport {
             "maps": self.maps.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
             "transforms": m.iter().map(|o| pose(&o.transform)).collect::<Vec<_>>(),
             "accepted": m.iter().map(|o| o.accepted).collect::<Vec<_>>(),
-            "acceptance": m.iter().map(|o| o.omega).collect::<Vec<_>>(),
+            "omega": m.iter().map(|o| o.omega).collect::<Vec<_>>(),
             "confidence": m.iter().map(|o| o.confidence).collect::<Vec<_>>(),
             "psi": m.iter().map(|o| o.psi).collect::<Vec<_>>(),
             "evaluations": self.outcome.evaluations,
