@@ -164,7 +164,8 @@ impl Walk {
 /// let problem = Problem { m1, m2, objective: &objective };
 /// let space = SearchSpace::for_maps(m1, m2);
 /// let request = SearchRequest { space, budget: 2000, seed: 0 };
-/// let result = adaptive_walk::run(&problem, &request, &adaptive_walk::Options::default(), None);
+/// let options = adaptive_walk::Options::default();
+/// let result = adaptive_walk::run(&problem, &request, &options, None);
 /// assert_eq!(result.evaluations, 2000);
 /// // Map 2's centre within 2 cells of where it truly lands, the rotation within 1°.
 /// assert!(space.is_near(&result.best.pose, &truth, 2.0, 1.0));

@@ -154,6 +154,39 @@ impl StepLattice {
 }
 
 /// Runs brute force over the lattice of `options` (see the module docs for the budget).
+///
+/// # Example
+///
+/// Map 2 is a partial view of map 1 moved by 37° and a few cells. The paper's lattice (1 cell
+/// × 4°) over a box of 20 × 20 cells and 40° around a guess: 21 × 21 × 11 poses.
+///
+/// ```
+/// use mapmerge::metric::{DistanceKind, FastPsi};
+/// use mapmerge::search::{Problem, SearchRequest, SearchSpace, brute_force};
+/// # let case = mapmerge::search::cases::standard(0); // an 80 × 80-cell pair, 37° apart
+/// # let (m1, m2, truth) = (&case.m1, &case.m2, case.truth);
+/// # let t = case.space().candidate(&truth);
+/// # let guess = [t[0] + 0.12, t[1] - 0.08, t[2] + 5f64.to_radians()];
+///
+/// let objective = FastPsi::new(m1, m2, DistanceKind::Euclidean)?; // the paper's ψ
+/// let problem = Problem { m1, m2, objective: &objective };
+/// // Within 0.5 m and 20° of a guess (cx, cy, θ): where map 2's centre lands, its rotation.
+/// let [cx, cy, theta] = guess;
+/// let (d, a) = (0.5, 20f64.to_radians());
+/// let space = SearchSpace {
+///     x: [cx - d, cx + d],
+///     y: [cy - d, cy + d],
+///     theta: [theta - a, theta + a],
+///     ..SearchSpace::for_maps(m1, m2)
+/// };
+/// // The budget is ignored: the lattice is the search.
+/// let request = SearchRequest { space, budget: 0, seed: 0 };
+/// let result = brute_force::run(&problem, &request, &brute_force::Options::default(), None);
+/// assert_eq!(result.evaluations, 21 * 21 * 11);
+/// // As close as the lattice allows: within 2 cells, and half a 4° step.
+/// assert!(space.is_near(&result.best.pose, &truth, 2.0, 2.0));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run(
     problem: &Problem,
     request: &SearchRequest,

@@ -169,6 +169,32 @@ fn correlate_window(
 ///
 /// # Panics
 /// If the maps cannot be compared (callers check the pair first, as every objective does).
+///
+/// # Example
+///
+/// The merge's ψ (truncated, overlap-aware: [`PsiSettings`](crate::metric::PsiSettings)'s
+/// default) over the whole search space of a pair: map 2 is a partial view of map 1 moved by
+/// 37° and a few cells.
+///
+/// ```
+/// use mapmerge::metric::PsiSettings;
+/// use mapmerge::search::{Problem, SearchRequest, SearchSpace, coarse_to_fine};
+/// # let case = mapmerge::search::cases::standard(0); // an 80 × 80-cell pair, 37° apart
+/// # let (m1, m2, truth) = (&case.m1, &case.m2, case.truth);
+///
+/// let objective = PsiSettings::default().objective(m1, m2)?;
+/// let problem = Problem { m1, m2, objective: &objective };
+/// let space = SearchSpace::for_maps(m1, m2);
+/// let request = SearchRequest { space, budget: 0, seed: 0 }; // the budget is ignored
+/// let options = coarse_to_fine::Options::default();
+/// let result = coarse_to_fine::run(&problem, &request, &options, None);
+/// // Map 2's centre within half a cell of where it truly lands, the rotation within 0.5°
+/// // (the refinement goes below the lattice) …
+/// assert!(space.is_near(&result.best.pose, &truth, 0.5, 0.5));
+/// // … and no pose far from it comes close in ψ: an unambiguous match.
+/// assert!(result.runner_up_margin.is_some_and(|m| m > 0.2));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run(
     problem: &Problem,
     request: &SearchRequest,

@@ -57,6 +57,38 @@ impl Default for Options {
 }
 
 /// Runs Algorithm 2 with `options` until `request.budget` ψ evaluations are spent.
+///
+/// # Example
+///
+/// Map 2 is a partial view of map 1 moved by 37° and a few cells; the search box spans 60 × 60
+/// cells and 180° around a guess, and 3000 evaluations of climbs and restarts find the pose.
+///
+/// ```
+/// use mapmerge::metric::{DistanceKind, FastPsi};
+/// use mapmerge::search::{Problem, SearchRequest, SearchSpace, hill_climb};
+/// use std::f64::consts::FRAC_PI_2;
+/// # let case = mapmerge::search::cases::standard(0); // an 80 × 80-cell pair, 37° apart
+/// # let (m1, m2, truth) = (&case.m1, &case.m2, case.truth);
+/// # let t = case.space().candidate(&truth);
+/// # let guess = [t[0] + 0.12, t[1] - 0.08, t[2] + 5f64.to_radians()];
+///
+/// let objective = FastPsi::new(m1, m2, DistanceKind::Euclidean)?; // the paper's ψ
+/// let problem = Problem { m1, m2, objective: &objective };
+/// // Within 1.5 m and 90° of a guess (cx, cy, θ): where map 2's centre lands, its rotation.
+/// let [cx, cy, theta] = guess;
+/// let space = SearchSpace {
+///     x: [cx - 1.5, cx + 1.5],
+///     y: [cy - 1.5, cy + 1.5],
+///     theta: [theta - FRAC_PI_2, theta + FRAC_PI_2],
+///     ..SearchSpace::for_maps(m1, m2)
+/// };
+/// let request = SearchRequest { space, budget: 3000, seed: 0 };
+/// let result = hill_climb::run(&problem, &request, &hill_climb::Options::default(), None);
+/// assert_eq!(result.evaluations, 3000);
+/// // Map 2's centre within 2 cells of where it truly lands, the rotation within 1°.
+/// assert!(space.is_near(&result.best.pose, &truth, 2.0, 1.0));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run(
     problem: &Problem,
     request: &SearchRequest,

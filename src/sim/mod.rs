@@ -283,6 +283,39 @@ fn laser_tick(
 }
 
 /// Runs a setup to the end; see the module docs for the schedule.
+///
+/// # Example
+///
+/// The built-in scenario (two robots in the two halves of the 10 m arena, compasses
+/// calibrated +12° and −20°), 5 simulated seconds instead of 240.
+///
+/// ```
+/// use mapmerge::scenario::Scenario;
+/// use mapmerge::sim::{NoObserver, simulate};
+///
+/// let mut setup = Scenario::builtin_default().sim;
+/// for robot in &mut setup.robots {
+///     robot.duration_s = 5.0;
+/// }
+/// let out = simulate(&setup, &mut NoObserver)?;
+/// for robot in &out.robots {
+///     // A map of what the laser saw: free space and walls …
+///     let counts = robot.map.counts();
+///     assert!(counts.free > 1000 && counts.occupied > 50, "{}: {counts:?}", robot.name);
+///     // … in a frame whose pose in the world is known: there, the robot's last estimate
+///     // is near its true pose.
+///     let (estimate, truth) = (
+///         robot.estimated_trajectory.last().unwrap().pose,
+///         robot.true_trajectory.last().unwrap().pose,
+///     );
+///     let placed = robot.frame_in_world.compose(&estimate);
+///     assert!(placed.translation_distance(&truth) < 0.05, "{}", robot.name);
+/// }
+/// // The true pose of map 1 in map 0: rotated by the compasses' difference, 12° + 20°.
+/// let truth = out.relative_truth(1);
+/// assert!((truth.theta.to_degrees() - 32.0).abs() < 1e-6, "{truth:?}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn simulate(setup: &SimSetup, observer: &mut dyn SimObserver) -> Result<SimOutput, SimError> {
     if setup.robots.is_empty() {
         return Err(SimError::Invalid("the scenario has no robots".into()));
