@@ -1,5 +1,5 @@
 //! The physics-simulated rescue arena: robots with noisy sensors explore a rapier2d world and
-//! build partial belief grids whose true relative poses are known (issue 4).
+//! build partial belief grids whose true relative poses are known.
 //!
 //! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid), [`robot`]
 //! (bodies, drive, controllers), [`sensors`] (odometry, compass, laser), [`mapping`] (scans →
