@@ -43,7 +43,7 @@
 //! - `carpin-0.2`: the same from the runs downsampled to 0.2 m ([`BeliefGrid::resampled`]),
 //!   then moved.
 //! - `e5-0.05`, `e5-0.1`, `e5-0.2`: the E5 pairs of `pairs_annotated.json` that survive the
-//!   refinement below ([`refine_e5_pairs`]); both maps cropped to their known cells (the
+//!   refinement below (`refine_e5_pairs`); both maps cropped to their known cells (the
 //!   frames are unchanged), b moved by one move per pair shared by the three resolutions, so
 //!   the three families have the same truth; the coarser ones are the maps downsampled.
 //! - `decline-crops`: two crops of one map cut with a gap of [`CROP_GAP_M`] between them

@@ -51,7 +51,7 @@
 //! | [`grid`] | [`BeliefGrid`]: beliefs in [-255, 255] per cell; ROS map_server files, PNG pictures |
 //! | [`metric`] | distance maps (the paper's Algorithm 4), the dissimilarity ψ (eq. 2), agreement ω |
 //! | [`search`] | the pose searches: the paper's five strategies, coarse-to-fine, exact branch-and-bound |
-//! | [`merge`] | pairwise matches, the acceptance (is this match right?), fusion of N maps |
+//! | [`merge`](mod@merge) | pairwise matches, the acceptance (is this match right?), fusion of N maps |
 //! | [`score`] | a found pose against ground truth |
 //! | [`eval`] | `mapmerge eval`: merges folders of maps with a truth file, right/wrong tables |
 //! | [`devset`] | the development set of real maps with truth, built from `../shared/data/real` |

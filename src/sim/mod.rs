@@ -3,7 +3,7 @@
 //!
 //! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid), [`robot`]
 //! (bodies, drive, controllers), [`sensors`] (odometry, compass, laser), [`mapping`] (scans →
-//! belief grid), [`output`] (files of `mapmerge simulate`). [`simulate`] runs a
+//! belief grid), [`audit`] (maps against their truth). [`simulate`] runs a
 //! [`SimSetup`] ([`setup`]; scenario files are read into one):
 //!
 //! * physics at `physics_hz` (fixed step `1/physics_hz` s); per step every active robot's body

@@ -63,7 +63,7 @@ pub(super) struct RotSpan {
 ///    is possible, so the bound is 0. If m1 has no cell of class c the term is the penalty
 ///    as soon as one cell lands inside: the bound is the penalty if A ≠ ∅, else 0.
 /// 2. *Map 1 → map 2, class c* (fixed denominator `#_c(m1)`; an m1 cell off m2's grid counts
-///    with [`DistanceMap::get_extended`]). Under the inverse pose a translation `(a, b)`
+///    with [`DistanceMap::get_extended`](crate::metric::DistanceMap::get_extended)). Under the inverse pose a translation `(a, b)`
 ///    moves the landing position by `−Rᵀ(a, b)` cells, so over the box a block's positions
 ///    lie in the block's landing box at `(0, 0)` plus the axis-aligned hull of `−Rᵀ` of the
 ///    box's corners: an integer window W. For a cell of W, `get_extended = D(clamp(q)) +
@@ -119,7 +119,7 @@ pub(super) const MAX_BLOCK: u32 = 8;
 
 impl BoundContext {
     /// Prepares the bounds of the pair (m2 moved into m1) with distance maps of `kind`;
-    /// `pivot` is the rotation centre (metres, m2's frame) of the [`SearchSpace`].
+    /// `pivot` is the rotation centre (metres, m2's frame) of the [`SearchSpace`](crate::search::SearchSpace).
     pub fn new(
         m1: &BeliefGrid,
         m2: &BeliefGrid,

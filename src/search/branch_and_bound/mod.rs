@@ -1,16 +1,16 @@
 //! Branch-and-bound: the exact optimum of the fast ψ over a pose lattice, refined below it
 //! (beyond the paper; the model is Cartographer's `fast_correlative_scan_matcher_2d`).
 //!
-//! **Two ways to bound.** For the merge's ψ (an overlap-aware [`FastPsi`] with capped
+//! **Two ways to bound.** For the merge's ψ (an overlap-aware [`FastPsi`](crate::metric::FastPsi) with capped
 //! distances) the search bounds boxes of one rotation eight at a time from min-pooled tables
 //! and runs in three phases (dense top level, a beam for the incumbent, descent at a fixed
-//! threshold): [`pooled_search`] (on the built-in 200 × 200 pair 0.5 s, against 42 s node by
+//! threshold): `pooled_search` (on the built-in 200 × 200 pair 0.5 s, against 42 s node by
 //! node). Otherwise, or with [`Options::pooled_bounds`] false or a budget to honour, it bounds
-//! node by node ([`node_search`]) as described below; both return the lattice optimum and the
+//! node by node (`node_search`) as described below; both return the lattice optimum and the
 //! same runner-up margin. With [`Options::coarse_levels`] it runs on a map pyramid
-//! ([`coarse_levels`]).
+//! (`coarse_levels`).
 //!
-//! **The lattice** ([`Lattice`](crate::search::lattice::Lattice)): translations one cell
+//! **The lattice** ([`Lattice`]): translations one cell
 //! apart anchored on map 1's cell centres, and a rotation step that moves no known cell of
 //! map 2 by more than one cell (Cartographer's choice).
 //!
@@ -30,7 +30,7 @@
 //! The search ends when no open node's bound is below the incumbent. The control is
 //! sequential and ties are broken by creation order, so the result and every count are the
 //! same on any number of threads. Poses are evaluated with `problem.objective`, through the
-//! shared [`Evaluator`]: the lattice optimum is exactly the minimum of `problem.objective`
+//! shared [`Evaluator`](crate::search::Evaluator): the lattice optimum is exactly the minimum of `problem.objective`
 //! over the lattice **provided the bounds are lower bounds of it**, which holds for
 //! [`crate::metric::FastPsi`] with the distance of [`Options::distance`] (Euclidean by
 //! default) and also for a Manhattan `FastPsi` with Euclidean bounds (Manhattan distances

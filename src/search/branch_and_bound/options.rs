@@ -47,7 +47,7 @@ pub struct Options {
     pub rotation_shift: u8,
     /// The largest rotation group, as a power of two (default 5: 32 rotations per root).
     pub max_group: u8,
-    /// Bound eight boxes at a time from min-pooled tables ([`super::pooled_search`]) when the
+    /// Bound eight boxes at a time from min-pooled tables (`super::pooled_search`) when the
     /// objective is an overlap-aware fast ψ with capped distances (the merge's ψ; default
     /// true: on the built-in pair 0.5 s against 42 s, same optimum). False forces the
     /// node-by-node bounds (`block_shift`, `rotation_shift` and `max_group` apply only to
