@@ -1,0 +1,213 @@
+//! What a merge does and when it accepts a match: [`MergeOptions`] and [`AcceptanceOptions`].
+
+use super::evidence::{self, Evidence};
+use crate::grid::BeliefGrid;
+use crate::metric::{FastPsi, MetricError, PsiSettings};
+use crate::search::Algorithm;
+use serde::{Deserialize, Serialize};
+
+/// Thresholds deciding whether a match is accepted (all must hold).
+///
+/// A pair's match is judged by its confidence ([`Evidence::confidence`]: a logistic model of
+/// evidence measured against the pair's own alternatives, calibrated as `docs/acceptance.md`
+/// describes) and by how much the maps share. The confidence's meaning does not depend on
+/// the sensor: it was fitted on laser maps, Tango maps and simulated maps at 0.05–0.2 m, and
+/// what it measures on the data kept out of the fit is reported beside it.
+///
+/// N maps: a map that two merged maps accept at placements more than
+/// [`AcceptanceOptions::max_disagreement_m`] or [`AcceptanceOptions::max_disagreement_deg`]
+/// apart is declined as ambiguous unless exactly one of the placements agrees with every
+/// merged map; a map must agree with every merged map it overlaps, not only the one that
+/// placed it, with ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
+///
+/// | placed map against another merged map (scenario library) | ω | overlap (cells) |
+/// | --- | --- | --- |
+/// | right (three_robots 1 against 0, four_robots 1 against 0) | 0.908–0.926 | 1930–7285 |
+/// | wrong (four_robots 1 when it mapped one room, placed by map 3, against 0) | 0.885 | 863 |
+///
+/// `tests/scenario_library.rs` asserts that no wrong pose is accepted.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AcceptanceOptions {
+    /// Smallest confidence accepted, in [0, 1]; default [`DEFAULT_MIN_CONFIDENCE`].
+    pub min_confidence: f64,
+    /// Smallest overlap, as a fraction of the smaller map's known cells; default 0.1.
+    pub min_overlap: f64,
+    /// Smallest overlap in cells (tiny overlaps agree by chance); default 200.
+    pub min_overlap_cells: usize,
+    /// N maps: when two merged maps both accept a map, the placements they imply must agree
+    /// within this distance (metres, where the map's centre lands; default 0.5) …
+    pub max_disagreement_m: f64,
+    /// … and this rotation (degrees; default 5), else the map is declined as ambiguous.
+    pub max_disagreement_deg: f64,
+    /// N maps: a placed map must also agree with every other merged map it overlaps (by at
+    /// least the minimum overlap) with at least this ω (default 0.9, see the table above).
+    pub min_consistency_omega: f64,
+}
+
+/// The default [`AcceptanceOptions::min_confidence`]: above the confidence of every wrong
+/// match of the calibration set (`docs/acceptance.md`).
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.5;
+
+impl Default for AcceptanceOptions {
+    fn default() -> Self {
+        AcceptanceOptions {
+            min_confidence: DEFAULT_MIN_CONFIDENCE,
+            min_overlap: 0.1,
+            min_overlap_cells: 200,
+            max_disagreement_m: 0.5,
+            max_disagreement_deg: 5.0,
+            min_consistency_omega: 0.9,
+        }
+    }
+}
+
+impl AcceptanceOptions {
+    /// Whether a match with this evidence is accepted, its confidence, and why (or why not):
+    /// the reason names the evidence that decided.
+    pub fn judge(&self, evidence: &Evidence) -> (bool, f64, String) {
+        let confidence = evidence.confidence();
+        let (omega, cells, fraction) = (
+            evidence.omega,
+            evidence.overlap_cells,
+            evidence.overlap_fraction,
+        );
+        let mut why_not = Vec::new();
+        if fraction < self.min_overlap || cells < self.min_overlap_cells {
+            why_not.push(format!(
+                "overlap {cells} cells ({:.1} % of the smaller map) is below {} cells / {:.1} %",
+                100.0 * fraction,
+                self.min_overlap_cells,
+                100.0 * self.min_overlap
+            ));
+        }
+        if evidence.fewest_walls < evidence::MIN_WALL_CELLS {
+            why_not.push(format!(
+                "a map has {} occupied cells (fewer than {}): too few walls to place it by",
+                evidence.fewest_walls,
+                evidence::MIN_WALL_CELLS
+            ));
+        } else if evidence.searched.walls.walls == 0 {
+            why_not.push("no walls land on the other map: nothing to judge the pose by".into());
+        }
+        if confidence < self.min_confidence {
+            let (name, value) = evidence.weakest();
+            why_not.push(format!(
+                "confidence {confidence:.2} < {:.2}, weakest evidence: {name} {value:.3}",
+                self.min_confidence
+            ));
+        }
+        if why_not.is_empty() {
+            let x = evidence.features();
+            (
+                true,
+                confidence,
+                format!(
+                    "accepted: confidence {confidence:.2} (ω {omega:.3}, ω gap {:.3}, wall κ gap {:.3}, worst tile ω {:.3}), overlap {cells} cells ({:.1} %)",
+                    x[1],
+                    x[2],
+                    x[3],
+                    100.0 * fraction
+                ),
+            )
+        } else {
+            (
+                false,
+                confidence,
+                format!("declined: {}", why_not.join("; ")),
+            )
+        }
+    }
+}
+
+/// How to merge.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MergeOptions {
+    /// The search strategy (default coarse-to-fine: see [`DEFAULT_ALGORITHM`]).
+    pub algorithm: Algorithm,
+    /// ψ evaluations per pairwise search for the budgeted strategies (default 2000, the
+    /// paper's); branch-and-bound ignores it (an exact search is not cut short).
+    pub budget: usize,
+    /// Seed of the stochastic strategies (default 0).
+    pub seed: u64,
+    /// Acceptance thresholds.
+    pub acceptance: AcceptanceOptions,
+    /// The ψ the pairwise searches minimise (default [`PsiSettings::default`]).
+    pub psi: PsiSettings,
+    /// Polish every pairwise pose by maximising ω nearby (default true; see the module docs).
+    pub polish: bool,
+    /// How far the polish may move the candidate centre, cells (default 4).
+    pub polish_cells: f64,
+    /// How far the polish may rotate, degrees (default 2).
+    pub polish_degrees: f64,
+    /// Whether the objective sees the maps without their isolated occupied cells (default
+    /// true; [`BeliefGrid::without_isolated_occupied`]): a lone occupied cell is a spurious
+    /// return or a passing robot, and as a "wall" it contradicts the other map's free space
+    /// at the true pose (on the scenario library, despeckled maps are what lets every scenario
+    /// meet its bounds: `mapmerge run` on `scenarios/`).
+    pub despeckle: bool,
+}
+
+/// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
+/// coarse-to-fine ([`crate::search::coarse_to_fine`]). Measured on the scenario library
+/// (`mapmerge run --algo …`, docs/results.md): it is deterministic, takes about
+/// 0.05 s per pair of 200 × 200 maps (0.22 s for the real 450 × 300 runs), and recovers the
+/// poses the adaptive walk recovers at the paper's budget of 2000 evaluations and more (the
+/// walk misses the narrow basin of the overlap-aware ψ on most scenario maps); exact
+/// branch-and-bound finds the same optimum on the built-in scenario but takes eight times as
+/// long (0.40 s; 1.0–1.2 s on the real runs, against the 0.3 s target of the default merge).
+pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::CoarseToFine;
+
+impl Default for MergeOptions {
+    fn default() -> Self {
+        MergeOptions {
+            algorithm: DEFAULT_ALGORITHM,
+            budget: 2000,
+            seed: 0,
+            acceptance: AcceptanceOptions::default(),
+            psi: PsiSettings::default(),
+            polish: true,
+            polish_cells: 4.0,
+            polish_degrees: 2.0,
+            despeckle: true,
+        }
+    }
+}
+
+impl MergeOptions {
+    /// A map as the pairwise searches see it: with [`MergeOptions::despeckle`], without its
+    /// isolated occupied cells, else as it is.
+    pub fn prepared(&self, map: &BeliefGrid) -> BeliefGrid {
+        if self.despeckle {
+            map.without_isolated_occupied()
+        } else {
+            map.clone()
+        }
+    }
+
+    /// Two maps as a pairwise search sees them — each cropped to its known cells and
+    /// [`MergeOptions::prepared`] — with the [`MergeOptions::objective`] of the pair. The crops
+    /// keep the maps' metric frames, so a pose of map 2 in map 1 means the same before and
+    /// after. Fails when a map knows nothing (`which` = 1 or 2) or the resolutions differ.
+    pub fn prepared_pair(
+        &self,
+        m1: &BeliefGrid,
+        m2: &BeliefGrid,
+    ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MetricError> {
+        let crop = |m: &BeliefGrid, which: u8| {
+            m.crop_to_known(0)
+                .map(|c| self.prepared(&c))
+                .ok_or(MetricError::NoKnownCells { which })
+        };
+        let (a, b) = (crop(m1, 1)?, crop(m2, 2)?);
+        let fast = self.objective(&a, &b)?;
+        Ok((a, b, fast))
+    }
+
+    /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps
+    /// as they are (a merge first prepares them: [`MergeOptions::prepared`]).
+    pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
+        self.psi.objective(m1, m2)
+    }
+}

@@ -1,0 +1,215 @@
+//! One pairwise match: search map `j` in map `i`'s frame, polish the pose, gather the
+//! evidence and judge it ([`match_pair`]).
+
+use super::evidence::{self, Evidence, Mode, WallView};
+use super::{MergeError, MergeOptions};
+use crate::geometry::Pose2;
+use crate::grid::BeliefGrid;
+use crate::metric::{Evaluation, FastPsi, MetricError, Objective};
+use crate::search::{Problem, SearchObserver, SearchRequest, SearchSpace, search};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Sees the pairwise searches of a merge (for plots and rerun recordings).
+pub trait MergeObserver {
+    /// Called before map `j` is searched in map `i`'s frame; the returned observer, if any,
+    /// sees every candidate of that search.
+    fn pair(&mut self, i: usize, j: usize) -> Option<Box<dyn SearchObserver + '_>>;
+}
+
+/// One pairwise match: map `j` in map `i`'s frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairMatch {
+    /// Index of the reference map.
+    pub i: usize,
+    /// Index of the moved map.
+    pub j: usize,
+    /// Pose of map `j`'s frame in map `i`'s frame.
+    pub pose: Pose2,
+    /// ψ, ω and overlap (cells known in both) at `pose`.
+    pub evaluation: Evaluation,
+    /// The overlap as a fraction of the smaller map's known cells.
+    pub overlap_fraction: f64,
+    /// The runner-up margin, when the strategy reports one.
+    pub runner_up_margin: Option<f64>,
+    /// The evidence the acceptance judged.
+    pub evidence: Evidence,
+    /// The acceptance's confidence that the match is right, in [0, 1].
+    pub confidence: f64,
+    /// Whether the acceptance thresholds hold.
+    pub accepted: bool,
+    /// Why it was accepted or declined.
+    pub reason: String,
+    /// ψ evaluations used (search and polish).
+    pub evaluations: usize,
+}
+
+impl PairMatch {
+    /// How many cells agree: ω · overlap (the N-map merge adds the map with the most first).
+    pub fn agreeing_cells(&self) -> f64 {
+        self.evaluation.omega * self.evaluation.overlap as f64
+    }
+}
+
+/// Maps `i` and `j` cropped to their known cells and prepared ([`MergeOptions::prepared`]),
+/// and the objective a match of them minimises.
+fn prepared_pair(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    options: &MergeOptions,
+) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MergeError> {
+    options
+        .prepared_pair(&maps[i], &maps[j])
+        .map_err(|source| MergeError::Map {
+            index: match source {
+                MetricError::NoKnownCells { which: 1 } => i,
+                _ => j,
+            },
+            source,
+        })
+}
+
+/// ω, overlap fraction (of the smaller map) and overlap cells of maps `i` and `j` with `j`
+/// at `pose` in `i`'s frame, as a match of them measures them; `None` if the pair cannot be
+/// prepared (never after [`check_maps`]).
+pub(super) fn pair_agreement(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    pose: &Pose2,
+    options: &MergeOptions,
+) -> Option<(f64, f64, usize)> {
+    let (m1, m2, fast) = prepared_pair(maps, i, j, options).ok()?;
+    let e = fast.evaluate(pose);
+    let smaller = m1.counts().known().min(m2.counts().known()).max(1);
+    Some((e.omega, e.overlap as f64 / smaller as f64, e.overlap))
+}
+
+/// At most this many of a search's alternative modes are compared with its winner.
+const MAX_RIVALS: usize = 3;
+
+/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
+/// passed `check_maps` (equal resolutions, something known).
+pub fn match_pair(
+    maps: &[BeliefGrid],
+    i: usize,
+    j: usize,
+    options: &MergeOptions,
+    observer: Option<&mut dyn SearchObserver>,
+) -> Result<PairMatch, MergeError> {
+    let (m1, m2, fast) = prepared_pair(maps, i, j, options)?;
+    let space = SearchSpace::for_maps(&m1, &m2);
+    let problem = Problem {
+        m1: &m1,
+        m2: &m2,
+        objective: &fast,
+    };
+    let request = SearchRequest {
+        space,
+        budget: options.budget.max(1),
+        seed: options.seed,
+    };
+    let result = search(options.algorithm, &problem, &request, observer);
+    let mut evaluations = result.evaluations;
+    // The search's winner and its distinct alternative modes, each with its wall agreement;
+    // the mode whose walls agree best is the match (see the module docs), the best of the
+    // others its rival. Modes are compared as the search left them: polishing only one would
+    // favour it.
+    let view = WallView::new(&m1, &m2);
+    let scored: Vec<&crate::search::Scored> = std::iter::once(&result.best)
+        .chain(result.alternatives.iter().take(MAX_RIVALS))
+        .collect();
+    let mut modes: Vec<Mode> = scored.par_iter().map(|s| Mode::at(s, &view)).collect();
+    let chosen = evidence::chosen_mode(&modes);
+    let searched = modes.remove(chosen);
+    let rival = modes
+        .iter()
+        .copied()
+        .max_by(|a, b| a.walls.kappa().total_cmp(&b.walls.kappa()));
+    let margin = if chosen == 0 {
+        result.runner_up_margin
+    } else {
+        modes
+            .iter()
+            .map(|m| m.psi - searched.psi)
+            .min_by(f64::total_cmp)
+    };
+    let (mut pose, mut evaluation) = (
+        searched.pose,
+        Evaluation {
+            psi: searched.psi,
+            omega: searched.omega,
+            overlap: searched.overlap_cells,
+        },
+    );
+    if options.polish {
+        let (p, e, n) = polish(&fast, &space, &pose, &evaluation, options);
+        pose = p;
+        evaluation = e;
+        evaluations += n;
+    }
+    let (c1, c2) = (m1.counts(), m2.counts());
+    let smaller = c1.known().min(c2.known()).max(1);
+    let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
+    let evidence = Evidence {
+        omega: evaluation.omega,
+        overlap_cells: evaluation.overlap,
+        overlap_fraction,
+        margin,
+        tiles: view.tiles(&pose, evaluation.overlap),
+        fewest_walls: c1.occupied.min(c2.occupied),
+        searched,
+        rival,
+    };
+    let (accepted, confidence, reason) = options.acceptance.judge(&evidence);
+    Ok(PairMatch {
+        i,
+        j,
+        pose,
+        evaluation,
+        overlap_fraction,
+        runner_up_margin: margin,
+        confidence,
+        evidence,
+        accepted,
+        reason,
+        evaluations,
+    })
+}
+
+/// The compass search maximising ω near `start` (see the module docs). Returns the pose,
+/// its evaluation and the evaluations used.
+fn polish(
+    objective: &dyn Objective,
+    space: &SearchSpace,
+    start: &Pose2,
+    start_eval: &Evaluation,
+    options: &MergeOptions,
+) -> (Pose2, Evaluation, usize) {
+    let res = space.resolution;
+    let c0 = space.candidate(start);
+    let (max_d, max_a) = (
+        options.polish_cells * res,
+        options.polish_degrees.to_radians(),
+    );
+    let min_overlap = (start_eval.overlap as f64 * 0.8).ceil() as usize;
+    let mut best = *start_eval;
+    let mut used = 0;
+    // Steps: one cell and a quarter degree, halved down to 1/8 cell.
+    let step = [res, res, 0.25f64.to_radians()];
+    let c = crate::search::compass::compass(c0, step, res / 8.0, |q| {
+        if (q[0] - c0[0]).hypot(q[1] - c0[1]) > max_d || (q[2] - c0[2]).abs() > max_a {
+            return Some(false);
+        }
+        let e = objective.evaluate(&space.pose(q[0], q[1], q[2]).normalized());
+        used += 1;
+        let better = e.omega > best.omega || (e.omega == best.omega && e.overlap > best.overlap);
+        let taken = better && e.overlap >= min_overlap;
+        if taken {
+            best = e;
+        }
+        Some(taken)
+    });
+    (space.pose(c[0], c[1], c[2]).normalized(), best, used)
+}
