@@ -8,7 +8,6 @@ use mapmerge::geometry::Pose2;
 use mapmerge::merge::{AcceptanceOptions, MergeOptions};
 use mapmerge::metric::{self, DistanceKind, PsiSettings};
 use mapmerge::search::Algorithm;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -319,25 +318,6 @@ fn merge_options(algorithm: Algorithm, min_confidence: f64) -> MergeOptions {
     }
 }
 
-/// A progress bar on a terminal, else a hidden one.
-fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
-    if quiet || !std::io::stderr().is_terminal() {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(0)
-    }
-}
-
-/// A progress bar following a simulation.
-struct Progress(indicatif::ProgressBar);
-
-impl mapmerge::sim::SimObserver for Progress {
-    fn on_progress(&mut self, t: f64, total: f64) {
-        self.0.set_length(total as u64);
-        self.0.set_position(t as u64);
-    }
-}
-
 fn eval(args: EvalArgs) -> CliResult {
     let options = app::EvalOptions {
         cases: args.cases,
@@ -463,7 +443,7 @@ fn bench(args: BenchArgs) -> CliResult {
         },
         out: args.out,
     };
-    let bar = progress_bar(args.quiet);
+    let bar = app::progress::bar(args.quiet);
     let report = app::bench(&options, &|done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
@@ -501,7 +481,7 @@ fn cases(args: CasesArgs) -> CliResult {
 }
 
 fn pictures(args: PicturesArgs) -> CliResult {
-    let mut progress = Progress(progress_bar(args.quiet));
+    let mut progress = app::progress::SimProgress::new(args.quiet);
     let written = app::pictures(
         &app::PicturesOptions {
             out: args.out,
@@ -509,7 +489,7 @@ fn pictures(args: PicturesArgs) -> CliResult {
         },
         &mut progress,
     )?;
-    progress.0.finish_and_clear();
+    progress.finish();
     for f in written {
         println!("wrote {}", f.display());
     }
@@ -529,7 +509,7 @@ fn run(args: RunArgs) -> ExitCode {
     } else {
         options.with_default_outputs()
     };
-    let mut progress = Progress(progress_bar(args.quiet));
+    let mut progress = app::progress::SimProgress::new(args.quiet);
     let report = match mapmerge::app::run::run(&options, &mut progress) {
         Ok(r) => r,
         Err(e) => {
@@ -537,7 +517,7 @@ fn run(args: RunArgs) -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    progress.0.finish_and_clear();
+    progress.finish();
     if args.json {
         match serde_json::to_string(&report) {
             Ok(s) => println!("{s}"),

@@ -8,6 +8,7 @@ pub mod evaluate;
 pub mod inspect;
 pub mod merge_files;
 pub mod pictures;
+pub mod progress;
 pub mod run;
 pub mod simulate;
 pub mod simulation_files;

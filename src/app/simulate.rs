@@ -1,11 +1,10 @@
 //! `mapmerge simulate`: load a scenario file, run it (with a progress bar), and write the
 //! maps, the ground truth and `truth.json` into a folder ([`super::simulation_files`]).
 
+use super::progress::SimProgress;
 use super::simulation_files::{OutputsError, write_outputs};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::{NoObserver, SimError, SimObserver, simulate};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::IsTerminal;
+use crate::sim::{SimError, simulate};
 use std::path::PathBuf;
 use thiserror::Error;
 
@@ -56,14 +55,6 @@ pub struct SimulateReport {
     pub simulated_s: f64,
 }
 
-struct Progress(ProgressBar);
-
-impl SimObserver for Progress {
-    fn on_progress(&mut self, t: f64, _total: f64) {
-        self.0.set_position((t * 10.0) as u64);
-    }
-}
-
 /// `mapmerge simulate`: loads the scenario, runs it (with a progress bar on stderr when it is
 /// a terminal and not `quiet`) and writes the outputs.
 pub fn run_simulate(opts: &SimulateOptions) -> Result<SimulateReport, SimulateError> {
@@ -75,29 +66,13 @@ pub fn run_simulate(opts: &SimulateOptions) -> Result<SimulateReport, SimulateEr
         path: opts.out.clone(),
         source,
     })?;
-    let total = scenario.end_s();
-    let output = if opts.quiet || !std::io::stderr().is_terminal() {
-        simulate(&scenario.sim, &mut NoObserver)?
-    } else {
-        let bar = ProgressBar::with_draw_target(
-            Some((total * 10.0) as u64),
-            ProgressDrawTarget::stderr(),
-        );
-        if let Ok(style) =
-            ProgressStyle::with_template("simulating {bar:40} {msg} [{elapsed_precise}, eta {eta}]")
-        {
-            bar.set_style(style);
-        }
-        bar.set_message(format!("{total:.0} s"));
-        let mut p = Progress(bar);
-        let out = simulate(&scenario.sim, &mut p)?;
-        p.0.finish_and_clear();
-        out
-    };
+    let mut progress = SimProgress::new(opts.quiet);
+    let output = simulate(&scenario.sim, &mut progress)?;
+    progress.finish();
     let written = write_outputs(&scenario.name, &scenario.sim.world.name, &output, &opts.out)?;
     Ok(SimulateReport {
         written,
         seed: scenario.sim.seed,
-        simulated_s: total,
+        simulated_s: scenario.end_s(),
     })
 }
