@@ -3,7 +3,7 @@
 //! [`branch_and_bound`]: its windows are exact branch-and-bound searches when the objective
 //! has no clamped tables, and maps too small to halve are searched by it whole.
 //!
-//! 1. Both maps are halved ([`halved`](super::pyramid::halved): a coarse cell is occupied if
+//! 1. Both maps are halved (`halved`: a coarse cell is occupied if
 //!    any of its fine cells is) until each has at most [`Options::coarse_known_cells`] known
 //!    cells. Each level has its own fast ψ: the objective's distance, with its caps (in cells)
 //!    halved with the cells.
@@ -14,16 +14,16 @@
 //! 3. The [`Options::candidates`] best poses that are pairwise *far* apart
 //!    ([`Options::far_cells`] coarse cells or [`Options::far_degrees`]) are kept: coarse ψ
 //!    can rank the true mode below a wrong one, but rarely below the tenth. Steps 1–3 are
-//!    [`coarse_modes`].
+//!    `coarse_modes`.
 //! 4. Level by level, each candidate is refined by an exhaustive search of the lattice of a
-//!    window around it ([`window`]: ± [`COARSE_WINDOW_CELLS`](super::pyramid::COARSE_WINDOW_CELLS)
-//!    coarse cells, ± [`COARSE_WINDOW_STEPS`](super::pyramid::COARSE_WINDOW_STEPS) coarse
+//!    window around it (`window`: ± `COARSE_WINDOW_CELLS`
+//!    coarse cells, ± `COARSE_WINDOW_STEPS` coarse
 //!    rotation steps): for an overlap-aware capped ψ every window pose is scored by
 //!    [`correlate`] (50–100× cheaper than evaluating it) and the best evaluated with the
 //!    objective (`RESCORED` of them at the finest level); for any other objective by exact
 //!    branch-and-bound. After each level only the better half (at least
 //!    [`Options::finalists`]) goes on. At the finest level the caller's objective is used and
-//!    the winner is refined below the lattice ([`refine`]).
+//!    the winner is refined below the lattice (`refine`).
 //!
 //! The result is the optimum within the final windows (up to correlation landing cells within
 //! rounding of a cell edge), not over the whole space (that is [`branch_and_bound`]); the

@@ -21,9 +21,9 @@
 //! 2's farthest known cell by one cell).
 //!
 //! **Shared pieces.** The exact strategies share the cell-anchored pose [`lattice`], the map
-//! [`pyramid`] (halving and the windows of finer levels), the [`clamped`] distance tables and
-//! the [`correlate`] (ψ of a rotation's translations at once) that read them, the [`coarse`]
-//! modes (every pose of the halved maps scored) and the [`compass`] search below the
+//! `pyramid` (halving and the windows of finer levels), the [`clamped`] distance tables and
+//! the [`correlate`] (ψ of a rotation's translations at once) that read them, the `coarse`
+//! modes (every pose of the halved maps scored) and the `compass` search below the
 //! lattice. Strategies depend on these, not on each other, except [`coarse_to_fine`], which
 //! is built from [`branch_and_bound`]. [`cases`] builds problems with a known answer and
 //! measures success rates on them (a test fixture).
@@ -293,15 +293,15 @@ pub mod brute_force;
 #[doc(hidden)]
 pub mod cases;
 pub mod clamped;
-pub mod coarse;
+pub(crate) mod coarse;
 pub mod coarse_to_fine;
-pub mod compass;
+pub(crate) mod compass;
 pub mod correlate;
 pub mod hill_climb;
 pub mod lattice;
-pub mod pyramid;
+pub(crate) mod pyramid;
 pub mod random_walk;
-pub mod scaled;
+pub(crate) mod scaled;
 #[cfg(test)]
 #[doc(hidden)]
 pub mod testing;

@@ -38,7 +38,7 @@
 //! heuristic. Ties between lattice poses of equal ψ go to the one evaluated first.
 //!
 //! **Below the lattice.** The lattice winner is refined by a compass (pattern) search
-//! ([`refine`](crate::search::compass::refine)) in
+//! (`refine`) in
 //! `(cx, cy, θ)`: ± half a cell and ± half a rotation step, halving the steps when nothing
 //! improves, down to 1/16 of a cell.
 //!

@@ -28,10 +28,10 @@ pub struct Options {
     /// short; see the module docs).
     pub honour_budget: bool,
     /// Coarse-to-fine (default 0: exact at full resolution). With `n > 0` the maps are
-    /// halved `n` times ([`halved`](crate::search::pyramid::halved)), the search is exact on
+    /// halved `n` times (`halved`), the search is exact on
     /// the coarsest pair, and each finer level searches exactly a window around the previous
-    /// winner (±[`COARSE_WINDOW_CELLS`](crate::search::pyramid::COARSE_WINDOW_CELLS) cells of
-    /// the coarser level, ±[`COARSE_WINDOW_STEPS`](crate::search::pyramid::COARSE_WINDOW_STEPS)
+    /// winner (±`COARSE_WINDOW_CELLS` cells of
+    /// the coarser level, ±`COARSE_WINDOW_STEPS`
     /// of its rotation steps): the result is the lattice optimum inside the final window, the runner-up margin that of
     /// the coarsest level. About `32ⁿ` times faster; exact only if the coarse optimum lies in
     /// the basin of the fine one.
