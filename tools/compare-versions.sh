@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Compares two mapmerge binaries on the development set: the same answers (pose of map b,
+# accepted, confidence) and the median merge time, the two interleaved case by case.
+#   tools/compare-versions.sh OLD_BINARY NEW_BINARY DEVSET_DIR [CASES_PER_FAMILY]
+set -euo pipefail
+old=$1 new=$2 devset=$3 per=${4:-7}
+out=$(mktemp)
+for fam in carpin-0.1 carpin-0.2 e5-0.2 e5-0.1 e5-0.05 decline-mirror decline-crops; do
+  n=0
+  for d in "$devset/$fam"/*/; do
+    n=$((n + 1)); [ "$n" -gt "$per" ] && break
+    for bin in "$old" "$new"; do
+      "$bin" merge "$d/a.yaml" "$d/b.yaml" --json 2>/dev/null | python3 -c '
+import json, sys
+j = json.load(sys.stdin); t = j["transforms"][1]
+print("\t".join(map(str, [sys.argv[1], sys.argv[2], "%.6f" % t["x"], "%.6f" % t["y"],
+      "%.6f" % t["theta"], j["accepted"][1], "%.4f" % j["confidence"][1], j["seconds"]])))' \
+        "$fam/$(basename "$d")" "$bin" >> "$out"
+    done
+  done
+done
+python3 - "$out" "$old" "$new" <<'PY'
+import collections, statistics, sys
+rows = [l.rstrip("\n").split("\t") for l in open(sys.argv[1])]
+by = collections.defaultdict(dict)
+for case, binary, *answer, seconds in rows:
+    by[case][binary] = (answer, float(seconds))
+old, new = sys.argv[2], sys.argv[3]
+both = [d for d in by.values() if old in d and new in d]
+differ = [c for c, d in by.items() if old in d and new in d and d[old][0] != d[new][0]]
+print(f"{len(both)} cases, {len(both) - len(differ)} with the same answers; differing: {differ}")
+t_old = statistics.median(d[old][1] for d in both)
+t_new = statistics.median(d[new][1] for d in both)
+print(f"median merge time: {t_old:.3f} s ({old}), {t_new:.3f} s ({new}), ratio {t_new / t_old:.3f}")
+PY
