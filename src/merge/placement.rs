@@ -188,3 +188,147 @@ pub(super) fn place(
     }
     (transforms, placed_by, order, refused)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::merge::evidence::Evidence;
+    use crate::metric::Evaluation;
+
+    fn pair(i: usize, j: usize, pose: Pose2, agreeing: usize) -> PairMatch {
+        PairMatch {
+            i,
+            j,
+            pose,
+            evaluation: Evaluation {
+                psi: 1.0,
+                omega: 1.0,
+                overlap: agreeing,
+            },
+            overlap_fraction: 0.5,
+            runner_up_margin: None,
+            evidence: Evidence::default(),
+            confidence: 1.0,
+            accepted: true,
+            reason: "accepted".into(),
+            evaluations: 1,
+        }
+    }
+
+    /// The poses of maps 1, 2 and 3 in map 0's frame in the placement tests.
+    const TRUE_POSES: [Pose2; 3] = [
+        Pose2 {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.3,
+        },
+        Pose2 {
+            x: 0.0,
+            y: 3.0,
+            theta: -0.2,
+        },
+        Pose2 {
+            x: 1.0,
+            y: 1.0,
+            theta: 0.1,
+        },
+    ];
+
+    /// `t` (in map 0's frame) in the frame of a map at `of`.
+    fn in_frame(of: Pose2, t: Pose2) -> Pose2 {
+        of.inverse().compose(&t)
+    }
+
+    /// Maps 1 and 2 placed by their most confident matches; map 3, which map 1 and map 2
+    /// accept at places 2 m apart, is declined as ambiguous; consistent matches are fine.
+    #[test]
+    fn a_map_two_merged_maps_place_differently_is_declined() {
+        let [t1, t2, t3] = TRUE_POSES;
+        let (centres, acc) = ([[0.0, 0.0]; 4], AcceptanceOptions::default());
+        // No check can tell the placements apart: both agree with every merged map.
+        let no_overlap = |_: usize, _: usize, _: &Pose2| (1.0, 0.0, 0);
+        let consistent = [
+            pair(0, 1, t1, 900),
+            pair(0, 2, t2, 800),
+            pair(1, 3, in_frame(t1, t3), 700),
+            pair(2, 3, in_frame(t2, t3), 600),
+        ];
+        let (transforms, _, order, ambiguous) = place(&consistent, &centres, &acc, &no_overlap);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+        assert!(ambiguous.iter().all(Option::is_none));
+        let t = transforms[3].unwrap();
+        assert!((t.x - t3.x).abs() < 1e-9 && (t.y - t3.y).abs() < 1e-9);
+        let mut conflicting = consistent.clone();
+        conflicting[3].pose = in_frame(t2, Pose2::new(3.0, 1.0, 0.1));
+        let (transforms, _, order, ambiguous) = place(&conflicting, &centres, &acc, &no_overlap);
+        assert_eq!(order, vec![0, 1, 2]);
+        assert!(transforms[3].is_none());
+        let why = &ambiguous[3].as_ref().unwrap().1;
+        assert!(
+            why.contains("maps 1 and 2") && why.contains("2.00 m"),
+            "{why}"
+        );
+        // Within the bounds (0.5 m, 5°) is agreement.
+        conflicting[3].pose = in_frame(t2, Pose2::new(1.3, 1.0, 0.1 + 3f64.to_radians()));
+        let (_, _, order, _) = place(&conflicting, &centres, &acc, &no_overlap);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+    }
+
+    /// A check that knows where map 3 truly is (`t3`): ω 0.95 there against every map, 0.85
+    /// anywhere else (with overlap enough to judge); maps 0–2 agree wherever they are placed.
+    fn knowing(
+        t3: Pose2,
+        transforms: [Pose2; 3],
+    ) -> impl Fn(usize, usize, &Pose2) -> (f64, f64, usize) {
+        move |i, j, pose| {
+            if i != 3 && j != 3 {
+                return (0.95, 0.5, 5000);
+            }
+            // The pose of map 3 in map 0's frame that this relative pose implies.
+            let implied = if j == 3 {
+                transforms[i].compose(pose)
+            } else {
+                transforms[j].compose(&pose.inverse())
+            };
+            let right = (implied.x - t3.x).hypot(implied.y - t3.y) < 0.1;
+            (if right { 0.95 } else { 0.85 }, 0.5, 5000)
+        }
+    }
+
+    /// Of two conflicting placements the one that agrees with every merged map wins, even
+    /// when it comes from the less confident match; a placement contradicted by a merged map
+    /// other than the one that placed it is declined.
+    #[test]
+    fn placements_are_checked_against_every_merged_map() {
+        let [t1, t2, t3] = TRUE_POSES;
+        let (centres, acc) = ([[0.0, 0.0]; 4], AcceptanceOptions::default());
+        let check = knowing(t3, [Pose2::IDENTITY, t1, t2]);
+        let wrong = Pose2::new(3.0, 1.0, 0.1);
+        // Map 1's (more confident) match is wrong, map 2's right.
+        let pairs = [
+            pair(0, 1, t1, 900),
+            pair(0, 2, t2, 800),
+            pair(1, 3, in_frame(t1, wrong), 700),
+            pair(2, 3, in_frame(t2, t3), 600),
+        ];
+        let (transforms, placed_by, order, ambiguous) = place(&pairs, &centres, &acc, &check);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+        assert!(ambiguous[3].is_none());
+        assert_eq!(placed_by[3], Some(3));
+        let t = transforms[3].unwrap();
+        assert!((t.x - t3.x).abs() < 1e-9 && (t.y - t3.y).abs() < 1e-9);
+        // Only the wrong match accepted: map 0 contradicts the placement.
+        let mut lone = pairs.clone();
+        lone[3].accepted = false;
+        let (transforms, _, order, ambiguous) = place(&lone, &centres, &acc, &check);
+        assert_eq!(order, vec![0, 1, 2]);
+        assert!(transforms[3].is_none());
+        let why = &ambiguous[3].as_ref().unwrap().1;
+        assert!(why.starts_with("contradicted: map 1 accepts it"), "{why}");
+        assert!(why.contains("merged map 0 (ω 0.850"), "{why}");
+        // Too little overlap to judge is no contradiction.
+        let blind = |_: usize, _: usize, _: &Pose2| (0.5, 0.01, 50);
+        let (_, _, order, _) = place(&lone, &centres, &acc, &blind);
+        assert_eq!(order, vec![0, 1, 2, 3]);
+    }
+}
