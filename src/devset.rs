@@ -147,6 +147,9 @@ pub enum DevsetError {
     /// A map file is missing or bad.
     #[error(transparent)]
     Map(#[from] ros::RosMapError),
+    /// A case's `truth.json` or maps could not be read.
+    #[error(transparent)]
+    Case(#[from] crate::eval::EvalError),
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
@@ -446,17 +449,15 @@ pub fn write_case(case: &DevCase, out: &Path) -> Result<PathBuf, DevsetError> {
     Ok(dir)
 }
 
-/// Reads a case directory written by [`write_case`]: its `truth.json` and both maps.
+/// Reads a case directory written by [`write_case`]: the maps and their poses as every
+/// `truth.json` is read ([`crate::eval::load_case`]), then the development set's own keys.
 pub fn read_case(dir: &Path) -> Result<DevCase, DevsetError> {
     let file = dir.join("truth.json");
-    let text = std::fs::read_to_string(&file).map_err(|source| DevsetError::Read {
-        file: file.clone(),
-        source,
-    })?;
-    let v: serde_json::Value = serde_json::from_str(&text).map_err(|source| DevsetError::Json {
-        file: file.clone(),
-        source,
-    })?;
+    let mut read = crate::eval::load_case(dir, "")?;
+    let v: serde_json::Value = std::fs::read_to_string(&file)
+        .ok()
+        .and_then(|text| serde_json::from_str(&text).ok())
+        .unwrap_or_default();
     let key = |k: &str, expected: &'static str| DevsetError::Key {
         file: file.clone(),
         key: k.to_string(),
@@ -477,27 +478,17 @@ pub fn read_case(dir: &Path) -> Result<DevCase, DevsetError> {
         .ok_or_else(|| key("case", "\"<family>/<name>\""))?
         .to_string();
     let note = string("note")?;
-    let mut maps = Vec::new();
-    for k in 0..2 {
-        let f = v["maps"][k]["file"]
-            .as_str()
-            .ok_or_else(|| key(&format!("maps[{k}].file"), "a string"))?;
-        maps.push(ros::load_map(&dir.join(f))?);
+    if read.maps.len() != 2 {
+        return Err(key("maps", "two maps"));
     }
-    let relative = v["relative"]
-        .as_array()
-        .filter(|r| r.len() == 2)
-        .ok_or_else(|| key("relative", "an array of two poses"))?;
-    let truth = match (&relative[1], expect) {
-        (serde_json::Value::Null, Expect::Decline) => None,
-        (r, Expect::Merge) => Some(
-            serde_json::from_value::<Pose2>(r.clone())
-                .map_err(|_| key("relative[1]", "{x, y, theta} for a merge case"))?,
-        ),
-        _ => return Err(key("relative[1]", "null for a decline case")),
+    let truth = match (read.truth[1], expect) {
+        (None, Expect::Decline) => None,
+        (Some(t), Expect::Merge) => Some(t),
+        (None, Expect::Merge) => return Err(key("relative[1]", "{x, y, theta} for a merge case")),
+        (Some(_), Expect::Decline) => return Err(key("relative[1]", "null for a decline case")),
     };
-    let b = maps.pop().expect("two maps");
-    let a = maps.pop().expect("two maps");
+    let b = read.maps.pop().expect("two maps");
+    let a = read.maps.pop().expect("two maps");
     Ok(DevCase {
         family,
         name,
