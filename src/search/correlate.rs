@@ -165,7 +165,9 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
 }
 
 /// `F[z] = D2(⌊t(z)⌋)` over the offsets `z = q − (a, b)` of the cells `q` and the box's
-/// translations, row-major in `z_y`, reversed in `z_x` (see the module docs).
+/// translations, row-major in `z_y`, reversed in `z_x` (see the module docs). Only the
+/// offsets some cell reaches are looked up (the others stay 0 and are never read): for a
+/// small box over a large map's walls, a fraction of the offsets' bounding box.
 struct OffsetTable<T> {
     values: Vec<T>,
     width: usize,
@@ -195,15 +197,58 @@ impl<T: Sum> OffsetTable<T> {
         let (zx_min, zx_max) = (i_lo - a1, i_hi - a0);
         let (zy_min, zy_max) = (j_lo - b1, j_hi - b0);
         let width = (zx_max - zx_min + 1) as usize;
-        let mut values = Vec::with_capacity(width * (zy_max - zy_min + 1) as usize);
+        // The cells as runs of consecutive columns, per row (cells come row by row).
+        let mut rows: Vec<Vec<[i64; 2]>> = vec![Vec::new(); (j_hi - j_lo + 1) as usize];
+        for &[i, j] in cells {
+            let row = &mut rows[(j - j_lo) as usize];
+            match row.last_mut() {
+                Some(run) if run[1] + 1 == i => run[1] = i,
+                _ => row.push([i, i]),
+            }
+        }
+        let mut values = vec![T::default(); width * (zy_max - zy_min + 1) as usize];
+        let mut spans: Vec<[i64; 2]> = Vec::new();
         for zy in zy_min..=zy_max {
+            // Offset row z_y is read by the cells of rows z_y + b0 ..= z_y + b1, a run
+            // [i, i'] at z_x in [i − a1, i' − a0]: their union, as disjoint spans.
+            spans.clear();
+            let (first, last) = ((zy + b0).max(j_lo), (zy + b1).min(j_hi));
+            for j in first..=last {
+                spans.extend(
+                    rows[(j - j_lo) as usize]
+                        .iter()
+                        .map(|r| [r[0] - a1, r[1] - a0]),
+                );
+            }
+            spans.sort_unstable();
+            let mut merged = 0;
+            for k in 0..spans.len() {
+                if merged > 0 && spans[k][0] <= spans[merged - 1][1] + 1 {
+                    spans[merged - 1][1] = spans[merged - 1][1].max(spans[k][1]);
+                } else {
+                    spans[merged] = spans[k];
+                    merged += 1;
+                }
+            }
             // Along a row z_x falls by one per entry, so the landing position moves by
-            // −(cos, sin): stepped, not recomputed.
+            // −(cos, sin): stepped from the row's start over every entry (the same position,
+            // bit for bit, wherever a span starts), looked up only inside the spans.
+            let row = &mut values[(zy - zy_min) as usize * width..][..width];
             let mut u = t.apply(zx_max as f64, zy as f64);
-            for _ in zx_min..=zx_max {
-                values.push(table.get(floor_to_i64(u[0]), floor_to_i64(u[1])));
-                u[0] -= t.cos;
-                u[1] -= t.sin;
+            let mut n = 0;
+            for span in spans[..merged].iter().rev() {
+                let (start, end) = ((zx_max - span[1]) as usize, (zx_max - span[0]) as usize);
+                while n < start {
+                    u[0] -= t.cos;
+                    u[1] -= t.sin;
+                    n += 1;
+                }
+                for v in &mut row[start..=end] {
+                    *v = table.get(floor_to_i64(u[0]), floor_to_i64(u[1]));
+                    u[0] -= t.cos;
+                    u[1] -= t.sin;
+                }
+                n = end + 1;
             }
         }
         Some(OffsetTable {
