@@ -102,13 +102,14 @@ fn assert_near(found: &Pose2, truth: &Pose2, m2: &BeliefGrid, cells: f64, degree
     );
 }
 
-const KEYS: [&str; 8] = [
+const KEYS: [&str; 9] = [
     "algorithm",
     "maps",
     "transforms",
     "accepted",
     "omega",
     "psi",
+    "stages",
     "evaluations",
     "seconds",
 ];
@@ -225,6 +226,38 @@ fn moved_copy_is_found_in_the_original_frames_and_outputs_are_written() {
         "{names:?}"
     );
     verify_with_rerun_cli(&rrd);
+    check_stages(&v);
+}
+
+/// The `stages` of a merge that wrote outputs: every stage named, none negative, the
+/// coarse-to-fine search's parts within the search, the merge's stages within its wall time,
+/// and loading and writing took time.
+fn check_stages(v: &Value) {
+    let stage = |name: &str| {
+        v["stages"][name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("stages.{name} missing: {v}"))
+    };
+    let merge_stages = [
+        "prepare",
+        "search",
+        "polish",
+        "acceptance",
+        "placement",
+        "fusion",
+    ];
+    for name in merge_stages
+        .iter()
+        .chain(&["pyramid", "coarse_scan", "windows", "load", "write"])
+    {
+        assert!(stage(name) >= 0.0, "{name}: {v}");
+    }
+    let parts = stage("pyramid") + stage("coarse_scan") + stage("windows");
+    assert!(parts > 0.0 && parts <= stage("search") * 1.001, "{v}");
+    let merged: f64 = merge_stages.iter().map(|n| stage(n)).sum();
+    let seconds = v["seconds"].as_f64().unwrap();
+    assert!(merged <= seconds * 1.001 && merged >= 0.5 * seconds, "{v}");
+    assert!(stage("load") > 0.0 && stage("write") > 0.0, "{v}");
 }
 
 /// Runs `rerun rrd verify` when the rerun CLI is installed; skips with a message otherwise.

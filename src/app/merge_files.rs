@@ -95,6 +95,8 @@ pub struct MergeFilesReport {
     pub outcome: MergeOutcome,
     /// The files written.
     pub written: Vec<PathBuf>,
+    /// Wall time of loading the inputs and of writing the outputs, seconds.
+    pub io_seconds: [f64; 2],
 }
 
 /// Names of the overlay colours of [`PALETTE`], in order.
@@ -117,6 +119,7 @@ pub fn merge_files(options: &MergeFilesOptions) -> Result<MergeFilesReport, Merg
         });
     }
     // Inputs: every YAML and the image it names; each load error names its file.
+    let t_load = std::time::Instant::now();
     let mut maps: Vec<BeliefGrid> = Vec::with_capacity(options.maps.len());
     let mut inputs: Vec<PathBuf> = Vec::new();
     for path in &options.maps {
@@ -130,10 +133,11 @@ pub fn merge_files(options: &MergeFilesOptions) -> Result<MergeFilesReport, Merg
         }
     }
     check_outputs(options, &inputs)?;
+    let load = t_load.elapsed().as_secs_f64();
 
     let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
     let result = merge_and_write(options, &maps, recorder.as_ref());
-    let (outcome, mut written) = match result {
+    let (outcome, mut written, mut write) = match result {
         Ok(r) => r,
         Err(e) => {
             if let Some(r) = recorder {
@@ -147,15 +151,19 @@ pub fn merge_files(options: &MergeFilesOptions) -> Result<MergeFilesReport, Merg
         options: options.merge,
         outcome,
         written: Vec::new(),
+        io_seconds: [load, 0.0],
     };
     if let Some(r) = recorder {
+        let t_record = std::time::Instant::now();
         if let Err(e) = record_merge(&r, &report, &maps) {
             r.discard();
             return Err(e.into());
         }
         written.push(r.finish()?);
+        write += t_record.elapsed().as_secs_f64();
     }
     report.written = written;
+    report.io_seconds[1] = write;
     Ok(report)
 }
 
@@ -190,12 +198,13 @@ fn check_outputs(options: &MergeFilesOptions, inputs: &[PathBuf]) -> Result<(), 
     Ok(())
 }
 
-/// Runs the merge and writes `out` and `png`; returns the outcome and the files written.
+/// Runs the merge and writes `out` and `png`; returns the outcome, the files written and the
+/// time writing them took, seconds.
 fn merge_and_write(
     options: &MergeFilesOptions,
     maps: &[BeliefGrid],
     recorder: Option<&Recorder>,
-) -> Result<(MergeOutcome, Vec<PathBuf>), MergeFilesError> {
+) -> Result<(MergeOutcome, Vec<PathBuf>, f64), MergeFilesError> {
     let outcome = match recorder {
         Some(r) => merge_maps(maps, &options.merge, Some(&mut r.merge_observer())),
         None => merge_maps(maps, &options.merge, None),
@@ -207,6 +216,7 @@ fn merge_and_write(
         },
         other => MergeFilesError::Merge(other),
     })?;
+    let t_write = std::time::Instant::now();
     let mut written = Vec::new();
     if let Some(out) = &options.out {
         ros::save_map(&outcome.merged, out)?;
@@ -222,7 +232,7 @@ fn merge_and_write(
         save_overlay_png(&merged_layers(maps, &outcome), &labels, &overlay)?;
         written.push(overlay);
     }
-    Ok((outcome, written))
+    Ok((outcome, written, t_write.elapsed().as_secs_f64()))
 }
 
 /// The accepted maps and their found poses, in input order (map 0 first).
@@ -306,7 +316,21 @@ impl MergeFilesReport {
             "budget": self.options.budget,
             "seed": self.options.seed,
             "written": self.written.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
+            "stages": self.stages(),
         })
+    }
+
+    /// Wall time of every stage, seconds, as a JSON object: `load` (reading
+    /// and checking the inputs), the merge's [`StageTimes`](crate::merge::StageTimes), and
+    /// `write` (the merged map, its pictures and the recording).
+    pub fn stages(&self) -> serde_json::Value {
+        let mut stages = serde_json::Map::new();
+        stages.insert("load".into(), self.io_seconds[0].into());
+        for (name, seconds) in self.outcome.times.named() {
+            stages.insert(name.into(), seconds.into());
+        }
+        stages.insert("write".into(), self.io_seconds[1].into());
+        serde_json::Value::Object(stages)
     }
 
     /// The text report: one line per map, then what was declined.

@@ -3,6 +3,7 @@
 use super::{MAX_CANVAS_CELLS, MergeError};
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
+use rayon::prelude::*;
 
 /// Fuses `layers` (each a grid and the pose of its frame in the first layer's frame) into the
 /// first layer's frame: a canvas of the first layer's resolution, its cells aligned with the
@@ -69,17 +70,22 @@ pub fn fuse(layers: &[(&BeliefGrid, Pose2)]) -> Result<BeliefGrid, MergeError> {
         if x1 < 0 || y1 < 0 {
             continue;
         }
-        for y in y0..=y1 as usize {
-            for x in x0..=x1 as usize {
-                let centre = [
-                    origin[0] + (x as f64 + 0.5) * res,
-                    origin[1] + (y as f64 + 0.5) * res,
-                ];
-                if let Some((a, b)) = g.cell_at(inv.apply(centre)) {
-                    sum[y * w + x] += g.get(a, b) as i32;
+        // Rows are independent: in parallel (each cell's sum is the same either way).
+        sum.par_chunks_mut(w)
+            .enumerate()
+            .skip(y0)
+            .take(y1 as usize + 1 - y0)
+            .for_each(|(y, row)| {
+                for (x, cell) in row.iter_mut().enumerate().take(x1 as usize + 1).skip(x0) {
+                    let centre = [
+                        origin[0] + (x as f64 + 0.5) * res,
+                        origin[1] + (y as f64 + 0.5) * res,
+                    ];
+                    if let Some((a, b)) = g.cell_at(inv.apply(centre)) {
+                        *cell += g.get(a, b) as i32;
+                    }
                 }
-            }
-        }
+            });
     }
     let m = MAX_BELIEF as i32;
     let cells = sum.into_iter().map(|v| v.clamp(-m, m) as i16).collect();

@@ -79,6 +79,64 @@ pub struct MapOutcome {
     pub reason: String,
 }
 
+/// Wall time of a merge's stages, seconds, summed over its pairwise matches. `search` is
+/// each search whole; `pyramid`, `coarse_scan` and `windows` are its parts where the
+/// strategy has them ([`crate::search::SearchTimes`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimes {
+    /// Resampling to the first map's cell size, and per pair cropping both maps to their
+    /// known cells, despeckling them and building their distance maps.
+    pub prepare: f64,
+    /// The pairwise searches.
+    pub search: f64,
+    /// Of the searches: the map pyramids and the coarser levels' distance maps.
+    pub pyramid: f64,
+    /// Of the searches: the coarse scans.
+    pub coarse_scan: f64,
+    /// Of the searches: the finer levels' windows and the final refinement.
+    pub windows: f64,
+    /// The local polish of each match.
+    pub polish: f64,
+    /// Gathering each match's evidence and judging it.
+    pub acceptance: f64,
+    /// Placing the maps in map 0's frame (for N maps, checking each placement against the
+    /// merged maps).
+    pub placement: f64,
+    /// Fusing the accepted maps.
+    pub fusion: f64,
+}
+
+impl StageTimes {
+    /// `self` with `other`'s times added.
+    fn plus(mut self, other: &StageTimes) -> StageTimes {
+        self.prepare += other.prepare;
+        self.search += other.search;
+        self.pyramid += other.pyramid;
+        self.coarse_scan += other.coarse_scan;
+        self.windows += other.windows;
+        self.polish += other.polish;
+        self.acceptance += other.acceptance;
+        self.placement += other.placement;
+        self.fusion += other.fusion;
+        self
+    }
+
+    /// The stages as `(name, seconds)`, in pipeline order (the names of `--json`'s `stages`).
+    pub fn named(&self) -> [(&'static str, f64); 9] {
+        [
+            ("prepare", self.prepare),
+            ("search", self.search),
+            ("pyramid", self.pyramid),
+            ("coarse_scan", self.coarse_scan),
+            ("windows", self.windows),
+            ("polish", self.polish),
+            ("acceptance", self.acceptance),
+            ("placement", self.placement),
+            ("fusion", self.fusion),
+        ]
+    }
+}
+
 /// The result of [`merge_maps`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MergeOutcome {
@@ -92,6 +150,8 @@ pub struct MergeOutcome {
     pub evaluations: usize,
     /// Wall time, seconds.
     pub seconds: f64,
+    /// Wall time of the stages.
+    pub times: StageTimes,
     /// The accepted maps fused in map 0's frame.
     pub merged: BeliefGrid,
 }
@@ -179,6 +239,7 @@ pub fn merge_maps(
         None => maps,
     };
     check_maps(maps)?;
+    let resampling = t0.elapsed().as_secs_f64();
     let n = maps.len();
     let mut pairs = Vec::new();
     for i in 0..n {
@@ -195,6 +256,7 @@ pub fn merge_maps(
         }
     }
     let evaluations = pairs.iter().map(|p| p.evaluations).sum();
+    let t_place = std::time::Instant::now();
     let centres: Vec<[f64; 2]> = maps
         .iter()
         .map(|m| {
@@ -285,17 +347,29 @@ pub fn merge_maps(
         };
         outcomes.push(outcome);
     }
+    let placement = t_place.elapsed().as_secs_f64();
+    let t_fuse = std::time::Instant::now();
     let layers: Vec<(&BeliefGrid, Pose2)> = order
         .iter()
         .map(|&k| (&maps[k], transforms[k].expect("merged maps are placed")))
         .collect();
     let merged = fuse(&layers)?;
+    let times = pairs.iter().fold(
+        StageTimes {
+            prepare: resampling,
+            placement,
+            fusion: t_fuse.elapsed().as_secs_f64(),
+            ..StageTimes::default()
+        },
+        |t, p| t.plus(&p.times),
+    );
     Ok(MergeOutcome {
         maps: outcomes,
         pairs,
         order,
         evaluations,
         seconds: t0.elapsed().as_secs_f64(),
+        times,
         merged,
     })
 }

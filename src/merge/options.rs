@@ -200,7 +200,8 @@ impl MergeOptions {
                 .map(|c| self.prepared(&c))
                 .ok_or(MetricError::NoKnownCells { which })
         };
-        let (a, b) = (crop(m1, 1)?, crop(m2, 2)?);
+        let (a, b) = rayon::join(|| crop(m1, 1), || crop(m2, 2));
+        let (a, b) = (a?, b?);
         let fast = self.objective(&a, &b)?;
         Ok((a, b, fast))
     }

@@ -2,7 +2,7 @@
 //! evidence and judge it ([`match_pair`]).
 
 use super::evidence::{self, Evidence, Mode, WallView};
-use super::{MergeError, MergeOptions};
+use super::{MergeError, MergeOptions, StageTimes};
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
 use crate::metric::{Evaluation, FastPsi, MetricError, Objective};
@@ -42,6 +42,9 @@ pub struct PairMatch {
     pub reason: String,
     /// ψ evaluations used (search and polish).
     pub evaluations: usize,
+    /// Wall time of the match's stages (preparation, search, polish, acceptance).
+    #[serde(default)]
+    pub times: StageTimes,
 }
 
 impl PairMatch {
@@ -98,7 +101,18 @@ pub fn match_pair(
     options: &MergeOptions,
     observer: Option<&mut dyn SearchObserver>,
 ) -> Result<PairMatch, MergeError> {
+    let lap = |since: &mut std::time::Instant| {
+        let now = std::time::Instant::now();
+        let seconds = (now - *since).as_secs_f64();
+        *since = now;
+        seconds
+    };
+    let mut since = std::time::Instant::now();
     let (m1, m2, fast) = prepared_pair(maps, i, j, options)?;
+    let mut times = StageTimes {
+        prepare: lap(&mut since),
+        ..StageTimes::default()
+    };
     let space = SearchSpace::for_maps(&m1, &m2);
     let problem = Problem {
         m1: &m1,
@@ -111,6 +125,10 @@ pub fn match_pair(
         seed: options.seed,
     };
     let result = search(options.algorithm, &problem, &request, observer);
+    times.search = lap(&mut since);
+    times.pyramid = result.times.pyramid;
+    times.coarse_scan = result.times.coarse_scan;
+    times.windows = result.times.windows;
     let mut evaluations = result.evaluations;
     // The search's winner and its distinct alternative modes, each with its wall agreement;
     // the mode whose walls agree best is the match (see the module docs), the best of the
@@ -143,12 +161,14 @@ pub fn match_pair(
             overlap: searched.overlap_cells,
         },
     );
+    let mut acceptance = lap(&mut since);
     if options.polish {
         let (p, e, n) = polish(&fast, &space, &pose, &evaluation, options);
         pose = p;
         evaluation = e;
         evaluations += n;
     }
+    times.polish = lap(&mut since);
     let (c1, c2) = (m1.counts(), m2.counts());
     let smaller = c1.known().min(c2.known()).max(1);
     let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
@@ -163,6 +183,8 @@ pub fn match_pair(
         rival,
     };
     let (accepted, confidence, reason) = options.acceptance.judge(&evidence);
+    acceptance += lap(&mut since);
+    times.acceptance = acceptance;
     Ok(PairMatch {
         i,
         j,
@@ -175,6 +197,7 @@ pub fn match_pair(
         accepted,
         reason,
         evaluations,
+        times,
     })
 }
 

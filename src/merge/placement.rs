@@ -212,6 +212,7 @@ mod tests {
             accepted: true,
             reason: "accepted".into(),
             evaluations: 1,
+            times: Default::default(),
         }
     }
 

@@ -198,6 +198,9 @@ pub struct Coarse {
     pub candidates: Vec<Candidate>,
     /// Coarse poses scored (ψ of the coarsest maps).
     pub scored: usize,
+    /// Wall time of the halvings and of the coarsest level's distance maps and tables, and of
+    /// the scoring and the choice of modes, seconds.
+    pub seconds: [f64; 2],
 }
 
 /// Whether two poses are "far apart" at the coarsest level (`space` its resolution).
@@ -218,6 +221,7 @@ pub fn coarse_modes(
     if levels == 0 {
         return None;
     }
+    let t0 = std::time::Instant::now();
     let pyramid = halvings(problem.m1, problem.m2, levels);
     // Step 2: every coarse lattice pose.
     let (a, b) = &pyramid[levels as usize];
@@ -228,6 +232,7 @@ pub fn coarse_modes(
     };
     let lattice = Lattice::new(&space, a, b);
     let clamped = clamped_tables::<f32>(&coarse);
+    let prepared = t0.elapsed().as_secs_f64();
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
         .collect();
@@ -266,6 +271,7 @@ pub fn coarse_modes(
         pyramid,
         candidates,
         scored: used,
+        seconds: [prepared, t0.elapsed().as_secs_f64() - prepared],
     })
 }
 

@@ -41,6 +41,7 @@ use super::lattice::Lattice;
 use super::pyramid::{level_objective, window};
 use super::{
     Evaluator, Numbered, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace,
+    SearchTimes,
 };
 use crate::metric::{DistanceKind, FastPsi, Objective};
 use rayon::prelude::*;
@@ -123,15 +124,21 @@ fn correlate_window(
     let lattice = Lattice::new(space, problem.m1, problem.m2);
     let bx = TranslationBox::all(&lattice);
     let mut scored: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(lattice.len() as usize);
-    for k in 0..lattice.ntheta {
-        let psi = correlate(&Correlation {
-            fast,
-            tables,
-            lattice: &lattice,
-            k,
-            bx,
-            stride: 1,
-        });
+    // The rotations are independent: in parallel, collected in rotation order.
+    let rotations: Vec<Vec<f64>> = (0..lattice.ntheta)
+        .into_par_iter()
+        .map(|k| {
+            correlate(&Correlation {
+                fast,
+                tables,
+                lattice: &lattice,
+                k,
+                bx,
+                stride: 1,
+            })
+        })
+        .collect();
+    for (k, psi) in rotations.iter().enumerate() {
         for b in 0..lattice.ny {
             for a in 0..lattice.nx {
                 scored.push((psi[b * bx.na() + a], k, a, b));
@@ -205,6 +212,7 @@ pub fn run(
         pyramid,
         candidates,
         scored: mut used,
+        seconds: [mut pyramid_seconds, coarse_seconds],
     }) = coarse_modes(problem, request, &options.modes())
     else {
         return branch_and_bound::run(
@@ -224,7 +232,9 @@ pub fn run(
     };
     let mut trace = Vec::new();
     let mut found_at = used;
+    let mut window_seconds = 0.0;
     for level in (0..levels).rev() {
+        let t0 = std::time::Instant::now();
         let (a, b) = &pyramid[level];
         let own;
         let objective: &dyn Objective = if level == 0 {
@@ -250,6 +260,8 @@ pub fn run(
         };
         let fast = objective.as_fast_psi();
         let tables = fast.and_then(clamped_tables::<f64>);
+        let t1 = std::time::Instant::now();
+        pyramid_seconds += (t1 - t0).as_secs_f64();
         let refine = |c: &Candidate, obs: Option<&mut dyn SearchObserver>| {
             let space = window(request.space, a.resolution(), Some((c.best.pose, c.step)));
             match (fast, &tables) {
@@ -285,6 +297,7 @@ pub fn run(
             }
             _ => candidates.par_iter().map(|c| refine(c, None)).collect(),
         };
+        window_seconds += t1.elapsed().as_secs_f64();
         let mut next = Vec::with_capacity(candidates.len());
         for (r, step) in results {
             if level == 0 {
@@ -329,6 +342,11 @@ pub fn run(
         trace,
         runner_up_margin: Some(margin),
         alternatives,
+        times: SearchTimes {
+            pyramid: pyramid_seconds,
+            coarse_scan: coarse_seconds,
+            windows: window_seconds,
+        },
     }
 }
 

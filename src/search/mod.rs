@@ -184,6 +184,22 @@ pub struct SearchResult {
     /// compares the winner with them ([`crate::merge::evidence`]).
     #[serde(default)]
     pub alternatives: Vec<Scored>,
+    /// Wall time of the search's stages, where the strategy has them.
+    #[serde(default)]
+    pub times: SearchTimes,
+}
+
+/// Wall time of the stages of a coarse-to-fine search, seconds (zero for a strategy without
+/// them): halving the maps and building each level's distance maps, scoring the coarsest
+/// lattice, and the windows of the finer levels with the final refinement.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SearchTimes {
+    /// The map pyramid: halvings, and the distance maps and tables of the coarser levels.
+    pub pyramid: f64,
+    /// The coarse scan: every pose of the coarsest lattice scored, the distinct modes kept.
+    pub coarse_scan: f64,
+    /// The windows of the finer levels, and the refinement below the finest lattice.
+    pub windows: f64,
 }
 
 impl SearchResult {
@@ -282,6 +298,7 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             trace: self.trace,
             runner_up_margin,
             alternatives: Vec::new(),
+            times: SearchTimes::default(),
         })
     }
 }

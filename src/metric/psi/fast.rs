@@ -97,9 +97,10 @@ impl FastPsi {
     ) -> Result<Self, MetricError> {
         crate::metric::check_pair(m1_grid, m2)?;
         let unknown_cap = unknown_cap.map(|u| u.min(cap));
-        let (m1, m2) = (
-            PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
-            PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
+        // The two maps' preparations are independent: on two threads.
+        let (m1, m2) = rayon::join(
+            || PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
+            || PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
         );
         fn maps(m: &PreparedMap) -> [&DistanceMap; 2] {
             [&m.classes[0].distance, &m.classes[1].distance]

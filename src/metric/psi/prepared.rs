@@ -110,7 +110,8 @@ impl PreparedMap {
                 distance,
             }
         };
-        let classes = [prep(CellClass::Free), prep(CellClass::Occupied)];
+        let (free, occupied) = rayon::join(|| prep(CellClass::Free), || prep(CellClass::Occupied));
+        let classes = [free, occupied];
         let occupied: Vec<u8> = grid.cells().iter().map(|&v| u8::from(v < 0)).collect();
         let mut occupied_before = Vec::with_capacity(occupied.len() + 1);
         occupied_before.push(0u32);
