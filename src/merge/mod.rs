@@ -42,7 +42,9 @@ mod pair;
 mod placement;
 
 pub use fuse::fuse;
-pub use options::{AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MIN_CONFIDENCE, MergeOptions};
+pub use options::{
+    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MIN_CONFIDENCE, MergeOptions, SearchedMap,
+};
 use pair::pair_agreement;
 pub use pair::{MergeObserver, PairMatch, match_pair};
 use placement::{declined, place};
@@ -51,6 +53,7 @@ use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
 use crate::metric::{MetricError, check_pair};
 use crate::search::SearchObserver;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -84,8 +87,9 @@ pub struct MapOutcome {
 /// strategy has them ([`crate::search::SearchTimes`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimes {
-    /// Resampling to the first map's cell size, and per pair cropping both maps to their
-    /// known cells, despeckling them and building their distance maps.
+    /// Resampling to the first map's cell size, and cropping every map to its known cells,
+    /// despeckling it and building its distance maps (once per map, for all its pairs), and
+    /// per pair the evaluator's set-up.
     pub prepare: f64,
     /// The pairwise searches.
     pub search: f64,
@@ -239,14 +243,25 @@ pub fn merge_maps(
         None => maps,
     };
     check_maps(maps)?;
-    let resampling = t0.elapsed().as_secs_f64();
+    // Each map cropped, despeckled and given its distance maps once, for all its pairs.
+    let searched: Vec<SearchedMap> = maps
+        .par_iter()
+        .enumerate()
+        .map(|(index, m)| {
+            let which = if index == 0 { 1 } else { 2 };
+            options
+                .searched_map(m, which)
+                .map_err(|source| MergeError::Map { index, source })
+        })
+        .collect::<Result<_, _>>()?;
+    let prepared = t0.elapsed().as_secs_f64();
     let n = maps.len();
     let mut pairs = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
             let mut obs = observer.as_deref_mut().and_then(|o| o.pair(i, j));
             let m = match_pair(
-                maps,
+                &searched,
                 i,
                 j,
                 options,
@@ -267,7 +282,7 @@ pub fn merge_maps(
     // A placement is checked with what a match would measure; a pair that cannot be prepared
     // (impossible after `check_maps`) does not count against it.
     let check = |i: usize, j: usize, pose: &Pose2| {
-        pair_agreement(maps, i, j, pose, options).unwrap_or((0.0, 0.0, 0))
+        pair_agreement(&searched, i, j, pose, options).unwrap_or((0.0, 0.0, 0))
     };
     let (transforms, placed_by, order, refused) =
         place(&pairs, &centres, &options.acceptance, &check);
@@ -356,7 +371,7 @@ pub fn merge_maps(
     let merged = fuse(&layers)?;
     let times = pairs.iter().fold(
         StageTimes {
-            prepare: resampling,
+            prepare: prepared,
             placement,
             fusion: t_fuse.elapsed().as_secs_f64(),
             ..StageTimes::default()

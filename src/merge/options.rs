@@ -2,9 +2,10 @@
 
 use super::evidence::{self, Evidence};
 use crate::grid::BeliefGrid;
-use crate::metric::{FastPsi, MetricError, PsiSettings};
+use crate::metric::{FastPsi, MetricError, PsiSettings, PsiSide};
 use crate::search::Algorithm;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Thresholds deciding whether a match is accepted (all must hold).
 ///
@@ -149,6 +150,15 @@ pub struct MergeOptions {
     pub despeckle: bool,
 }
 
+/// A map prepared once for every pairwise search of a merge ([`MergeOptions::searched_map`]).
+#[derive(Debug, Clone)]
+pub struct SearchedMap {
+    /// The map cropped to its known cells and [`MergeOptions::prepared`].
+    pub grid: BeliefGrid,
+    /// Its side of the fast ψ.
+    pub side: Arc<PsiSide>,
+}
+
 /// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
 /// coarse-to-fine ([`crate::search::coarse_to_fine`]). Measured on the scenario library
 /// (`mapmerge run --algo …`, docs/results.md): it is deterministic, takes about
@@ -186,6 +196,23 @@ impl MergeOptions {
         }
     }
 
+    /// A map as every pairwise search of a merge sees it — cropped to its known cells and
+    /// [`MergeOptions::prepared`] — with its side of the fast ψ, prepared once for all its
+    /// pairs. Fails when the map knows nothing (`which` names it in the error).
+    pub fn searched_map(&self, m: &BeliefGrid, which: u8) -> Result<SearchedMap, MetricError> {
+        let grid = m
+            .crop_to_known(0)
+            .map(|c| self.prepared(&c))
+            .ok_or(MetricError::NoKnownCells { which })?;
+        let side = Arc::new(self.psi.side(&grid, which)?);
+        Ok(SearchedMap { grid, side })
+    }
+
+    /// The objective of a pair of [`MergeOptions::searched_map`]s (map 2 in map 1's frame).
+    pub fn objective_of(&self, m1: &SearchedMap, m2: &SearchedMap) -> Result<FastPsi, MetricError> {
+        self.psi.objective_of(&m1.side, &m2.side)
+    }
+
     /// Two maps as a pairwise search sees them — each cropped to its known cells and
     /// [`MergeOptions::prepared`] — with the [`MergeOptions::objective`] of the pair. The crops
     /// keep the maps' metric frames, so a pose of map 2 in map 1 means the same before and
@@ -195,15 +222,10 @@ impl MergeOptions {
         m1: &BeliefGrid,
         m2: &BeliefGrid,
     ) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MetricError> {
-        let crop = |m: &BeliefGrid, which: u8| {
-            m.crop_to_known(0)
-                .map(|c| self.prepared(&c))
-                .ok_or(MetricError::NoKnownCells { which })
-        };
-        let (a, b) = rayon::join(|| crop(m1, 1), || crop(m2, 2));
+        let (a, b) = rayon::join(|| self.searched_map(m1, 1), || self.searched_map(m2, 2));
         let (a, b) = (a?, b?);
-        let fast = self.objective(&a, &b)?;
-        Ok((a, b, fast))
+        let fast = self.objective_of(&a, &b)?;
+        Ok((a.grid, b.grid, fast))
     }
 
     /// The objective the pairwise searches minimise: the fast ψ of these options, of the maps

@@ -2,10 +2,9 @@
 //! evidence and judge it ([`match_pair`]).
 
 use super::evidence::{self, Evidence, Mode, WallView};
-use super::{MergeError, MergeOptions, StageTimes};
+use super::{MergeError, MergeOptions, SearchedMap, StageTimes};
 use crate::geometry::Pose2;
-use crate::grid::BeliefGrid;
-use crate::metric::{Evaluation, FastPsi, MetricError, Objective};
+use crate::metric::{Evaluation, FastPsi, Objective};
 use crate::search::{Problem, SearchObserver, SearchRequest, SearchSpace, search};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -54,37 +53,31 @@ impl PairMatch {
     }
 }
 
-/// Maps `i` and `j` cropped to their known cells and prepared ([`MergeOptions::prepared`]),
-/// and the objective a match of them minimises.
-fn prepared_pair(
-    maps: &[BeliefGrid],
+/// The objective of maps `i` and `j` of `maps` (each prepared once for the whole merge).
+fn objective(
+    maps: &[SearchedMap],
     i: usize,
     j: usize,
     options: &MergeOptions,
-) -> Result<(BeliefGrid, BeliefGrid, FastPsi), MergeError> {
+) -> Result<FastPsi, MergeError> {
     options
-        .prepared_pair(&maps[i], &maps[j])
-        .map_err(|source| MergeError::Map {
-            index: match source {
-                MetricError::NoKnownCells { which: 1 } => i,
-                _ => j,
-            },
-            source,
-        })
+        .objective_of(&maps[i], &maps[j])
+        .map_err(|source| MergeError::Map { index: j, source })
 }
 
 /// ω, overlap fraction (of the smaller map) and overlap cells of maps `i` and `j` with `j`
 /// at `pose` in `i`'s frame, as a match of them measures them; `None` if the pair cannot be
-/// prepared (never after [`check_maps`]).
+/// compared (never after [`check_maps`](super::check_maps)).
 pub(super) fn pair_agreement(
-    maps: &[BeliefGrid],
+    maps: &[SearchedMap],
     i: usize,
     j: usize,
     pose: &Pose2,
     options: &MergeOptions,
 ) -> Option<(f64, f64, usize)> {
-    let (m1, m2, fast) = prepared_pair(maps, i, j, options).ok()?;
+    let fast = objective(maps, i, j, options).ok()?;
     let e = fast.evaluate(pose);
+    let (m1, m2) = (&maps[i].grid, &maps[j].grid);
     let smaller = m1.counts().known().min(m2.counts().known()).max(1);
     Some((e.omega, e.overlap as f64 / smaller as f64, e.overlap))
 }
@@ -92,10 +85,11 @@ pub(super) fn pair_agreement(
 /// At most this many of a search's alternative modes are compared with its winner.
 const MAX_RIVALS: usize = 3;
 
-/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps must have
-/// passed `check_maps` (equal resolutions, something known).
+/// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps are prepared
+/// once for the whole merge ([`MergeOptions::searched_map`]) and must have passed
+/// `check_maps` (equal resolutions, something known).
 pub fn match_pair(
-    maps: &[BeliefGrid],
+    maps: &[SearchedMap],
     i: usize,
     j: usize,
     options: &MergeOptions,
@@ -108,15 +102,16 @@ pub fn match_pair(
         seconds
     };
     let mut since = std::time::Instant::now();
-    let (m1, m2, fast) = prepared_pair(maps, i, j, options)?;
+    let fast = objective(maps, i, j, options)?;
+    let (m1, m2) = (&maps[i].grid, &maps[j].grid);
     let mut times = StageTimes {
         prepare: lap(&mut since),
         ..StageTimes::default()
     };
-    let space = SearchSpace::for_maps(&m1, &m2);
+    let space = SearchSpace::for_maps(m1, m2);
     let problem = Problem {
-        m1: &m1,
-        m2: &m2,
+        m1,
+        m2,
         objective: &fast,
     };
     let request = SearchRequest {
@@ -134,7 +129,7 @@ pub fn match_pair(
     // the mode whose walls agree best is the match (see the module docs), the best of the
     // others its rival. Modes are compared as the search left them: polishing only one would
     // favour it.
-    let view = WallView::new(&m1, &m2);
+    let view = WallView::new(m1, m2);
     let scored: Vec<&crate::search::Scored> = std::iter::once(&result.best)
         .chain(result.alternatives.iter().take(MAX_RIVALS))
         .collect();

@@ -8,7 +8,7 @@ mod simd;
 
 pub use distance::{DistanceKind, DistanceMap};
 pub(crate) use psi::walk::floor_to_i64;
-pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, ReferencePsi, psi_reference};
+pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, PsiSide, ReferencePsi, psi_reference};
 pub use settings::PsiSettings;
 
 use crate::grid::BeliefGrid;

@@ -3,10 +3,11 @@
 
 use super::{
     DEFAULT_FREE_WEIGHT, DEFAULT_TRUNCATION_CELLS, DEFAULT_UNKNOWN_CAP_CELLS, DistanceKind,
-    FastPsi, MetricError,
+    FastPsi, MetricError, PsiSide,
 };
 use crate::grid::BeliefGrid;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Which ψ: the distance, the truncation, overlap-awareness and the weight of free space.
 /// The defaults are the ψ merges minimise; [`PsiSettings::paper`] is the paper's eq. 2.
@@ -57,6 +58,23 @@ impl PsiSettings {
     /// and ≥ 0.
     pub fn objective(&self, m1: &BeliefGrid, m2: &BeliefGrid) -> Result<FastPsi, MetricError> {
         FastPsi::build(m1, m2, self.distance, self.truncation, self.unknown_cap)?
+            .with_class_weights([self.free_weight, 1.0])
+    }
+
+    /// One map prepared for these settings' fast ψ, to be paired with others
+    /// ([`PsiSettings::objective_of`]); `which` (1 or 2) names it if it knows nothing.
+    pub fn side(&self, m: &BeliefGrid, which: u8) -> Result<PsiSide, MetricError> {
+        PsiSide::new(m, which, self.distance, self.truncation, self.unknown_cap)
+    }
+
+    /// [`PsiSettings::objective`] of two maps prepared apart by [`PsiSettings::side`]: the
+    /// same evaluator, without preparing either map again.
+    pub fn objective_of(
+        &self,
+        m1: &Arc<PsiSide>,
+        m2: &Arc<PsiSide>,
+    ) -> Result<FastPsi, MetricError> {
+        FastPsi::of_sides(Arc::clone(m1), Arc::clone(m2))?
             .with_class_weights([self.free_weight, 1.0])
     }
 

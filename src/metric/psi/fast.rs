@@ -11,6 +11,7 @@ use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
 use crate::metric::MetricError;
 use crate::metric::distance::{DistanceKind, DistanceMap};
+use std::sync::{Arc, OnceLock};
 
 /// Walks the cells of `runs` transformed by `t`, calling `visit(i, j)` with the integer cell
 /// of the target grid each lands in (possibly outside it). Fixed point, so that a run costs
@@ -41,18 +42,85 @@ struct DirectionSums {
     counts: (usize, usize),
 }
 
+/// One map prepared for the fast ψ once — its runs, distance maps and what a walk into it
+/// reads — to be paired with any other map prepared with the same settings
+/// ([`FastPsi::of_sides`]): an N-map merge prepares each map once, not once per pair.
+#[derive(Debug, Clone)]
+pub struct PsiSide {
+    map: PreparedMap,
+    /// The empty-class penalty when this map is map 1.
+    penalty: f64,
+    kind: DistanceKind,
+    cap: f32,
+    unknown_cap: Option<f32>,
+    /// What walks into this map read as map 1 (map 2's cells, with ω) and as map 2.
+    as_map1: OnceLock<Target>,
+    as_map2: OnceLock<Target>,
+}
+
+impl PsiSide {
+    /// Prepares `grid` with distance maps of `kind` capped at `cap` cells (and, overlap-aware,
+    /// at `unknown_cap` where the grid knows nothing; an `unknown_cap` above `cap` is taken
+    /// as `cap`). Fails if the grid has no known cell (`which` names it in the error).
+    pub fn new(
+        grid: &BeliefGrid,
+        which: u8,
+        kind: DistanceKind,
+        cap: f32,
+        unknown_cap: Option<f32>,
+    ) -> Result<PsiSide, MetricError> {
+        if grid.counts().known() == 0 {
+            return Err(MetricError::NoKnownCells { which });
+        }
+        let unknown_cap = unknown_cap.map(|u| u.min(cap));
+        Ok(PsiSide {
+            map: PreparedMap::overlap_aware(grid, kind, cap, unknown_cap),
+            penalty: empty_class_penalty(grid).min(cap as f64),
+            kind,
+            cap,
+            unknown_cap,
+            as_map1: OnceLock::new(),
+            as_map2: OnceLock::new(),
+        })
+    }
+
+    /// The prepared map.
+    pub fn map(&self) -> &PreparedMap {
+        &self.map
+    }
+
+    fn distance_maps(&self) -> [&DistanceMap; 2] {
+        [&self.map.classes[0].distance, &self.map.classes[1].distance]
+    }
+
+    /// What walks into this map read when it is map 1 (built on first use).
+    fn as_map1(&self) -> &Target {
+        self.as_map1.get_or_init(|| {
+            Target::new(
+                self.distance_maps(),
+                Some(&self.map.signs),
+                self.unknown_cap.is_some(),
+            )
+        })
+    }
+
+    /// What walks into this map read when it is map 2 (built on first use).
+    fn as_map2(&self) -> &Target {
+        self.as_map2
+            .get_or_init(|| Target::new(self.distance_maps(), None, true))
+    }
+}
+
 /// The fast ψ evaluator: see the [`psi`](super) docs for how it differs from the reference.
 #[derive(Debug, Clone)]
 pub struct FastPsi {
-    m1: PreparedMap,
-    m2: PreparedMap,
+    m1: Arc<PsiSide>,
+    m2: Arc<PsiSide>,
     penalty: f64,
     kind: DistanceKind,
     cap: f32,
     unknown_cap: Option<f32>,
     weights: [f64; 2],
-    /// What the walks into map 1 (m2's cells) and into map 2 (m1's cells) add.
-    targets: [Target; 2],
 }
 
 impl FastPsi {
@@ -89,37 +157,55 @@ impl FastPsi {
 
     /// [`FastPsi::truncated`] when `unknown_cap` is `None`, else [`FastPsi::overlap_aware`].
     pub fn build(
-        m1_grid: &BeliefGrid,
+        m1: &BeliefGrid,
         m2: &BeliefGrid,
         kind: DistanceKind,
         cap: f32,
         unknown_cap: Option<f32>,
     ) -> Result<Self, MetricError> {
-        crate::metric::check_pair(m1_grid, m2)?;
-        let unknown_cap = unknown_cap.map(|u| u.min(cap));
+        crate::metric::check_pair(m1, m2)?;
         // The two maps' preparations are independent: on two threads.
-        let (m1, m2) = rayon::join(
-            || PreparedMap::overlap_aware(m1_grid, kind, cap, unknown_cap),
-            || PreparedMap::overlap_aware(m2, kind, cap, unknown_cap),
+        let (a, b) = rayon::join(
+            || PsiSide::new(m1, 1, kind, cap, unknown_cap),
+            || PsiSide::new(m2, 2, kind, cap, unknown_cap),
         );
-        fn maps(m: &PreparedMap) -> [&DistanceMap; 2] {
-            [&m.classes[0].distance, &m.classes[1].distance]
-        }
-        let targets = [
-            Target::new(maps(&m1), Some(&m1.signs), unknown_cap.is_some()),
-            Target::new(maps(&m2), None, true),
-        ];
-        Ok(FastPsi {
-            targets,
+        Self::of_sides(Arc::new(a?), Arc::new(b?))
+    }
 
+    /// The evaluator of two maps prepared apart ([`PsiSide::new`]), with the distance and caps
+    /// they were prepared with, both class weights 1. Fails if their resolutions or settings
+    /// differ.
+    pub fn of_sides(m1: Arc<PsiSide>, m2: Arc<PsiSide>) -> Result<Self, MetricError> {
+        let (a, b) = (m1.map.resolution, m2.map.resolution);
+        if ((a - b) / a).abs() > 1e-9 {
+            return Err(MetricError::ResolutionMismatch {
+                first: a,
+                second: b,
+            });
+        }
+        assert!(
+            (m1.kind, m1.cap, m1.unknown_cap) == (m2.kind, m2.cap, m2.unknown_cap),
+            "both sides of a fast ψ are prepared with the same settings"
+        );
+        rayon::join(|| m1.as_map1(), || m2.as_map2());
+        Ok(FastPsi {
+            penalty: m1.penalty,
+            kind: m1.kind,
+            cap: m1.cap,
+            unknown_cap: m1.unknown_cap,
+            weights: [1.0, 1.0],
             m1,
             m2,
-            penalty: empty_class_penalty(m1_grid).min(cap as f64),
-            kind,
-            cap,
-            unknown_cap,
-            weights: [1.0, 1.0],
         })
+    }
+
+    /// What the walks into map 1 (`which` 0: m2's cells) and into map 2 (1: m1's cells) add.
+    fn target(&self, which: usize) -> &Target {
+        if which == 0 {
+            self.m1.as_map1()
+        } else {
+            self.m2.as_map2()
+        }
     }
 
     /// The evaluator with the free and the occupied terms weighted by `weights` (the paper's
@@ -184,12 +270,12 @@ impl FastPsi {
 
     /// Map 1, prepared.
     pub fn map1(&self) -> &PreparedMap {
-        &self.m1
+        &self.m1.map
     }
 
     /// Map 2, prepared.
     pub fn map2(&self) -> &PreparedMap {
-        &self.m2
+        &self.m2.map
     }
 
     /// The value of an empty class term (see the [`psi`](super) docs).
@@ -240,7 +326,7 @@ impl FastPsi {
     /// [`FastPsi::terms`], walking known runs (`Some(true)`), class runs (`Some(false)`),
     /// or as [`PreparedMap::walks_known_runs`] says (`None`).
     fn terms_by(&self, pose: &Pose2, with_omega: bool, known_runs: Option<bool>) -> Evaluation {
-        let (m1, m2) = (&self.m1, &self.m2);
+        let (m1, m2) = (&self.m1.map, &self.m2.map);
         let weighted = self.weights.map(|w| w != 0.0);
         // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
         // with the extended distance (capped at `unknown_cap`); ω from the same walk.
@@ -291,7 +377,7 @@ impl FastPsi {
         known_runs: bool,
     ) -> DirectionSums {
         let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
-        let into = &self.targets[target];
+        let into = self.target(target);
         let stride = into.stride();
         let mut out = DirectionSums::default();
         let dmaps = [&to.classes[0].distance, &to.classes[1].distance];
@@ -354,8 +440,13 @@ impl FastPsi {
     /// The evaluator with the scalar inner loop, whatever the CPU (the tests compare both).
     #[cfg(test)]
     fn scalar(mut self) -> FastPsi {
-        for t in &mut self.targets {
-            t.simd = false;
+        for side in [&mut self.m1, &mut self.m2] {
+            let side = Arc::make_mut(side);
+            for t in [&mut side.as_map1, &mut side.as_map2] {
+                if let Some(t) = t.get_mut() {
+                    t.simd = false;
+                }
+            }
         }
         self
     }
@@ -364,7 +455,7 @@ impl FastPsi {
     /// cell): the tests' reference, which the fast walk must match bit for bit.
     #[cfg(test)]
     fn terms_by_walk(&self, pose: &Pose2, with_omega: bool) -> Evaluation {
-        let (m1, m2) = (&self.m1, &self.m2);
+        let (m1, m2) = (&self.m1.map, &self.m2.map);
         let mut psi = 0.0;
         // m2 → m1: cells off m1's grid are dropped (eq. 2), or, overlap-aware, counted
         // with the extended distance (capped at `unknown_cap`); ω from the same walk.
@@ -431,6 +522,35 @@ mod tests {
     use super::*;
     use crate::synthetic::{keep_window, moved_copy, rooms};
     use std::f64::consts::PI;
+
+    /// Maps prepared apart and paired afterwards, each in both roles (as an N-map merge pairs
+    /// them), give the evaluator `build` gives, bit for bit; sides of other resolutions are
+    /// refused.
+    #[test]
+    fn sides_prepared_apart_evaluate_as_a_pair_prepared_together() {
+        let (a, b) = crate::search::testing::views_of_rooms();
+        let side = |m: &BeliefGrid| {
+            Arc::new(PsiSide::new(m, 1, DistanceKind::Euclidean, 6.0, Some(3.0)).unwrap())
+        };
+        let (sa, sb) = (side(&a), side(&b));
+        for (m1, m2, s1, s2) in [(&a, &b, &sa, &sb), (&b, &a, &sb, &sa)] {
+            let together = FastPsi::build(m1, m2, DistanceKind::Euclidean, 6.0, Some(3.0)).unwrap();
+            let apart = FastPsi::of_sides(Arc::clone(s1), Arc::clone(s2)).unwrap();
+            for k in 0..40 {
+                let pose = Pose2::new(
+                    0.07 * k as f64 - 1.0,
+                    0.05 * k as f64 - 0.8,
+                    0.16 * k as f64,
+                );
+                assert_eq!(together.evaluate(&pose), apart.evaluate(&pose), "{pose:?}");
+            }
+        }
+        let coarse = side(&a.resampled(a.resolution() * 2.0));
+        assert!(matches!(
+            FastPsi::of_sides(coarse, sb),
+            Err(MetricError::ResolutionMismatch { .. })
+        ));
+    }
 
     #[test]
     fn truncated_fast_equals_truncated_reference_for_whole_cell_shifts() {
@@ -704,7 +824,7 @@ mod tests {
             assert!(
                 evaluators
                     .iter()
-                    .all(|f| f.targets.iter().all(|t| t.simd == simd))
+                    .all(|f| [f.target(0), f.target(1)].iter().all(|t| t.simd == simd))
             );
             let scalar: Vec<FastPsi> = evaluators.iter().map(|f| f.clone().scalar()).collect();
             for (e, fast) in evaluators.iter().chain(&scalar).enumerate() {

@@ -56,7 +56,7 @@ mod fixtures;
 
 pub(crate) mod walk;
 
-pub use fast::FastPsi;
+pub use fast::{FastPsi, PsiSide};
 pub use prepared::{CellTransform, ClassCells, PreparedMap, Run};
 pub use reference::{ReferencePsi, move_into_domain, psi_reference, psi_reference_truncated};
 
