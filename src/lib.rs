@@ -93,6 +93,8 @@ pub mod plot;
 pub mod real_data;
 #[cfg(feature = "record")]
 pub mod record;
+#[cfg(feature = "cli")]
+pub mod scale;
 #[cfg(feature = "sim")]
 pub mod scenario;
 pub mod score;

@@ -50,6 +50,32 @@ enum Command {
     /// Make the documentation's pictures (docs/img): the arena with the robots' paths, the
     /// merged map, the overlay of the merged maps and the merged map over the truth.
     Pictures(PicturesArgs),
+    /// The scale benchmark: the default merge and the exact search on synthetic pairs of
+    /// growing side (one map turned 37°), on 1 and 2 threads: median time, peak memory, error,
+    /// the fitted exponent of time against known cells; scale.md, scale.csv and scale.png.
+    Scale(ScaleArgs),
+}
+
+#[derive(Args)]
+struct ScaleArgs {
+    /// World sides, cells (comma-separated).
+    #[arg(long, default_value = "200,400,800,1600,3200", value_delimiter = ',')]
+    sides: Vec<usize>,
+    /// Thread counts (comma-separated).
+    #[arg(long, default_value = "1,2", value_delimiter = ',')]
+    threads: Vec<usize>,
+    /// Runs per pair, strategy and thread count (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Run the exact branch-and-bound only on sides up to this.
+    #[arg(long, default_value_t = 400)]
+    exact_max_side: usize,
+    /// Write scale.md, scale.csv and scale.png here (created if missing).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Case folders (a truth.json and two maps, e.g. from `mapmerge devset`) measured beside
+    /// the synthetic pairs.
+    cases: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -296,6 +322,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval(a),
         Command::Devset(a) => devset(a),
         Command::Pictures(a) => pictures(a),
+        Command::Scale(a) => scale(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -452,6 +479,32 @@ fn bench(args: BenchArgs) -> CliResult {
     println!("{}", report.result.markdown());
     for f in &report.written {
         eprintln!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn scale(args: ScaleArgs) -> CliResult {
+    if args.sides.iter().any(|&s| s < 50) || args.threads.contains(&0) || args.runs == 0 {
+        return Err("--sides must be at least 50 cells, --threads and --runs at least 1".into());
+    }
+    let options = mapmerge::scale::ScaleOptions {
+        sides: args.sides,
+        threads: args.threads,
+        runs: args.runs,
+        exact_max_side: args.exact_max_side,
+        cases: args.cases,
+    };
+    let rows = mapmerge::scale::run_scale(&options, &mut |r| {
+        eprintln!(
+            "{} {} {} on {} thread(s): {:.3} s",
+            r.pair, r.side, r.algorithm, r.threads, r.median_seconds
+        )
+    })?;
+    print!("{}", mapmerge::scale::table(&rows));
+    if let Some(dir) = &args.out {
+        for f in mapmerge::scale::write(&rows, dir)? {
+            eprintln!("wrote {}", f.display());
+        }
     }
     Ok(())
 }

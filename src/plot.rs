@@ -89,6 +89,11 @@ pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), Stri
             .map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
     }
+    save_rgb(path, (w, h), buf)
+}
+
+/// Writes the RGB buffer of a `w × h` plot to `path` as a PNG, atomically.
+fn save_rgb(path: &Path, (w, h): (u32, u32), buf: Vec<u8>) -> Result<(), String> {
     let img = image::RgbImage::from_raw(w, h, buf).ok_or("plot buffer has the wrong size")?;
     write_atomically::<OutputError>(path, |out| {
         let mut bytes = Vec::new();
@@ -106,6 +111,102 @@ pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), Stri
         })
     })
     .map_err(|e| e.to_string())
+}
+
+/// A tick label: `1.2M`, `350k`, `12`, `0.05`.
+fn short_number(v: &f64) -> String {
+    let trimmed = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    match *v {
+        v if v >= 1e6 => trimmed(format!("{:.2}", v / 1e6)) + "M",
+        v if v >= 1e3 => trimmed(format!("{:.1}", v / 1e3)) + "k",
+        v if v >= 1.0 => trimmed(format!("{v:.1}")),
+        v => trimmed(format!("{v:.3}")),
+    }
+}
+
+/// Draws named series of points on log-log axes (`labels`: x and y), each a line with its
+/// points marked, with a dotted slope-1 guide through the first series' first point, into a
+/// PNG at `path`.
+pub fn log_log(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    series: &[(&str, &[(f64, f64)])],
+) -> Result<(), String> {
+    register_font();
+    let (w, h) = (900u32, 600u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    let pts = series
+        .iter()
+        .flat_map(|s| s.1.iter())
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0f64, f64::INFINITY, 0f64);
+    for p in pts {
+        (x0, x1, y0, y1) = (x0.min(p.0), x1.max(p.0), y0.min(p.1), y1.max(p.1));
+    }
+    if !x0.is_finite() {
+        (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
+    }
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let e = |e: &dyn std::fmt::Display| e.to_string();
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                (x0 / 1.5..x1 * 1.5).log_scale(),
+                (y0 / 1.5..y1 * 1.5).log_scale(),
+            )
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(labels.0)
+            .y_desc(labels.1)
+            .x_label_formatter(&short_number)
+            .y_label_formatter(&short_number)
+            .draw()
+            .map_err(|x| e(&x))?;
+        if let Some(&(gx, gy)) = series.first().and_then(|s| s.1.first()) {
+            let guide = [(gx, gy), (x1, gy * x1 / gx)];
+            chart
+                .draw_series(DashedLineSeries::new(guide, 4, 4, BLACK.mix(0.5).into()))
+                .map_err(|x| e(&x))?
+                .label("slope 1 (linear)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+        }
+        for (k, (name, points)) in series.iter().enumerate() {
+            let [r, g, b] = PALETTE[k % PALETTE.len()];
+            let colour = RGBColor(r, g, b);
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().copied(),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|x| e(&x))?
+                .label(*name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
+                .map_err(|x| e(&x))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+    }
+    save_rgb(path, (w, h), buf)
 }
 
 #[cfg(test)]

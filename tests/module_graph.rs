@@ -24,7 +24,7 @@ const LAYERS: &[&[&str]] = &[
     &["sim"],
     &["scenario", "eval", "devset"],
     &["record", "plot", "picture"],
-    &["bench", "app"],
+    &["bench", "scale", "app"],
 ];
 
 /// Every `.rs` file under `dir` with its module path (`["search", "branch_and_bound"]`).
