@@ -42,6 +42,10 @@ struct DirectionSums {
     counts: (usize, usize),
 }
 
+/// Known cells of both maps from which an evaluation walks its two directions on two threads
+/// (below it, a thread's start-up costs more than it saves).
+const PARALLEL_SWEEP_CELLS: usize = 100_000;
+
 /// One map prepared for the fast ψ once — its runs, distance maps and what a walk into it
 /// reads — to be paired with any other map prepared with the same settings
 /// ([`FastPsi::of_sides`]): an N-map merge prepares each map once, not once per pair.
@@ -334,18 +338,27 @@ impl FastPsi {
         let needed = if with_omega { [true; 2] } else { weighted };
         let count_outside = self.unknown_cap.is_some();
         let known = [m2, m1].map(|m| known_runs.unwrap_or_else(|| m.walks_known_runs()));
-        let into1 = self.sweep(
-            [m2, m1],
-            0,
-            &t21,
-            needed,
-            count_outside,
-            with_omega,
-            known[0],
-        );
+        let sweep21 = || {
+            self.sweep(
+                [m2, m1],
+                0,
+                &t21,
+                needed,
+                count_outside,
+                with_omega,
+                known[0],
+            )
+        };
         // m1 → m2: every cell counts, off m2's grid by the extended distance.
         let t12 = CellTransform::new(m1, m2, &pose.inverse());
-        let into2 = self.sweep([m1, m2], 1, &t12, weighted, true, false, known[1]);
+        let sweep12 = || self.sweep([m1, m2], 1, &t12, weighted, true, false, known[1]);
+        // The two directions are independent sums: on two threads when the maps are large
+        // enough to pay for it (the same sums either way).
+        let (into1, into2) = if m1.known_cells() + m2.known_cells() >= PARALLEL_SWEEP_CELLS {
+            rayon::join(sweep21, sweep12)
+        } else {
+            (sweep21(), sweep12())
+        };
         let mut psi = 0.0;
         for (sums, to) in [(&into1, m1), (&into2, m2)] {
             for (c, &w) in self.weights.iter().enumerate().filter(|(_, w)| **w != 0.0) {

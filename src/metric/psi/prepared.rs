@@ -134,6 +134,11 @@ impl PreparedMap {
 }
 
 impl PreparedMap {
+    /// Known cells (free and occupied).
+    pub fn known_cells(&self) -> usize {
+        self.classes[0].count + self.classes[1].count
+    }
+
     /// Whether an evaluation that needs both classes walks [`PreparedMap::known_runs`]
     /// rather than each class's runs: a known run costs more per cell (its cells' classes
     /// are looked up), a run less than its set-up. Measured (`cargo bench --bench metric`):

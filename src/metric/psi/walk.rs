@@ -144,28 +144,35 @@ impl Target {
             (true, false) => UNCAPPED_PAD,
         };
         let (width, height) = (w + 2 * pad, h + 2 * pad);
-        let cell = |t: usize| (t % width) as i64 - pad as i64;
-        let row = |t: usize| (t / width) as i64 - pad as i64;
+        // Padded cell t is column t % width and row t / width, both shifted by the margin:
+        // filled row by row.
+        let padded = |j: usize| j as i64 - pad as i64;
         let mut distances = Vec::with_capacity(2 * width * height);
         for map in maps {
-            distances.extend((0..width * height).map(|t| {
-                let v = map.get_extended(cell(t), row(t));
-                if v.is_finite() { v as f64 } else { 0.0 }
-            }));
+            for j in 0..height {
+                let row = padded(j);
+                distances.extend((0..width).map(|i| {
+                    let v = map.get_extended(padded(i), row);
+                    if v.is_finite() { v as f64 } else { 0.0 }
+                }));
+            }
         }
         let mut codes = Vec::new();
         if let Some(signs) = signs {
             for sign in [1i8, -1] {
-                codes.extend((0..width * height).map(|t| {
-                    let (i, j) = (cell(t), row(t));
-                    let inside = (0..w as i64).contains(&i) && (0..h as i64).contains(&j);
-                    let s = if inside {
-                        signs[j as usize * w + i as usize]
-                    } else {
-                        0
-                    };
-                    u32::from(s != 0) | (u32::from(s == sign) << 16)
-                }));
+                let code = |s: i8| u32::from(s != 0) | (u32::from(s == sign) << 16);
+                codes.reserve(width * height);
+                for j in 0..height {
+                    let row = padded(j);
+                    if !(0..h as i64).contains(&row) {
+                        codes.extend(std::iter::repeat_n(0, width));
+                        continue;
+                    }
+                    let inside = &signs[row as usize * w..(row as usize + 1) * w];
+                    codes.extend(std::iter::repeat_n(0, pad));
+                    codes.extend(inside.iter().map(|&s| code(s)));
+                    codes.extend(std::iter::repeat_n(0, pad));
+                }
             }
         }
         // Beyond the margin a cell is more than `pad` cells off the grid, so its extended
