@@ -81,3 +81,33 @@ pub fn window(
     space.theta = [c[2] - a, c[2] + a];
     space
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The coarsest level is set by what the maps hold, not by their cell size or canvas: one
+    /// world drawn at 5, 10 and 20 cm is halved to the same coarsest cell size (and its known
+    /// cells there are within the limit), and unknown border around a map changes nothing.
+    #[test]
+    fn the_coarsest_level_follows_the_maps_content_at_every_resolution() {
+        let world = crate::synthetic::rooms(320, 240, 0.05, 11);
+        let view = crate::synthetic::keep_window(&world, 0, 0, 200, 240);
+        let mut coarsest = Vec::new();
+        for res in [0.05, 0.1, 0.2] {
+            let (a, b) = (world.resampled(res), view.resampled(res));
+            let levels = levels_for(&a, &b, 1500);
+            let top = halvings(&a, &b, levels);
+            let (ca, cb) = top.last().unwrap();
+            assert!(ca.counts().known().max(cb.counts().known()) <= 1500);
+            coarsest.push(ca.resolution());
+            let padded = crate::synthetic::padded(&b, 150);
+            assert_eq!(levels_for(&a, &padded, 1500), levels, "at {res} m");
+        }
+        assert!(
+            coarsest.iter().all(|&r| (r - coarsest[0]).abs() < 1e-9),
+            "{coarsest:?}"
+        );
+        assert!(coarsest[0] >= 0.4, "{coarsest:?}");
+    }
+}
