@@ -232,6 +232,12 @@ pub fn run_scale(
     options: &ScaleOptions,
     progress: &mut dyn FnMut(&ScaleRow),
 ) -> Result<Vec<ScaleRow>, ScaleError> {
+    // Every case is read before anything is measured: a bad folder fails at once.
+    let cases: Vec<(String, PairCase)> = options
+        .cases
+        .iter()
+        .map(|dir| read_case(dir))
+        .collect::<Result<_, _>>()?;
     let mut rows = Vec::new();
     let mut push = |row: ScaleRow, rows: &mut Vec<ScaleRow>| {
         progress(&row);
@@ -260,8 +266,7 @@ pub fn run_scale(
             }
         }
     }
-    for dir in &options.cases {
-        let (name, case) = read_case(dir)?;
+    for (name, case) in &cases {
         let side = case
             .m1
             .width()
@@ -274,7 +279,7 @@ pub fn run_scale(
                 algorithms.push(Algorithm::BranchAndBound);
             }
             for algorithm in algorithms {
-                let row = measure((&name, side), &case, algorithm, threads, options.runs)?;
+                let row = measure((name, side), case, algorithm, threads, options.runs)?;
                 push(row, &mut rows);
             }
         }
