@@ -25,7 +25,9 @@
 //! on a canvas that is map 0's grid grown to hold the others' known cells; the beliefs of a
 //! cell are added over the maps and clamped to ±255 once (so the order does not matter).
 //!
-//! **N maps.** Every pair is searched; starting from map 0, the not-yet-merged map whose
+//! **N maps.** Every map is cropped, despeckled and given its distance maps once
+//! ([`MergeOptions::searched_map`]), for all its pairs and placement checks. Every pair is
+//! searched; starting from map 0, the not-yet-merged map whose
 //! accepted match to a merged map is the most confident (most agreeing cells, `ω ·
 //! overlap`) is added next, its transform composed into map 0's frame. A map no merged map
 //! accepts is reported, not forced in; so is a map that two merged maps accept at different
