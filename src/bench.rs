@@ -12,7 +12,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, ros};
-use crate::io::{OutputError, write_atomically};
+use crate::io::{OutputError, create_dir, write_bytes};
 use crate::metric::{FastPsi, MetricError, PsiSettings};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::score::PoseError;
@@ -235,10 +235,7 @@ pub fn file_stem_of(case: &str) -> String {
 /// Writes a case as a directory `mapmerge bench` reads: `robot0.yaml`, `robot1.yaml` (ROS
 /// files) and `truth.json` in the `mapmerge simulate` format.
 pub fn write_case(case: &Case, dir: &Path) -> Result<(), BenchError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    create_dir(dir)?;
     ros::save_map(&case.m1, &dir.join("robot0.yaml"))?;
     ros::save_map(&case.m2, &dir.join("robot1.yaml"))?;
     let pose = |p: &Pose2| serde_json::json!({"x": p.x, "y": p.y, "theta": p.theta});
@@ -250,13 +247,7 @@ pub fn write_case(case: &Case, dir: &Path) -> Result<(), BenchError> {
     });
     let path = dir.join("truth.json");
     let text = serde_json::to_string_pretty(&v).unwrap_or_default();
-    write_atomically::<OutputError>(&path, |w| {
-        w.write_all(text.as_bytes())
-            .map_err(|source| OutputError::Io {
-                path: path.clone(),
-                source,
-            })
-    })?;
+    write_bytes(&path, text.as_bytes())?;
     Ok(())
 }
 
@@ -545,20 +536,11 @@ impl BenchResult {
     /// Writes `table.md`, `table.csv` and one `psi_<case>.png` per case into `dir`; returns
     /// the files written.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, BenchError> {
-        std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        create_dir(dir)?;
         let mut written = Vec::new();
         for (name, text) in [("table.md", self.markdown()), ("table.csv", self.csv())] {
             let path = dir.join(name);
-            write_atomically::<OutputError>(&path, |w| {
-                w.write_all(text.as_bytes())
-                    .map_err(|source| OutputError::Io {
-                        path: path.clone(),
-                        source,
-                    })
-            })?;
+            write_bytes(&path, text.as_bytes())?;
             written.push(path);
         }
         let mut cases: Vec<&str> = self.rows.iter().map(|r| r.case.as_str()).collect();

@@ -28,7 +28,7 @@
 //! cases, ψ and ω of the merge's objective at the truth and at the truth turned by 90°
 //! ([`IndexEntry`]); `OUT/e5-pairs.json` and `OUT/e5-pairs.md` record how every annotated E5
 //! pair was refined and why it was kept or rejected ([`E5Pair`]). Every file goes through the
-//! atomic writers ([`ros::save_map`], [`write_atomically`]).
+//! atomic writers ([`ros::save_map`], [`write_bytes`]).
 //!
 //! # Families
 //!
@@ -78,7 +78,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, CellClass, ros};
-use crate::io::{OutputError, write_atomically};
+use crate::io::{OutputError, write_bytes};
 use crate::merge::MergeOptions;
 use crate::metric::distance::{DistanceKind, DistanceMap};
 use crate::metric::{FastPsi, MetricError, Objective};
@@ -542,23 +542,11 @@ fn index_entry(case: &DevCase) -> Result<IndexEntry, DevsetError> {
 }
 
 fn create_dir(dir: &Path) -> Result<(), DevsetError> {
-    std::fs::create_dir_all(dir).map_err(|source| {
-        DevsetError::Output(OutputError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })
-    })
+    Ok(crate::io::create_dir(dir)?)
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), DevsetError> {
-    write_atomically::<OutputError>(path, |w| {
-        w.write_all(text.as_bytes())
-            .map_err(|source| OutputError::Io {
-                path: path.to_path_buf(),
-                source,
-            })
-    })?;
-    Ok(())
+    Ok(write_bytes(path, text.as_bytes())?)
 }
 
 fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), DevsetError> {

@@ -70,6 +70,24 @@ where
     Ok(())
 }
 
+/// Creates `dir` (and its parents) if missing; an error names the folder.
+pub fn create_dir(dir: &Path) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes `bytes` to `path` atomically ([`write_atomically`]); an error names the path.
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    write_atomically(path, |w| {
+        w.write_all(bytes).map_err(|source| OutputError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    })
+}
+
 /// The file `path` names, as far as can be told before it exists: the canonical path if it
 /// exists, else its canonical directory joined with its name, else `path` itself.
 pub fn resolve(path: &Path) -> PathBuf {

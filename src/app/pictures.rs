@@ -1,7 +1,8 @@
 //! `mapmerge pictures`: the pictures of the documentation (`docs/img/`), made from the
 //! built-in scenario (or a given one) by the same code as `mapmerge run`'s.
 
-use super::run::{RunError, RunOptions, create_dir, prepare, simulate_and_merge, write_pictures};
+use super::run::{RunError, RunOptions, prepare, simulate_and_merge, write_pictures};
+use crate::io::create_dir;
 use crate::sim::SimObserver;
 use std::path::PathBuf;
 

@@ -6,7 +6,7 @@
 use super::simulation_files::{OutputsError, write_outputs};
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::io::{OutputError, write_atomically};
+use crate::io::{OutputError, create_dir, write_bytes};
 use crate::merge::{MergeError, MergeOptions, MergeOutcome, merge_maps};
 use crate::picture::{PngError, save_arena_png, save_overlay_png, save_png};
 use crate::record::{RecordError, Recorder, SimRecording};
@@ -300,14 +300,6 @@ pub(crate) fn simulate_and_merge(
     })
 }
 
-/// Creates `dir` (and its parents) if missing.
-pub(crate) fn create_dir(dir: &Path) -> Result<(), OutputError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })
-}
-
 /// Runs the whole job; `progress` (e.g. a progress bar) observes the simulation. The scenario
 /// is read first (a bad one leaves no file behind); then the output folder is created and the
 /// recording opened, before the simulation starts, so that a bad path fails at once.
@@ -475,14 +467,7 @@ fn write_run_outputs(
     write_pictures(sim, outcome, dir)?;
     let path = dir.join("report.json");
     let text = serde_json::to_string_pretty(report).unwrap_or_default();
-    write_atomically::<OutputError>(&path, |w| {
-        w.write_all(text.as_bytes())
-            .and_then(|_| w.write_all(b"\n"))
-            .map_err(|source| OutputError::Io {
-                path: path.clone(),
-                source,
-            })
-    })?;
+    write_bytes(&path, format!("{text}\n").as_bytes())?;
     Ok(())
 }
 

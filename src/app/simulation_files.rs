@@ -15,7 +15,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::ros::{RosMapError, save_map};
-use crate::io::{OutputError, write_atomically};
+use crate::io::{OutputError, write_bytes};
 use crate::picture::{PngError, save_png};
 use crate::sim::SimOutput;
 use serde::Serialize;
@@ -135,17 +135,7 @@ pub fn write_outputs(
     let text =
         serde_json::to_string_pretty(&truth).map_err(|e| OutputsError::Json(e.to_string()))?;
     let path = dir.join("truth.json");
-    write_atomically::<OutputsError>(&path, |w| {
-        w.write_all(text.as_bytes())
-            .and_then(|_| w.write_all(b"\n"))
-            .map_err(|source| {
-                OutputError::Io {
-                    path: path.clone(),
-                    source,
-                }
-                .into()
-            })
-    })?;
+    write_bytes(&path, format!("{text}\n").as_bytes())?;
     written.push(path);
     Ok(written)
 }
