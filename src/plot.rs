@@ -3,7 +3,7 @@
 //! is needed; the map pictures' legends use it too).
 
 use crate::grid::PALETTE;
-use crate::io::{OutputError, write_atomically};
+use crate::io::write_bytes;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::Once;
@@ -28,9 +28,6 @@ pub type Trace<'a> = (&'a str, &'a [(usize, f64)], usize);
 /// Draws the step curves of best ψ so far against the evaluation number (log scale, since
 /// strategies use from a few hundred to millions of evaluations) into a PNG at `path`.
 pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), String> {
-    register_font();
-    let (w, h) = (900u32, 560u32);
-    let mut buf = vec![255u8; (w * h * 3) as usize];
     let max_x = traces
         .iter()
         .map(|t| t.2.max(t.1.last().map_or(1, |p| p.0)))
@@ -46,10 +43,8 @@ pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), Stri
     } else {
         (0.0, 1.0)
     };
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let e = |e: &dyn std::fmt::Display| e.to_string();
-        let mut chart = ChartBuilder::on(&root)
+    render(path, (900, 560), |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -63,8 +58,7 @@ pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), Stri
             .draw()
             .map_err(|x| e(&x))?;
         for (k, (name, trace, used)) in traces.iter().enumerate() {
-            let [r, g, b] = PALETTE[k % PALETTE.len()];
-            let colour = RGBColor(r, g, b);
+            let colour = series_colour(k);
             let mut pts: Vec<(f64, f64)> = Vec::new();
             for (i, &(x, y)) in trace.iter().enumerate() {
                 if i > 0 {
@@ -79,38 +73,55 @@ pub fn psi_traces(path: &Path, title: &str, traces: &[Trace]) -> Result<(), Stri
                 .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
                 .map_err(|x| e(&x))?
                 .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+                .legend(legend_line(colour));
         }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(|x| e(&x))?;
-        root.present().map_err(|x| e(&x))?;
-    }
-    save_rgb(path, (w, h), buf)
+            .map_err(|x| e(&x))
+    })
 }
 
-/// Writes the RGB buffer of a `w × h` plot to `path` as a PNG, atomically.
-fn save_rgb(path: &Path, (w, h): (u32, u32), buf: Vec<u8>) -> Result<(), String> {
+/// A plotters error as text.
+fn e(e: &dyn std::fmt::Display) -> String {
+    e.to_string()
+}
+
+/// The colour of series `k`: [`PALETTE`], round again after the last.
+fn series_colour(k: usize) -> RGBColor {
+    let [r, g, b] = PALETTE[k % PALETTE.len()];
+    RGBColor(r, g, b)
+}
+
+/// A legend's sample of a series drawn in `colour`: a short line.
+fn legend_line<C: Color + Copy>(colour: C) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour)
+}
+
+/// Draws a `w × h` plot on white with `draw` (the font registered) and writes it to `path`
+/// as a PNG, atomically.
+fn render(
+    path: &Path,
+    (w, h): (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    register_font();
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|x| e(&x))?;
+    }
     let img = image::RgbImage::from_raw(w, h, buf).ok_or("plot buffer has the wrong size")?;
-    write_atomically::<OutputError>(path, |out| {
-        let mut bytes = Vec::new();
-        img.write_to(
-            &mut std::io::Cursor::new(&mut bytes),
-            image::ImageFormat::Png,
-        )
-        .map_err(|e| OutputError::Io {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e),
-        })?;
-        out.write_all(&bytes).map_err(|source| OutputError::Io {
-            path: path.to_path_buf(),
-            source,
-        })
-    })
-    .map_err(|e| e.to_string())
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|x| format!("{}: {x}", path.display()))?;
+    write_bytes(path, &bytes).map_err(|x| x.to_string())
 }
 
 /// A tick label: `1.2M`, `350k`, `12`, `0.05`.
@@ -132,20 +143,22 @@ fn short_number(v: &f64) -> String {
 
 /// Draws named series of points on log-log axes (`labels`: x and y), each a line with its
 /// points marked, with a dotted slope-1 guide through the first series' first point, into a
-/// PNG at `path`.
+/// PNG at `path`. Points with a coordinate ≤ 0 are left out.
 pub fn log_log(
     path: &Path,
     title: &str,
     labels: (&str, &str),
     series: &[(&str, &[(f64, f64)])],
 ) -> Result<(), String> {
-    register_font();
-    let (w, h) = (900u32, 600u32);
-    let mut buf = vec![255u8; (w * h * 3) as usize];
-    let pts = series
+    // Only points with both coordinates positive have a place on log axes.
+    let series: Vec<(&str, Vec<(f64, f64)>)> = series
         .iter()
-        .flat_map(|s| s.1.iter())
-        .filter(|p| p.0 > 0.0 && p.1 > 0.0);
+        .map(|(name, points)| {
+            let drawable = points.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0);
+            (*name, drawable.collect())
+        })
+        .collect();
+    let pts = series.iter().flat_map(|s| s.1.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, 0f64, f64::INFINITY, 0f64);
     for p in pts {
         (x0, x1, y0, y1) = (x0.min(p.0), x1.max(p.0), y0.min(p.1), y1.max(p.1));
@@ -153,10 +166,8 @@ pub fn log_log(
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
     }
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let e = |e: &dyn std::fmt::Display| e.to_string();
-        let mut chart = ChartBuilder::on(&root)
+    render(path, (900, 600), |root| {
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -180,19 +191,15 @@ pub fn log_log(
                 .draw_series(DashedLineSeries::new(guide, 4, 4, BLACK.mix(0.5).into()))
                 .map_err(|x| e(&x))?
                 .label("slope 1 (linear)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+                .legend(legend_line(BLACK.mix(0.5)));
         }
         for (k, (name, points)) in series.iter().enumerate() {
-            let [r, g, b] = PALETTE[k % PALETTE.len()];
-            let colour = RGBColor(r, g, b);
+            let colour = series_colour(k);
             chart
-                .draw_series(LineSeries::new(
-                    points.iter().copied(),
-                    colour.stroke_width(2),
-                ))
+                .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
                 .map_err(|x| e(&x))?
                 .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+                .legend(legend_line(colour));
             chart
                 .draw_series(points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
                 .map_err(|x| e(&x))?;
@@ -203,15 +210,33 @@ pub fn log_log(
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(|x| e(&x))?;
-        root.present().map_err(|x| e(&x))?;
-    }
-    save_rgb(path, (w, h), buf)
+            .map_err(|x| e(&x))
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The log-log plot is drawn at its size with every series' colour; points that cannot be
+    /// drawn on log axes are left out, not an error.
+    #[test]
+    fn draws_a_log_log_png_with_every_series() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("scale.png");
+        let a = [(5e4, 0.3), (2e5, 0.8), (8e5, 2.4)];
+        let b = [(5e4, 0.2), (2e5, 0.4), (0.0, 0.0)];
+        log_log(&p, "test", ("cells", "s"), &[("a", &a), ("b", &b)]).unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (900, 600));
+        for k in 0..2 {
+            let RGBColor(r, g, b) = series_colour(k);
+            assert!(
+                img.pixels().any(|px| px.0 == [r, g, b]),
+                "colour {k} missing"
+            );
+        }
+    }
 
     #[test]
     fn draws_a_png_with_every_strategy() {
