@@ -12,7 +12,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::io::{OutputError, write_atomically};
+use crate::io::{OutputError, create_dir, write_bytes};
 use crate::merge::{MergeError, MergeOptions, merge_maps};
 use crate::search::Algorithm;
 use crate::search::cases::{PairCase, views};
@@ -329,17 +329,33 @@ fn read_case(dir: &Path) -> Result<(String, PairCase), ScaleError> {
     }
 }
 
-/// The least-squares slope of ln(time) against ln(known cells) over the `synthetic` rows of
-/// `algorithm` on `threads` threads: cost ∝ known cells^slope. `None` with fewer than two.
-pub fn fitted_exponent(rows: &[ScaleRow], algorithm: &str, threads: usize) -> Option<f64> {
+/// The series of the synthetic rows: one per strategy and thread count, in the order they
+/// first appear, each with its rows in order.
+fn synthetic_series(rows: &[ScaleRow]) -> Vec<((&str, usize), Vec<&ScaleRow>)> {
+    let mut series: Vec<((&str, usize), Vec<&ScaleRow>)> = Vec::new();
+    for r in rows.iter().filter(|r| r.pair == "synthetic") {
+        let key = (r.algorithm.as_str(), r.threads);
+        match series.iter_mut().find(|s| s.0 == key) {
+            Some(s) => s.1.push(r),
+            None => series.push((key, vec![r])),
+        }
+    }
+    series
+}
+
+/// "coarse-to-fine, 2 threads".
+fn series_name((algorithm, threads): (&str, usize)) -> String {
+    let plural = if threads == 1 { "" } else { "s" };
+    format!("{algorithm}, {threads} thread{plural}")
+}
+
+/// The least-squares slope of ln(time) against ln(known cells) of `rows`; `None` with fewer
+/// than two distinct sizes.
+fn exponent(rows: &[&ScaleRow]) -> Option<f64> {
     let pts: Vec<(f64, f64)> = rows
         .iter()
-        .filter(|r| r.pair == "synthetic" && r.algorithm == algorithm && r.threads == threads)
         .map(|r| ((r.known_cells as f64).ln(), r.median_seconds.ln()))
         .collect();
-    if pts.len() < 2 {
-        return None;
-    }
     let n = pts.len() as f64;
     let (mx, my) = (
         pts.iter().map(|p| p.0).sum::<f64>() / n,
@@ -347,97 +363,97 @@ pub fn fitted_exponent(rows: &[ScaleRow], algorithm: &str, threads: usize) -> Op
     );
     let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
     let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    (sxx > 0.0).then(|| sxy / sxx)
+    (pts.len() >= 2 && sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// The least-squares slope of ln(time) against ln(known cells) over the `synthetic` rows of
+/// `algorithm` on `threads` threads: cost ∝ known cells^slope. `None` with fewer than two.
+pub fn fitted_exponent(rows: &[ScaleRow], algorithm: &str, threads: usize) -> Option<f64> {
+    synthetic_series(rows)
+        .into_iter()
+        .find(|s| s.0 == (algorithm, threads))
+        .and_then(|s| exponent(&s.1))
+}
+
+/// The columns of the table and the CSV.
+const COLUMNS: [&str; 11] = [
+    "pair",
+    "side",
+    "known cells",
+    "canvas cells",
+    "strategy",
+    "threads",
+    "median s",
+    "peak MB",
+    "error cells",
+    "error °",
+    "accepted",
+];
+
+/// A row's [`COLUMNS`].
+fn fields(r: &ScaleRow) -> [String; 11] {
+    [
+        r.pair.clone(),
+        r.side.to_string(),
+        r.known_cells.to_string(),
+        r.canvas_cells.to_string(),
+        r.algorithm.clone(),
+        r.threads.to_string(),
+        format!("{:.3}", r.median_seconds),
+        r.peak_mb.map_or(String::new(), |m| format!("{m:.0}")),
+        format!("{:.2}", r.error[0]),
+        format!("{:.2}", r.error[1]),
+        r.accepted.to_string(),
+    ]
 }
 
 /// The table (Markdown): one line per row, then the fitted exponents.
 pub fn table(rows: &[ScaleRow]) -> String {
-    let mut s = String::from(
-        "| pair | side | known cells | canvas cells | strategy | threads | median s | peak MB | error cells / ° | accepted |\n|---|---|---|---|---|---|---|---|---|---|\n",
-    );
+    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+    let mut s = line(&COLUMNS.map(String::from));
+    s += &line(&COLUMNS.map(|_| "---".to_string()));
     for r in rows {
-        s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {:.3} | {} | {:.2} / {:.2} | {} |\n",
-            r.pair,
-            r.side,
-            r.known_cells,
-            r.canvas_cells,
-            r.algorithm,
-            r.threads,
-            r.median_seconds,
-            r.peak_mb.map_or("–".to_string(), |m| format!("{m:.0}")),
-            r.error[0],
-            r.error[1],
-            if r.accepted { "yes" } else { "no" },
-        );
+        s += &line(&fields(r));
     }
-    let mut series: Vec<(String, usize)> = rows
-        .iter()
-        .map(|r| (r.algorithm.clone(), r.threads))
-        .collect();
-    series.dedup();
-    series.sort();
-    series.dedup();
     s += "\n";
-    for (algorithm, threads) in series {
-        if let Some(e) = fitted_exponent(rows, &algorithm, threads) {
-            s += &format!(
-                "time ∝ known cells^{e:.2} ({algorithm}, {threads} thread{})\n",
-                if threads == 1 { "" } else { "s" }
-            );
+    for (key, series) in synthetic_series(rows) {
+        if let Some(e) = exponent(&series) {
+            s += &format!("time ∝ known cells^{e:.2} ({})\n", series_name(key));
         }
     }
     s
 }
 
-/// Writes `scale.md` (the table), `scale.csv` and `scale.png` (median time against known
-/// cells, log-log, one line per strategy and thread count) into `dir`; returns the files.
-pub fn write(rows: &[ScaleRow], dir: &Path) -> Result<Vec<PathBuf>, ScaleError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| OutputError::Io { path, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let md = dir.join("scale.md");
-    write_atomically::<OutputError>(&md, |out| {
-        out.write_all(table(rows).as_bytes()).map_err(io(&md))
-    })?;
-    let csv = dir.join("scale.csv");
-    let mut text = String::from(
-        "pair,side,known_cells,canvas_cells,algorithm,threads,median_seconds,peak_mb,error_cells,error_degrees,accepted\n",
-    );
+/// The CSV: a header of [`COLUMNS`] (lower snake case), one line per row.
+pub fn csv(rows: &[ScaleRow]) -> String {
+    let header = COLUMNS.map(|c| c.to_lowercase().replace(' ', "_").replace('°', "degrees"));
+    let mut s = header.join(",") + "\n";
     for r in rows {
-        text += &format!(
-            "{},{},{},{},{},{},{:.6},{},{:.4},{:.4},{}\n",
-            r.pair,
-            r.side,
-            r.known_cells,
-            r.canvas_cells,
-            r.algorithm,
-            r.threads,
-            r.median_seconds,
-            r.peak_mb.map_or(String::new(), |m| format!("{m:.1}")),
-            r.error[0],
-            r.error[1],
-            r.accepted
-        );
+        s += &(fields(r).join(",") + "\n");
     }
-    write_atomically::<OutputError>(&csv, |out| out.write_all(text.as_bytes()).map_err(io(&csv)))?;
-    let png = dir.join("scale.png");
-    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for r in rows.iter().filter(|r| r.pair == "synthetic") {
-        let name = format!(
-            "{}, {} thread{}",
-            r.algorithm,
-            r.threads,
-            if r.threads == 1 { "" } else { "s" }
-        );
-        let point = (r.known_cells as f64, r.median_seconds);
-        match series.iter_mut().find(|s| s.0 == name) {
-            Some(s) => s.1.push(point),
-            None => series.push((name, vec![point])),
-        }
-    }
+    s
+}
+
+/// Writes `scale.md` ([`table`]), `scale.csv` ([`csv`]) and `scale.png` (median time against
+/// known cells, log-log, one line per strategy and thread count) into `dir`; returns the files.
+pub fn write(rows: &[ScaleRow], dir: &Path) -> Result<Vec<PathBuf>, ScaleError> {
+    create_dir(dir)?;
+    let (md, csv_path, png) = (
+        dir.join("scale.md"),
+        dir.join("scale.csv"),
+        dir.join("scale.png"),
+    );
+    write_bytes(&md, table(rows).as_bytes())?;
+    write_bytes(&csv_path, csv(rows).as_bytes())?;
+    let series: Vec<(String, Vec<(f64, f64)>)> = synthetic_series(rows)
+        .into_iter()
+        .map(|(key, rows)| {
+            let points = rows
+                .iter()
+                .map(|r| (r.known_cells as f64, r.median_seconds));
+            (series_name(key), points.collect())
+        })
+        .collect();
     let lines: Vec<(&str, &[(f64, f64)])> = series
         .iter()
         .map(|(n, p)| (n.as_str(), p.as_slice()))
@@ -452,7 +468,7 @@ pub fn write(rows: &[ScaleRow], dir: &Path) -> Result<Vec<PathBuf>, ScaleError> 
         path: png.clone(),
         message,
     })?;
-    Ok(vec![md, csv, png])
+    Ok(vec![md, csv_path, png])
 }
 
 #[cfg(test)]
