@@ -424,7 +424,7 @@ pub fn table(rows: &[ScaleRow]) -> String {
     s
 }
 
-/// The CSV: a header of [`COLUMNS`] (lower snake case), one line per row.
+/// The CSV: a header of the table's columns (lower snake case), one line per row.
 pub fn csv(rows: &[ScaleRow]) -> String {
     let header = COLUMNS.map(|c| c.to_lowercase().replace(' ', "_").replace('°', "degrees"));
     let mut s = header.join(",") + "\n";

@@ -42,17 +42,27 @@ pub enum MetricError {
         /// 1 or 2.
         which: u8,
     },
+    /// Two maps prepared apart ([`PsiSide`]) with different distances or caps.
+    #[error("the two maps were prepared for different ψ settings ({first} and {second})")]
+    SettingsMismatch {
+        /// Map 1's distance and caps.
+        first: String,
+        /// Map 2's.
+        second: String,
+    },
+}
+
+/// Fails unless cell sizes `first` and `second` (metres) are equal, up to rounding.
+pub fn check_resolutions(first: f64, second: f64) -> Result<(), MetricError> {
+    if ((first - second) / first).abs() > 1e-9 {
+        return Err(MetricError::ResolutionMismatch { first, second });
+    }
+    Ok(())
 }
 
 /// Checks that two grids can be compared: equal resolution, something known in each.
 pub fn check_pair(m1: &BeliefGrid, m2: &BeliefGrid) -> Result<(), MetricError> {
-    let (a, b) = (m1.resolution(), m2.resolution());
-    if ((a - b) / a).abs() > 1e-9 {
-        return Err(MetricError::ResolutionMismatch {
-            first: a,
-            second: b,
-        });
-    }
+    check_resolutions(m1.resolution(), m2.resolution())?;
     for (which, m) in [(1, m1), (2, m2)] {
         if m.counts().known() == 0 {
             return Err(MetricError::NoKnownCells { which });

@@ -178,19 +178,21 @@ impl FastPsi {
 
     /// The evaluator of two maps prepared apart ([`PsiSide::new`]), with the distance and caps
     /// they were prepared with, both class weights 1. Fails if their resolutions or settings
-    /// differ.
+    /// (distance, caps) differ.
     pub fn of_sides(m1: Arc<PsiSide>, m2: Arc<PsiSide>) -> Result<Self, MetricError> {
-        let (a, b) = (m1.map.resolution, m2.map.resolution);
-        if ((a - b) / a).abs() > 1e-9 {
-            return Err(MetricError::ResolutionMismatch {
-                first: a,
-                second: b,
+        crate::metric::check_resolutions(m1.map.resolution, m2.map.resolution)?;
+        let settings = |s: &PsiSide| {
+            format!(
+                "{:?}, cap {}, unknown cap {:?}",
+                s.kind, s.cap, s.unknown_cap
+            )
+        };
+        if (m1.kind, m1.cap, m1.unknown_cap) != (m2.kind, m2.cap, m2.unknown_cap) {
+            return Err(MetricError::SettingsMismatch {
+                first: settings(&m1),
+                second: settings(&m2),
             });
         }
-        assert!(
-            (m1.kind, m1.cap, m1.unknown_cap) == (m2.kind, m2.cap, m2.unknown_cap),
-            "both sides of a fast ψ are prepared with the same settings"
-        );
         rayon::join(|| m1.as_map1(), || m2.as_map2());
         Ok(FastPsi {
             penalty: m1.penalty,
@@ -560,8 +562,14 @@ mod tests {
         }
         let coarse = side(&a.resampled(a.resolution() * 2.0));
         assert!(matches!(
-            FastPsi::of_sides(coarse, sb),
+            FastPsi::of_sides(coarse, Arc::clone(&sb)),
             Err(MetricError::ResolutionMismatch { .. })
+        ));
+        let manhattan =
+            Arc::new(PsiSide::new(&a, 1, DistanceKind::Manhattan, 6.0, Some(3.0)).unwrap());
+        assert!(matches!(
+            FastPsi::of_sides(manhattan, sb),
+            Err(MetricError::SettingsMismatch { .. })
         ));
     }
 
