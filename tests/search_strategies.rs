@@ -21,7 +21,7 @@ use mapmerge::metric::DEFAULT_TRUNCATION_CELLS;
 use mapmerge::search::branch_and_bound;
 use mapmerge::search::cases::{self, PairCase};
 use mapmerge::search::clamped::clamped_tables;
-use mapmerge::search::correlate::{Correlation, TranslationBox, correlate};
+use mapmerge::search::correlate::{Correlation, CorrelationCells, TranslationBox, correlate};
 use mapmerge::search::lattice::Lattice;
 use mapmerge::search::{Algorithm, SearchRequest, search};
 use rayon::prelude::*;
@@ -220,6 +220,7 @@ fn branch_and_bound_equals_the_exhaustive_correlation_on_the_paper_size_pair() {
     let lattice = Lattice::new(&request.space, &case.m1, &case.m2);
     let tables = clamped_tables::<f32>(&objective).expect("overlap-aware");
     let all = TranslationBox::all(&lattice);
+    let cells = CorrelationCells::new(&objective, all, 1);
     // The correlation's least ψ per rotation, and where.
     let minima: Vec<(f64, usize, usize)> = (0..lattice.ntheta)
         .into_par_iter()
@@ -229,8 +230,7 @@ fn branch_and_bound_equals_the_exhaustive_correlation_on_the_paper_size_pair() {
                 tables: &tables,
                 lattice: &lattice,
                 k,
-                bx: all,
-                stride: 1,
+                cells: &cells,
             };
             let psi = correlate(&correlation);
             let (n, &v) = psi

@@ -4,7 +4,7 @@
 //! search of branch-and-bound seeds its incumbent around them.
 
 use super::clamped::{ClampedTables, clamped_tables};
-use super::correlate::{Correlation, TranslationBox, correlate};
+use super::correlate::{Correlation, CorrelationCells, TranslationBox, correlate};
 use super::lattice::Lattice;
 use super::pyramid::{halvings, level_objective, levels_for};
 use super::{Problem, Scored, SearchRequest, SearchSpace};
@@ -56,25 +56,25 @@ impl Default for ModeOptions {
 /// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
 ///
-/// With `clamped` ([`clamped_tables`] of `fast`), by [`correlate`], adding in f32: these
+/// With `clamped` ([`clamped_tables`] of `fast`, and the [`CorrelationCells`] of the whole
+/// lattice, which fix the cell stride), by [`correlate`], adding in f32: these
 /// scores only rank poses (twice the lanes per addition; its sums are rounded, relative error below
 /// 10⁻⁵), and the candidates are re-scored exactly at the finer levels.
 pub fn score_rotation(
     fast: &FastPsi,
-    clamped: Option<&ClampedTables<f32>>,
+    clamped: Option<(&ClampedTables<f32>, &CorrelationCells)>,
     lattice: &Lattice,
     k: usize,
     stride: usize,
 ) -> Vec<(f64, usize, usize, usize)> {
-    if let Some(tables) = clamped {
-        let bx = TranslationBox::all(lattice);
+    if let Some((tables, cells)) = clamped {
+        let bx = cells.translations();
         let psi = correlate(&Correlation {
             fast,
             tables,
             lattice,
             k,
-            bx,
-            stride,
+            cells,
         });
         return (0..lattice.nx)
             .flat_map(|a| (0..lattice.ny).map(move |b| (a, b)))
@@ -231,7 +231,11 @@ pub fn coarse_modes(
         ..request.space
     };
     let lattice = Lattice::new(&space, a, b);
-    let clamped = clamped_tables::<f32>(&coarse);
+    let stride = options.cell_stride.max(1);
+    let clamped = clamped_tables::<f32>(&coarse).map(|tables| {
+        let cells = CorrelationCells::new(&coarse, TranslationBox::all(&lattice), stride);
+        (tables, cells)
+    });
     let prepared = t0.elapsed().as_secs_f64();
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
@@ -239,8 +243,8 @@ pub fn coarse_modes(
     let mut scored: Vec<(f64, usize, usize, usize)> = rotations
         .into_par_iter()
         .flat_map_iter(|k| {
-            let stride = options.cell_stride.max(1);
-            score_rotation(&coarse, clamped.as_ref(), &lattice, k, stride)
+            let correlated = clamped.as_ref().map(|(t, c)| (t, c));
+            score_rotation(&coarse, correlated, &lattice, k, stride)
         })
         .collect();
     let used = scored.len();
@@ -295,7 +299,9 @@ mod tests {
             for k in (0..lattice.ntheta).step_by(7) {
                 let clamped = clamped_tables::<f32>(&fast);
                 assert_eq!(clamped.is_some(), unknown.is_some());
-                for (psi, k, a, b) in score_rotation(&fast, clamped.as_ref(), &lattice, k, 1) {
+                let cells = CorrelationCells::new(&fast, TranslationBox::all(&lattice), 1);
+                let correlated = clamped.as_ref().map(|t| (t, &cells));
+                for (psi, k, a, b) in score_rotation(&fast, correlated, &lattice, k, 1) {
                     let exact = fast.psi_only(&lattice.pose(k, a, b));
                     total += 1;
                     if (psi - exact).abs() <= 1e-5 * exact.max(1.0) {

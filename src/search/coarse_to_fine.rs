@@ -36,7 +36,7 @@ use super::branch_and_bound;
 use super::clamped::{ClampedTables, clamped_tables};
 use super::coarse::{Candidate, Coarse, ModeOptions, coarse_modes, far_apart};
 use super::compass::refine;
-use super::correlate::{Correlation, TranslationBox, correlate};
+use super::correlate::{Correlation, CorrelationCells, TranslationBox, correlate};
 use super::lattice::Lattice;
 use super::pyramid::{level_objective, window};
 use super::{
@@ -123,6 +123,7 @@ fn correlate_window(
 ) -> (SearchResult, f64) {
     let lattice = Lattice::new(space, problem.m1, problem.m2);
     let bx = TranslationBox::all(&lattice);
+    let cells = CorrelationCells::new(fast, bx, 1);
     let mut scored: Vec<(f64, usize, usize, usize)> = Vec::with_capacity(lattice.len() as usize);
     // The rotations are independent: in parallel, collected in rotation order.
     let rotations: Vec<Vec<f64>> = (0..lattice.ntheta)
@@ -133,8 +134,7 @@ fn correlate_window(
                 tables,
                 lattice: &lattice,
                 k,
-                bx,
-                stride: 1,
+                cells: &cells,
             })
         })
         .collect();

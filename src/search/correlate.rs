@@ -58,8 +58,8 @@ impl TranslationBox {
 
 /// One rotation's correlation: ψ of `fast` (overlap-aware, capped: `tables` from
 /// [`super::clamped::clamped_tables`] of it) at lattice rotation `k` and every translation of
-/// `bx`, each class term from every `stride`-th cell of each map (1: all of them, the function
-/// [`FastPsi`] computes up to landing cells within rounding of a cell edge).
+/// the box of `cells` ([`CorrelationCells`], the same function [`FastPsi`] computes up to
+/// landing cells within rounding of a cell edge when every cell counts).
 #[derive(Clone, Copy)]
 pub struct Correlation<'a, T> {
     /// The objective.
@@ -70,10 +70,61 @@ pub struct Correlation<'a, T> {
     pub lattice: &'a Lattice,
     /// The lattice rotation.
     pub k: usize,
+    /// The cells walked and the translations, built once for every rotation.
+    pub cells: &'a CorrelationCells,
+}
+
+/// What a correlation walks that does not depend on the rotation, built once for all of a
+/// lattice's rotations: per weighted class, every `stride`-th cell of each map, and the rows of
+/// offsets `z = q − (a, b)` map 1's cells `q` reach over the box's translations.
+pub struct CorrelationCells {
     /// The translations.
-    pub bx: TranslationBox,
-    /// Every this-many-th cell counts.
-    pub stride: usize,
+    bx: TranslationBox,
+    /// Per class (`None` when its weight is 0).
+    classes: [Option<ClassWalk>; 2],
+}
+
+/// One class's cells of map 2 and of map 1, and the offsets map 1's reach.
+struct ClassWalk {
+    from2: Vec<[i64; 2]>,
+    from1: Vec<[i64; 2]>,
+    /// `None` when map 1 has no cell of the class.
+    offsets: Option<OffsetSpans>,
+}
+
+impl CorrelationCells {
+    /// The cells of `fast`'s maps for the translations of `bx`, every `stride`-th cell of each
+    /// class (1: all of them).
+    pub fn new(fast: &FastPsi, bx: TranslationBox, stride: usize) -> CorrelationCells {
+        let stride = stride.max(1);
+        let cells = |runs: &[crate::metric::psi::Run]| -> Vec<[i64; 2]> {
+            runs.iter()
+                .flat_map(|r| (0..r.len).map(move |d| [(r.i0 + d) as i64, r.j as i64]))
+                .step_by(stride)
+                .collect()
+        };
+        let (m1, m2) = (fast.map1(), fast.map2());
+        let weights = fast.class_weights();
+        let class = |c: usize| {
+            (weights[c] != 0.0).then(|| {
+                let from1 = cells(&m1.classes[c].runs);
+                ClassWalk {
+                    from2: cells(&m2.classes[c].runs),
+                    offsets: OffsetSpans::new(&from1, bx),
+                    from1,
+                }
+            })
+        };
+        CorrelationCells {
+            bx,
+            classes: [class(0), class(1)],
+        }
+    }
+
+    /// The translations.
+    pub fn translations(&self) -> TranslationBox {
+        self.bx
+    }
 }
 
 /// ψ of `correlation` at every translation of its box, indexed `(b − b0)·na + (a − a0)`.
@@ -107,9 +158,9 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
         tables,
         lattice,
         k,
-        bx,
-        stride,
+        cells,
     } = correlation;
+    let bx = cells.bx;
     let (m1, m2) = (fast.map1(), fast.map2());
     let pose = lattice.pose(k, 0, 0);
     let t21 = CellTransform::new(m2, m1, &pose);
@@ -118,22 +169,14 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     let (a0, b0) = (bx.a[0] as i64, bx.b[0] as i64);
     let mut psi = vec![0.0f64; na * nb];
     let mut acc = vec![T::default(); na * nb];
-    let stride = stride.max(1);
-    let cells = |runs: &[crate::metric::psi::Run]| -> Vec<[i64; 2]> {
-        runs.iter()
-            .flat_map(|r| (0..r.len).map(move |d| [(r.i0 + d) as i64, r.j as i64]))
-            .step_by(stride)
-            .collect()
-    };
     for (c, &w) in fast.class_weights().iter().enumerate() {
-        if w == 0.0 {
+        let Some(walk) = &cells.classes[c] else {
             continue;
-        }
+        };
         let [into_m1, into_m2] = &tables[c];
         // Map 2 → map 1: a slice of m1's table per cell and row.
         acc.fill(T::default());
-        let from2 = cells(&m2.classes[c].runs);
-        for &[i, j] in &from2 {
+        for &[i, j] in &walk.from2 {
             let u = t21.apply(i as f64, j as f64);
             let (x, y) = (floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0);
             for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
@@ -141,13 +184,13 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s.to_f64(), from2.len(), m1.classes[c].count);
+            *p += w * fast.class_term(s.to_f64(), walk.from2.len(), m1.classes[c].count);
         }
         // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed.
         acc.fill(T::default());
-        let from1 = cells(&m1.classes[c].runs);
-        if let Some(f) = OffsetTable::new(&from1, bx, &t12, into_m2) {
-            for &[i, j] in &from1 {
+        if let Some(spans) = &walk.offsets {
+            let f = OffsetTable::new(spans, &t12, into_m2);
+            for &[i, j] in &walk.from1 {
                 for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
                     let z_y = j - b0 - row as i64;
                     let start = f.index(i - a0, z_y);
@@ -158,31 +201,29 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s.to_f64(), from1.len(), m2.classes[c].count);
+            *p += w * fast.class_term(s.to_f64(), walk.from1.len(), m2.classes[c].count);
         }
     }
     psi
 }
 
-/// `F[z] = D2(⌊t(z)⌋)` over the offsets `z = q − (a, b)` of the cells `q` and the box's
-/// translations, row-major in `z_y`, reversed in `z_x` (see the module docs). Only the
-/// offsets some cell reaches are looked up (the others stay 0 and are never read): for a
-/// small box over a large map's walls, a fraction of the offsets' bounding box.
-struct OffsetTable<T> {
-    values: Vec<T>,
+/// The offsets `z = q − (a, b)` of a class's cells `q` of map 1 and a box's translations:
+/// their bounding box, row-major in `z_y`, reversed in `z_x` (see the module docs), and per
+/// row the disjoint spans of `z_x` some cell reaches (the union of the cells' rows dilated by
+/// the box): for a small box over a large map's walls, a fraction of the bounding box.
+struct OffsetSpans {
     width: usize,
     /// The largest `z_x` and the smallest `z_y`.
     zx_max: i64,
     zy_min: i64,
+    /// Per row from `zy_min`, the spans `[first, last]` of `z_x` reached, ascending.
+    rows: Vec<Vec<[i64; 2]>>,
 }
 
-impl<T: Sum> OffsetTable<T> {
-    fn new(
-        cells: &[[i64; 2]],
-        bx: TranslationBox,
-        t: &CellTransform,
-        table: &ClampedTable<T>,
-    ) -> Option<OffsetTable<T>> {
+impl OffsetSpans {
+    /// The offsets of `cells` (row by row, as a class's runs give them) over `bx`; `None`
+    /// without cells.
+    fn new(cells: &[[i64; 2]], bx: TranslationBox) -> Option<OffsetSpans> {
         let (i_lo, i_hi) = cells.iter().fold((i64::MAX, i64::MIN), |(lo, hi), c| {
             (lo.min(c[0]), hi.max(c[0]))
         });
@@ -196,47 +237,67 @@ impl<T: Sum> OffsetTable<T> {
         let (b0, b1) = (bx.b[0] as i64, bx.b[1] as i64);
         let (zx_min, zx_max) = (i_lo - a1, i_hi - a0);
         let (zy_min, zy_max) = (j_lo - b1, j_hi - b0);
-        let width = (zx_max - zx_min + 1) as usize;
-        // The cells as runs of consecutive columns, per row (cells come row by row).
-        let mut rows: Vec<Vec<[i64; 2]>> = vec![Vec::new(); (j_hi - j_lo + 1) as usize];
+        // The cells as runs of consecutive columns, per row.
+        let mut runs: Vec<Vec<[i64; 2]>> = vec![Vec::new(); (j_hi - j_lo + 1) as usize];
         for &[i, j] in cells {
-            let row = &mut rows[(j - j_lo) as usize];
+            let row = &mut runs[(j - j_lo) as usize];
             match row.last_mut() {
                 Some(run) if run[1] + 1 == i => run[1] = i,
                 _ => row.push([i, i]),
             }
         }
-        let mut values = vec![T::default(); width * (zy_max - zy_min + 1) as usize];
-        let mut spans: Vec<[i64; 2]> = Vec::new();
-        for zy in zy_min..=zy_max {
-            // Offset row z_y is read by the cells of rows z_y + b0 ..= z_y + b1, a run
-            // [i, i'] at z_x in [i − a1, i' − a0]: their union, as disjoint spans.
-            spans.clear();
-            let (first, last) = ((zy + b0).max(j_lo), (zy + b1).min(j_hi));
-            for j in first..=last {
-                spans.extend(
-                    rows[(j - j_lo) as usize]
-                        .iter()
-                        .map(|r| [r[0] - a1, r[1] - a0]),
-                );
-            }
-            spans.sort_unstable();
-            let mut merged = 0;
-            for k in 0..spans.len() {
-                if merged > 0 && spans[k][0] <= spans[merged - 1][1] + 1 {
-                    spans[merged - 1][1] = spans[merged - 1][1].max(spans[k][1]);
-                } else {
-                    spans[merged] = spans[k];
-                    merged += 1;
+        let rows = (zy_min..=zy_max)
+            .map(|zy| {
+                // Offset row z_y is read by the cells of rows z_y + b0 ..= z_y + b1, a run
+                // [i, i'] at z_x in [i − a1, i' − a0]: their union, as disjoint spans.
+                let (first, last) = ((zy + b0).max(j_lo), (zy + b1).min(j_hi));
+                let mut spans: Vec<[i64; 2]> = (first..=last)
+                    .flat_map(|j| runs[(j - j_lo) as usize].iter())
+                    .map(|r| [r[0] - a1, r[1] - a0])
+                    .collect();
+                spans.sort_unstable();
+                let mut merged: Vec<[i64; 2]> = Vec::with_capacity(spans.len());
+                for span in spans {
+                    match merged.last_mut() {
+                        Some(last) if span[0] <= last[1] + 1 => last[1] = last[1].max(span[1]),
+                        _ => merged.push(span),
+                    }
                 }
-            }
+                merged
+            })
+            .collect();
+        Some(OffsetSpans {
+            width: (zx_max - zx_min + 1) as usize,
+            zx_max,
+            zy_min,
+            rows,
+        })
+    }
+}
+
+/// `F[z] = D2(⌊t(z)⌋)` over [`OffsetSpans`]' bounding box, looked up only inside its spans
+/// (the other entries stay 0 and are never read).
+struct OffsetTable<T> {
+    values: Vec<T>,
+    width: usize,
+    /// The largest `z_x` and the smallest `z_y`.
+    zx_max: i64,
+    zy_min: i64,
+}
+
+impl<T: Sum> OffsetTable<T> {
+    fn new(spans: &OffsetSpans, t: &CellTransform, table: &ClampedTable<T>) -> OffsetTable<T> {
+        let (width, zx_max, zy_min) = (spans.width, spans.zx_max, spans.zy_min);
+        let mut values = vec![T::default(); width * spans.rows.len()];
+        for (r, row_spans) in spans.rows.iter().enumerate() {
             // Along a row z_x falls by one per entry, so the landing position moves by
             // −(cos, sin): stepped from the row's start over every entry (the same position,
             // bit for bit, wherever a span starts), looked up only inside the spans.
-            let row = &mut values[(zy - zy_min) as usize * width..][..width];
+            let zy = zy_min + r as i64;
+            let row = &mut values[r * width..][..width];
             let mut u = t.apply(zx_max as f64, zy as f64);
             let mut n = 0;
-            for span in spans[..merged].iter().rev() {
+            for span in row_spans.iter().rev() {
                 let (start, end) = ((zx_max - span[1]) as usize, (zx_max - span[0]) as usize);
                 while n < start {
                     u[0] -= t.cos;
@@ -251,12 +312,12 @@ impl<T: Sum> OffsetTable<T> {
                 n = end + 1;
             }
         }
-        Some(OffsetTable {
+        OffsetTable {
             values,
             width,
             zx_max,
             zy_min,
-        })
+        }
     }
 
     /// Where the slice of cell column `i − a0` in offset row `z_y` starts: `F[i − a0 − n, z_y]`
@@ -274,21 +335,20 @@ mod tests {
     use crate::search::SearchSpace;
     use crate::search::clamped::clamped_tables;
 
-    /// The correlation of rotation `k` over `bx`, from every cell.
+    /// The correlation of rotation `k` over the translations of `cells`.
     fn correlation<'a, T>(
         fast: &'a FastPsi,
         tables: &'a ClampedTables<T>,
         lattice: &'a Lattice,
         k: usize,
-        bx: TranslationBox,
+        cells: &'a CorrelationCells,
     ) -> Correlation<'a, T> {
         Correlation {
             fast,
             tables,
             lattice,
             k,
-            bx,
-            stride: 1,
+            cells,
         }
     }
 
@@ -312,10 +372,11 @@ mod tests {
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
                 for bx in [TranslationBox::all(&lattice), inner] {
-                    let psi = correlate(&correlation(&fast, &tables, &lattice, k, bx));
+                    let cells = CorrelationCells::new(&fast, bx, 1);
+                    let psi = correlate(&correlation(&fast, &tables, &lattice, k, &cells));
                     assert_eq!(psi.len(), bx.na() * bx.nb());
                     // Adding in f32 rounds, by less than 10⁻⁵ of ψ.
-                    let psi32 = correlate(&correlation(&fast, &rounded, &lattice, k, bx));
+                    let psi32 = correlate(&correlation(&fast, &rounded, &lattice, k, &cells));
                     for (a, b) in psi.iter().zip(&psi32) {
                         assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
                     }
@@ -349,15 +410,15 @@ mod tests {
         let rounded = clamped_tables::<f32>(&fast).unwrap();
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         for k in (0..lattice.ntheta).step_by(5) {
-            let bx = TranslationBox::all(&lattice);
-            let portable = correlate_body(&correlation(&fast, &tables, &lattice, k, bx));
+            let cells = CorrelationCells::new(&fast, TranslationBox::all(&lattice), 1);
+            let portable = correlate_body(&correlation(&fast, &tables, &lattice, k, &cells));
             assert_eq!(
-                correlate(&correlation(&fast, &tables, &lattice, k, bx)),
+                correlate(&correlation(&fast, &tables, &lattice, k, &cells)),
                 portable
             );
-            let portable = correlate_body(&correlation(&fast, &rounded, &lattice, k, bx));
+            let portable = correlate_body(&correlation(&fast, &rounded, &lattice, k, &cells));
             assert_eq!(
-                correlate(&correlation(&fast, &rounded, &lattice, k, bx)),
+                correlate(&correlation(&fast, &rounded, &lattice, k, &cells)),
                 portable
             );
         }
