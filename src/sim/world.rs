@@ -12,7 +12,7 @@ use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
 use crate::sim::norm;
 use rapier2d::prelude::{ColliderBuilder, ColliderSet, Vector};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -50,7 +50,7 @@ pub enum WorldError {
 }
 
 /// The arena's extent, metres.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ArenaSpec {
     /// Extent along x, metres (the arena is `[0, width]`).
@@ -67,7 +67,7 @@ fn default_boundary() -> f64 {
 }
 
 /// A wall: a segment (two points) or a polyline (more), with a thickness.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct WallSpec {
     /// Centre-line vertices, metres, at least two.
@@ -82,7 +82,7 @@ fn default_wall_thickness() -> f64 {
 }
 
 /// A rectangular obstacle (a box, a table, a slab of rubble).
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BoxSpec {
     /// Centre, metres.
@@ -95,7 +95,7 @@ pub struct BoxSpec {
 }
 
 /// A convex polygon obstacle; vertices in either winding order.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PolygonSpec {
     /// Vertices, metres, at least three, forming a convex polygon.
@@ -103,7 +103,7 @@ pub struct PolygonSpec {
 }
 
 /// A named start pose in the world file.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StartSpec {
     /// Position x, metres.
@@ -123,7 +123,7 @@ impl StartSpec {
 }
 
 /// The world file as written (schema in `worlds/README.md`).
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct WorldSpec {
     /// A short name.
