@@ -1,10 +1,11 @@
 //! The physics-simulated rescue arena: robots with noisy sensors explore a rapier2d world and
 //! build partial belief grids whose true relative poses are known.
 //!
-//! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid), [`robot`]
-//! (bodies, drive, controllers), [`sensors`] (odometry, compass, laser), [`mapping`] (scans →
-//! belief grid), [`audit`] (maps against their truth). [`simulate`] runs a
-//! [`SimSetup`] ([`setup`]; scenario files are read into one):
+//! Stages, one per module: [`world`] (geometry → colliders, ground-truth grid; walls from an
+//! occupancy image in [`image_walls`]), [`robot`] (bodies, drive, controllers), [`sensors`]
+//! (odometry, compass, laser), [`mapping`] (scans → belief grid), [`audit`] (maps against
+//! their truth). [`simulate`] runs a [`SimSetup`] ([`setup`]; scenario files are read into
+//! one):
 //!
 //! * physics at `physics_hz` (fixed step `1/physics_hz` s); per step every active robot's body
 //!   gets its commanded velocity, the world steps, and each robot's odometry integrates the
@@ -20,6 +21,7 @@
 //! scenario and seed give bit-identical maps on every machine.
 
 pub mod audit;
+pub mod image_walls;
 pub mod mapping;
 pub mod robot;
 pub mod sensors;
