@@ -2,7 +2,9 @@
 //!
 //! A world is a rectangular arena `[0, width] × [0, height]` metres (world frame: x to the
 //! right, y up, angles counter-clockwise) with an optional perimeter wall, walls (segments or
-//! polylines with a thickness), boxes and convex polygons, plus named start poses. The schema is
+//! polylines with a thickness), boxes and convex polygons, plus named start poses; its walls
+//! may also come from an occupancy image (`[image]`: a ROS map whose wall cells become
+//! rectangles of whole cells, [`crate::sim::image_walls`]). The schema is
 //! documented in `worlds/README.md`. Every obstacle becomes one or more convex polygons
 //! ([`Obstacle`]); they are inserted into rapier2d as fixed colliders, rasterised into the
 //! ground-truth occupancy grid ([`World::truth_grid`]) and used to check robot footprints
@@ -10,6 +12,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::{BeliefGrid, MAX_BELIEF};
+use crate::sim::image_walls::{UnknownCells, WallImage};
 use crate::sim::norm;
 use rapier2d::prelude::{ColliderBuilder, ColliderSet, Vector};
 use serde::{Deserialize, Serialize};
@@ -122,6 +125,21 @@ impl StartSpec {
     }
 }
 
+/// `[image]`: walls from an occupancy image (a ROS `map.yaml` and its PGM/PNG).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImageSpec {
+    /// The map's YAML file; a relative path starts at the world file's directory.
+    pub map: PathBuf,
+    /// Where the image's lower-left corner lies in the world, metres (the YAML's `origin`
+    /// is not used).
+    #[serde(default)]
+    pub offset: [f64; 2],
+    /// What the image's unknown cells become (default: free).
+    #[serde(default)]
+    pub unknown: UnknownCells,
+}
+
 /// The world file as written (schema in `worlds/README.md`).
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -133,6 +151,9 @@ pub struct WorldSpec {
     pub description: String,
     /// The extent.
     pub arena: ArenaSpec,
+    /// Walls from an occupancy image, beside the hand-written obstacles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image: Option<ImageSpec>,
     /// Walls.
     #[serde(default)]
     pub walls: Vec<WallSpec>,
@@ -178,6 +199,81 @@ impl Obstacle {
             Obstacle::Convex { points } => points.clone(),
         }
     }
+
+    /// A circle containing the obstacle: centre and radius, metres.
+    fn bounding_circle(&self) -> ([f64; 2], f64) {
+        match self {
+            Obstacle::Rect { center, half, .. } => (*center, norm(half[0], half[1])),
+            Obstacle::Convex { points } => bounding_circle(points),
+        }
+    }
+}
+
+/// The rectangles of an `[image]`, checked to lie inside the arena `extent`.
+fn image_obstacles(
+    image: &ImageSpec,
+    extent: [f64; 2],
+    dir: Option<&Path>,
+    bad: &dyn Fn(String, String) -> WorldError,
+) -> Result<Vec<Obstacle>, WorldError> {
+    let yaml = match dir {
+        _ if image.map.is_absolute() => image.map.clone(),
+        Some(d) => d.join(&image.map),
+        None => {
+            return Err(bad(
+                "image.map".into(),
+                format!(
+                    "`{}` is a relative path, but this world was not read from a file that \
+                     it could be relative to (give an absolute path, or load the world from \
+                     its file)",
+                    image.map.display()
+                ),
+            ));
+        }
+    };
+    let [ox, oy] = image.offset;
+    if !(ox.is_finite() && oy.is_finite()) {
+        return Err(bad(
+            "image.offset".into(),
+            format!("must be finite metres, got {:?}", image.offset),
+        ));
+    }
+    let walls = WallImage::load(&yaml, image.unknown).map_err(|e| {
+        bad(
+            "image.map".into(),
+            format!("cannot load the occupancy image {}: {e}", yaml.display()),
+        )
+    })?;
+    let res = walls.resolution();
+    let size = [walls.width() as f64 * res, walls.height() as f64 * res];
+    let tol = 1e-9 * extent[0].max(extent[1]);
+    if ox < -tol || oy < -tol || ox + size[0] > extent[0] + tol || oy + size[1] > extent[1] + tol {
+        return Err(bad(
+            "image".into(),
+            format!(
+                "the image ({} × {} cells of {res} m: {} m × {} m, lower-left corner at \
+                 ({ox}, {oy})) does not fit in the arena [0, {}] × [0, {}]",
+                walls.width(),
+                walls.height(),
+                size[0],
+                size[1],
+                extent[0],
+                extent[1]
+            ),
+        ));
+    }
+    Ok(walls
+        .rectangles()
+        .iter()
+        .map(|r| Obstacle::Rect {
+            center: [
+                ox + (r.i as f64 + r.w as f64 / 2.0) * res,
+                oy + (r.j as f64 + r.h as f64 / 2.0) * res,
+            ],
+            half: [r.w as f64 * res / 2.0, r.h as f64 * res / 2.0],
+            angle: 0.0,
+        })
+        .collect())
 }
 
 /// The vertices (counter-clockwise) of an oriented rectangle.
@@ -198,7 +294,8 @@ pub struct World {
     pub name: String,
     /// Extent `[width, height]`, metres.
     pub extent: [f64; 2],
-    /// Every obstacle (perimeter, walls, boxes, polygons), as convex pieces, in file order.
+    /// Every obstacle as convex pieces: perimeter, walls, boxes, polygons in file order, then
+    /// the image's rectangles.
     pub obstacles: Vec<Obstacle>,
     /// Named start poses (sorted by name).
     pub starts: BTreeMap<String, Pose2>,
@@ -214,22 +311,44 @@ impl World {
             file: file.clone(),
             source,
         })?;
-        let mut w = World::from_toml_str(&text, &file)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let mut w = World::from_toml_str_in(&text, &file, dir)?;
         w.source = Some(path.to_path_buf());
         Ok(w)
     }
 
-    /// Parses and validates a world from TOML text; `file` names it in errors.
+    /// Parses and validates a world from TOML text; `file` names it in errors. An `[image]`
+    /// needs an absolute `map` path here (see [`World::from_toml_str_in`]).
     pub fn from_toml_str(text: &str, file: &str) -> Result<World, WorldError> {
+        World::parse(text, file, None)
+    }
+
+    /// Parses and validates a world from TOML text; `file` names it in errors and a relative
+    /// `image.map` starts at `dir` (the world file's directory).
+    pub fn from_toml_str_in(text: &str, file: &str, dir: &Path) -> Result<World, WorldError> {
+        World::parse(text, file, Some(dir))
+    }
+
+    fn parse(text: &str, file: &str, dir: Option<&Path>) -> Result<World, WorldError> {
         let spec: WorldSpec = toml::from_str(text).map_err(|e| WorldError::Parse {
             file: file.to_string(),
             message: e.to_string(),
         })?;
-        World::from_spec(&spec, file)
+        World::build(&spec, file, dir)
     }
 
-    /// Validates a parsed world file and turns it into convex obstacles.
+    /// Validates a parsed world file and turns it into convex obstacles. An `[image]` needs
+    /// an absolute `map` path here (see [`World::from_spec_in`]).
     pub fn from_spec(spec: &WorldSpec, file: &str) -> Result<World, WorldError> {
+        World::build(spec, file, None)
+    }
+
+    /// [`World::from_spec`] with a relative `image.map` starting at `dir`.
+    pub fn from_spec_in(spec: &WorldSpec, file: &str, dir: &Path) -> Result<World, WorldError> {
+        World::build(spec, file, Some(dir))
+    }
+
+    fn build(spec: &WorldSpec, file: &str, dir: Option<&Path>) -> Result<World, WorldError> {
         let bad = |key: String, message: String| WorldError::Invalid {
             file: file.to_string(),
             key,
@@ -347,6 +466,9 @@ impl World {
             })?;
             obstacles.push(Obstacle::Convex { points: pts });
         }
+        if let Some(image) = &spec.image {
+            obstacles.extend(image_obstacles(image, [a.width, a.height], dir, &bad)?);
+        }
         let mut starts = BTreeMap::new();
         for (name, s) in &spec.starts {
             if !finite(&[s.x, s.y, s.theta_deg]) {
@@ -375,13 +497,12 @@ impl World {
         let r = norm(half[0], half[1]);
         let mut worst = 0.0f64;
         for o in &self.obstacles {
-            let verts = o.vertices();
             // Cheap rejection by bounding circles.
-            let (c, rad) = bounding_circle(&verts);
+            let (c, rad) = o.bounding_circle();
             if norm(c[0] - pose.x, c[1] - pose.y) > rad + r {
                 continue;
             }
-            worst = worst.max(sat_penetration(&rect, &verts));
+            worst = worst.max(sat_penetration(&rect, &o.vertices()));
         }
         worst
     }
@@ -421,6 +542,28 @@ impl World {
         let h = ((self.extent[1] / resolution).ceil() as usize).max(1);
         let mut cells = vec![MAX_BELIEF; w * h];
         for o in &self.obstacles {
+            if let Obstacle::Rect {
+                center,
+                half,
+                angle,
+            } = o
+                && *angle == 0.0
+            {
+                // Axis-aligned: the cells whose overlap with it exceeds the separating-axis
+                // test's 1e-9 m along both axes, directly.
+                let span = |c: f64, hs: f64, n: usize| {
+                    let lo = ((c - hs + 1e-9) / resolution).floor().max(0.0) as usize;
+                    let hi = (((c + hs - 1e-9) / resolution).ceil().max(0.0) as usize).min(n);
+                    lo..hi
+                };
+                let (is, js) = (span(center[0], half[0], w), span(center[1], half[1], h));
+                if !is.is_empty() {
+                    for j in js {
+                        cells[j * w + is.start..j * w + is.end].fill(-MAX_BELIEF);
+                    }
+                }
+                continue;
+            }
             let verts = o.vertices();
             let (lo, hi) = bbox(&verts);
             let i0 = ((lo[0] / resolution).floor().max(0.0)) as usize;
@@ -636,6 +779,29 @@ y = 1.0
         assert!(
             e.contains("polygons[0].points") && e.contains("convex"),
             "{e}"
+        );
+    }
+
+    #[test]
+    fn specs_serialise_and_parse_back_with_and_without_an_image() {
+        let mut spec: WorldSpec = toml::from_str(ROOM).unwrap();
+        let text = toml::to_string(&spec).unwrap();
+        assert!(!text.contains("image"), "{text}");
+        assert_eq!(toml::from_str::<WorldSpec>(&text).unwrap(), spec);
+        spec.image = Some(ImageSpec {
+            map: PathBuf::from("floor.yaml"),
+            offset: [0.5, 0.25],
+            unknown: UnknownCells::Wall,
+        });
+        let text = toml::to_string(&spec).unwrap();
+        assert!(text.contains("unknown = \"wall\""), "{text}");
+        assert_eq!(toml::from_str::<WorldSpec>(&text).unwrap(), spec);
+        let parsed: WorldSpec =
+            toml::from_str(&format!("{ROOM}[image]\nmap = \"f.yaml\"\n")).unwrap();
+        let image = parsed.image.unwrap();
+        assert_eq!(
+            (image.offset, image.unknown),
+            ([0.0, 0.0], UnknownCells::Free)
         );
     }
 
