@@ -266,13 +266,7 @@ pub fn evaluate(case: &EvalCase, options: &MergeOptions) -> Result<Vec<MapResult
         let tolerance = right_tolerance_m(&case.maps[k]);
         let right = errors.is_some_and(|(d, a)| d <= tolerance && a <= RIGHT_DEGREES);
         // The match that placed or would have placed it: with map 0 for two maps.
-        let evidence = outcome
-            .pairs
-            .iter()
-            .filter(|p| p.j == k || p.i == k)
-            .find(|p| Some(if p.i == k { p.j } else { p.i }) == m.matched_to)
-            .or_else(|| outcome.pairs.iter().find(|p| p.i == 0 && p.j == k))
-            .map(|p| p.evidence);
+        let evidence = outcome.deciding_pair(k).map(|p| p.evidence);
         out.push(MapResult {
             case: case.name.clone(),
             family: case.family.clone(),

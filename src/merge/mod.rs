@@ -162,6 +162,21 @@ pub struct MergeOutcome {
     pub merged: BeliefGrid,
 }
 
+impl MergeOutcome {
+    /// The match that decided map `k`: the one that placed it (with the map it was matched
+    /// to), else its match with map 0; `None` for map 0 and for maps no match was searched for.
+    pub fn deciding_pair(&self, k: usize) -> Option<&PairMatch> {
+        let matched_to = self.maps.get(k)?.matched_to;
+        let with = |p: &&PairMatch, other: Option<usize>| {
+            (p.i == k && Some(p.j) == other) || (p.j == k && Some(p.i) == other)
+        };
+        self.pairs
+            .iter()
+            .find(|p| matched_to.is_some() && with(p, matched_to))
+            .or_else(|| self.pairs.iter().find(|p| k != 0 && with(p, Some(0))))
+    }
+}
+
 /// Why maps cannot be merged.
 #[derive(Debug, Error, PartialEq)]
 #[non_exhaustive]
