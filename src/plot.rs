@@ -214,6 +214,65 @@ pub fn log_log(
     })
 }
 
+/// One series of rates: a name and its points `(x, rate, interval low, interval high)`,
+/// rates and bounds in [0, 1].
+pub type RateSeries<'a> = (&'a str, &'a [(f64, f64, f64, f64)]);
+
+/// Draws rates (e.g. success against overlap) with their confidence intervals as error bars,
+/// each series a line with its points marked, x in `x_range`, y from 0 to 1, into a PNG at
+/// `path`.
+pub fn rates(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    x_range: (f64, f64),
+    series: &[RateSeries],
+) -> Result<(), String> {
+    render(path, (900, 600), |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x_range.0..x_range.1, 0.0..1.05)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(labels.0)
+            .y_desc(labels.1)
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (k, (name, points)) in series.iter().enumerate() {
+            let colour = series_colour(k);
+            let line = points.iter().map(|p| (p.0, p.1));
+            chart
+                .draw_series(LineSeries::new(line, colour.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(*name)
+                .legend(legend_line(colour));
+            chart
+                .draw_series(points.iter().map(|&(x, _, lo, hi)| {
+                    PathElement::new(vec![(x, lo), (x, hi)], colour.stroke_width(2))
+                }))
+                .map_err(|x| e(&x))?;
+            chart
+                .draw_series(
+                    points
+                        .iter()
+                        .map(|&(x, y, _, _)| Circle::new((x, y), 4, colour.filled())),
+                )
+                .map_err(|x| e(&x))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,6 +308,31 @@ mod tests {
         assert_eq!(img.dimensions(), (900, 560));
         // Both strategies' colours appear.
         for (k, &[r, g, b]) in PALETTE.iter().enumerate().take(2) {
+            assert!(
+                img.pixels().any(|px| px.0 == [r, g, b]),
+                "colour {k} missing"
+            );
+        }
+    }
+
+    #[test]
+    fn draws_rates_with_their_intervals() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("rates.png");
+        let a = [(0.05, 0.1, 0.02, 0.3), (0.5, 0.9, 0.8, 0.95)];
+        let b = [(0.05, 0.0, 0.0, 0.1)];
+        rates(
+            &p,
+            "test",
+            ("overlap", "rate"),
+            (0.0, 1.0),
+            &[("a", &a), ("b", &b)],
+        )
+        .unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (900, 600));
+        for k in 0..2 {
+            let RGBColor(r, g, b) = series_colour(k);
             assert!(
                 img.pixels().any(|px| px.0 == [r, g, b]),
                 "colour {k} missing"
