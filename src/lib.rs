@@ -56,6 +56,7 @@
 //! | [`eval`] | `mapmerge eval`: merges folders of maps with a truth file, right/wrong tables |
 //! | [`devset`] | the development set of real maps with truth, built from `../shared/data/real` |
 //! | `sim` | the rapier2d rescue arena: worlds, robots, laser, odometry, compass, mapping (feature `sim`) |
+//! | `arena` | generated RoboCup-Rescue-like arenas, written as world files, reachability checked (feature `sim`) |
 //! | `scenario` | scenario files (`scenarios/*.toml`): a simulation, a merge and its expected bounds (feature `sim`) |
 //! | `record` | rerun recordings (`.rrd`) of exploration and merging (feature `record`) |
 //! | `plot`, `picture` | plots of search traces; PNG pictures of maps, overlays and the arena, with legends (feature `cli`) |
@@ -77,6 +78,8 @@
 
 #[cfg(feature = "cli")]
 pub mod app;
+#[cfg(feature = "sim")]
+pub mod arena;
 #[cfg(feature = "cli")]
 pub mod bench;
 pub mod devset;

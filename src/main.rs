@@ -54,6 +54,53 @@ enum Command {
     /// growing side (one map turned 37°), on 1 and 2 threads: median time, peak memory, error,
     /// the fitted exponent of time against known cells; scale.md, scale.csv and scale.png.
     Scale(ScaleArgs),
+    /// Generate a RoboCup-Rescue-like arena (rooms off a corridor, doorways, clutter by style)
+    /// as a world file, every free region reachable from the starts (one start per room);
+    /// the same seed gives the same file on any machine.
+    Arena(ArenaArgs),
+}
+
+#[derive(Args)]
+struct ArenaArgs {
+    /// Seed: the same seed, size and style give the same file.
+    #[arg(long)]
+    seed: u64,
+    /// Width × height, metres: 12x10, 12×10, 12.5x8 (each side from 4 to 60 m).
+    #[arg(long, default_value = "12x10", value_parser = parse_arena_size)]
+    size: [f64; 2],
+    /// Clutter: yellow (furniture), orange (slabs at odd angles, zig-zag walls), red (dense
+    /// rubble).
+    #[arg(long, value_enum, default_value_t = mapmerge::arena::Style::Yellow)]
+    style: mapmerge::arena::Style,
+    /// The world file to write.
+    #[arg(long, value_name = "WORLD.toml")]
+    out: PathBuf,
+    /// Also write the world's truth grid as a ROS map: this YAML and `<stem>.pgm` beside it.
+    #[arg(long, value_name = "MAP.yaml")]
+    image: Option<PathBuf>,
+    /// Resolution of the `--image` map, metres per cell.
+    #[arg(long, default_value_t = 0.05, requires = "image")]
+    resolution: f64,
+}
+
+/// `--size`: `WIDTHxHEIGHT` in metres.
+fn parse_arena_size(s: &str) -> Result<[f64; 2], String> {
+    mapmerge::arena::parse_size(s).map_err(|e| e.to_string())
+}
+
+fn arena(args: ArenaArgs) -> CliResult {
+    let report = app::arena(&app::ArenaCommandOptions {
+        arena: mapmerge::arena::ArenaOptions {
+            seed: args.seed,
+            size: args.size,
+            style: args.style,
+        },
+        out: args.out,
+        image: args.image,
+        resolution: args.resolution,
+    })?;
+    print!("{}", report.summary());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -323,6 +370,7 @@ fn main() -> ExitCode {
         Command::Devset(a) => devset(a),
         Command::Pictures(a) => pictures(a),
         Command::Scale(a) => scale(a),
+        Command::Arena(a) => arena(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

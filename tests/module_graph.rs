@@ -22,7 +22,7 @@ const LAYERS: &[&[&str]] = &[
     &["merge"],
     &["score"],
     &["sim"],
-    &["scenario", "eval", "devset"],
+    &["scenario", "arena", "eval", "devset"],
     &["record", "plot", "picture"],
     &["bench", "scale", "app"],
 ];

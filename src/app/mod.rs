@@ -3,6 +3,7 @@
 //! The command line (`src/main.rs`) only parses arguments, calls these and prints; the
 //! pipeline stages they use (`sim`, `merge`, `search`, `metric`, …) live beside this module.
 
+pub mod arena;
 pub mod benchmark;
 pub mod evaluate;
 pub mod inspect;
@@ -13,6 +14,7 @@ pub mod run;
 pub mod simulate;
 pub mod simulation_files;
 
+pub use arena::{ArenaCommandError, ArenaCommandOptions, ArenaCommandReport, arena};
 pub use benchmark::{BenchCommandOptions, BenchReport, CasesOptions, bench, cases};
 pub use evaluate::{EvalOptions, EvalReport, eval};
 pub use inspect::{InfoReport, PsiCommandError, PsiCommandReport, PsiOptions, info, psi};
