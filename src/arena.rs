@@ -10,12 +10,12 @@
 //! * `orange`: slabs and boxes at odd angles, broken polygons, zig-zag walls, 0.8–1.0 m doors;
 //! * `red`: dense rubble — many small rotated boxes and polygons, some in piles, wall remains.
 //!
-//! Clutter keeps 0.7 m to the walls, to the other piles and to the room's
-//! start, and stays out of the doorways, so the configuration space of the larger robot stays
-//! connected by construction; [`check_reachable`] then checks it on the truth grid (free
-//! cells farther than the larger robot's half-width plus [`CLEARANCE_MARGIN_M`] from every
-//! occupied cell, 4-connected, flood-filled from the starts), and a layout that fails is
-//! drawn again from the next random stream of the seed.
+//! Clutter keeps 0.7 m from the walls, from the other piles and from the room's start, and
+//! stays out of the doorways, so the free configuration space of the larger robot stays
+//! connected by construction. [`check_reachable`] then checks it on the truth grid: the cells
+//! farther than the larger robot's half-width plus [`CLEARANCE_MARGIN_M`] from every occupied
+//! cell, 4-connected, must form one region holding every start. A layout that fails is drawn
+//! again from the next random stream of the seed.
 //!
 //! Every coordinate is a whole number of centimetres and every angle a whole number of
 //! degrees, drawn as integers from `ChaCha8Rng`, with `libm` trigonometry, so a seed gives the
