@@ -200,3 +200,12 @@ fn bad_sizes_are_errors() {
         assert!(matches!(e, ArenaError::Size { .. }), "{size:?}: {e}");
     }
 }
+
+/// The shipped example is what its header's command writes.
+#[test]
+fn the_shipped_example_is_generated() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/worlds/generated-yellow.toml");
+    let shipped = std::fs::read_to_string(path).unwrap();
+    assert!(shipped.contains("mapmerge arena --seed 1 --size 12x10 --style yellow"));
+    assert_eq!(shipped, to_toml(&arena(1, [12.0, 10.0], Style::Yellow)));
+}
