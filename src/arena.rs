@@ -1318,12 +1318,13 @@ fn assemble(
     let spec = WorldSpec {
         name: format!("{}-{}", options.style, options.seed),
         description: format!(
-            "generated {} arena, {} × {} m, seed {}: {} rooms{corridor}, {} boxes, {} polygons",
+            "generated {} arena, {} × {} m, seed {}: {} room{}{corridor}, {} boxes, {} polygons",
             options.style,
             number(size[0]),
             number(size[1]),
             options.seed,
             n_rooms,
+            if n_rooms == 1 { "" } else { "s" },
             boxes.len(),
             polygons.len()
         ),

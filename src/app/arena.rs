@@ -74,11 +74,12 @@ impl ArenaCommandReport {
             ""
         };
         let mut t = format!(
-            "{} arena {} m × {} m, seed {}: {rooms} rooms{corridor}, {} wall pieces, {} boxes, {} polygons; starts {}\n",
+            "{} arena {} m × {} m, seed {}: {rooms} room{}{corridor}, {} wall pieces, {} boxes, {} polygons; starts {}\n",
             a.options.style,
             a.options.size[0],
             a.options.size[1],
             a.options.seed,
+            if rooms == 1 { "" } else { "s" },
             s.walls.len(),
             s.boxes.len(),
             s.polygons.len(),
