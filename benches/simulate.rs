@@ -2,9 +2,12 @@
 //! built-in 10 m arena, where 600× real time is < 1 s; and, with the real E5 map under
 //! `../shared` (skipped with a message when absent), a world built from its 1585 × 1585
 //! image — load, rectangle cover, collider insertion — and ten minutes of two robots in
-//! that building (explorers, or loops), where 200× real time is < 3 s.
+//! that building (explorers, or loops), where 200× real time is < 3 s. Also ten minutes of
+//! two robots in a generated 12 m × 10 m yellow arena, and the generation of arenas (layout,
+//! world, reachability check).
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use mapmerge::arena::{ArenaOptions, Style, generate, to_toml};
 use mapmerge::real_data::real_data_dir;
 use mapmerge::scenario::Scenario;
 use mapmerge::sim::image_walls::{UnknownCells, WallImage};
@@ -13,7 +16,7 @@ use mapmerge::sim::{NoObserver, simulate};
 use rapier2d::prelude::ColliderSet;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn ten_minutes(c: &mut Criterion) {
     let mut scenario = Scenario::builtin_default();
@@ -125,5 +128,70 @@ fn e5_building(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, ten_minutes, e5_building);
+/// Two robots exploring a generated 12 m × 10 m yellow arena for 600 s, from its first and
+/// last rooms; prints the real-time factor of one run before the measurement.
+fn generated_arena(c: &mut Criterion) {
+    let arena = generate(&ArenaOptions {
+        seed: 1,
+        size: [12.0, 10.0],
+        style: Style::Yellow,
+    })
+    .expect("seed 1 generates");
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    std::fs::write(dir.path().join("world.toml"), to_toml(&arena)).expect("world written");
+    let last = &arena.rooms[arena.rooms.len() - 1].name;
+    let text = format!(
+        r#"world = "world.toml"
+seed = 1
+duration_s = 600.0
+[mapping]
+resolution_m = 0.05
+[[robots]]
+name = "papa"
+type = "papa"
+start = "room0"
+[robots.controller]
+kind = "explore"
+[[robots]]
+name = "mama"
+type = "mama"
+start = "{last}"
+[robots.controller]
+kind = "explore"
+max_speed_mps = 0.25
+"#
+    );
+    let scenario =
+        Scenario::from_toml_str(&text, "bench:generated", dir.path()).expect("a valid scenario");
+    let t = Instant::now();
+    simulate(&scenario.sim, &mut NoObserver).expect("the run");
+    let s = t.elapsed().as_secs_f64();
+    eprintln!(
+        "generated yellow 12 × 10 m, two robots, 600 s simulated: {s:.3} s, {:.0}× real time",
+        600.0 / s
+    );
+    let mut g = c.benchmark_group("simulate");
+    g.sample_size(10).measurement_time(Duration::from_secs(20));
+    g.bench_function("generated_yellow_12x10_two_robots_600s", |b| {
+        b.iter(|| simulate(&scenario.sim, &mut NoObserver).map(|o| o.robots.len()))
+    });
+    g.finish();
+}
+
+fn generation(c: &mut Criterion) {
+    let mut g = c.benchmark_group("arena");
+    for (style, size) in [(Style::Yellow, [12.0, 10.0]), (Style::Red, [30.0, 20.0])] {
+        let options = ArenaOptions {
+            seed: 1,
+            size,
+            style,
+        };
+        g.bench_function(format!("generate_{style}_{}x{}", size[0], size[1]), |b| {
+            b.iter(|| generate(&options).map(|a| a.spec.boxes.len()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, ten_minutes, e5_building, generated_arena, generation);
 criterion_main!(benches);
