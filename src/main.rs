@@ -58,6 +58,12 @@ enum Command {
     /// as a world file, every free region reachable from the starts (one start per room);
     /// the same seed gives the same file on any machine.
     Arena(ArenaArgs),
+    /// Merge reliability as a measured rate: generate arenas, place robots, simulate, merge
+    /// and score every run; rows.csv (one row per map), summary.md/.json with success and
+    /// wrong-accept rates (Wilson 95 % intervals) by style, overlap and robot count, and
+    /// success-vs-overlap.png. Resumes a folder's unfinished runs; `--shard K/N` runs every
+    /// N-th run; `--collect DIR...` joins the shards' folders into one summary.
+    Sweep(SweepArgs),
 }
 
 #[derive(Args)]
@@ -101,6 +107,44 @@ fn arena(args: ArenaArgs) -> CliResult {
     })?;
     print!("{}", report.summary());
     Ok(())
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// Arenas per style.
+    #[arg(long, default_value_t = 8)]
+    arenas: usize,
+    /// The sweep's seed: arena i of every style has seed SEED + i.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Arena styles (comma-separated): yellow, orange, red.
+    #[arg(long, default_value = "yellow,orange,red", value_delimiter = ',')]
+    style: Vec<String>,
+    /// Robots per run: a count or a range such as 2..4 (run i takes the range's counts in turn).
+    #[arg(long, default_value = "2..4")]
+    robots: String,
+    /// Arena size, metres (W×H or WxH).
+    #[arg(long, default_value = "12x10")]
+    size: String,
+    /// Simulated seconds per robot.
+    #[arg(long, default_value_t = 300.0, allow_hyphen_values = true)]
+    duration: f64,
+    /// Search strategy (default: coarse-to-fine).
+    #[arg(long)]
+    algo: Option<Algorithm>,
+    /// Run only every N-th run, starting with run K (0 ≤ K < N), e.g. a batch array's task.
+    #[arg(long)]
+    shard: Option<String>,
+    /// The sweep folder (with --collect: where the joined summary goes; default the first
+    /// folder).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Join the finished runs of these sweep folders into one summary instead of running.
+    #[arg(long, num_args = 1..)]
+    collect: Vec<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -371,6 +415,7 @@ fn main() -> ExitCode {
         Command::Pictures(a) => pictures(a),
         Command::Scale(a) => scale(a),
         Command::Arena(a) => arena(a),
+        Command::Sweep(a) => sweep(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -554,6 +599,41 @@ fn scale(args: ScaleArgs) -> CliResult {
             eprintln!("wrote {}", f.display());
         }
     }
+    Ok(())
+}
+
+fn sweep(args: SweepArgs) -> CliResult {
+    use app::sweep;
+    let report = if args.collect.is_empty() {
+        let options = sweep::SweepOptions {
+            plan: sweep::plan::SweepPlan {
+                arenas: args.arenas,
+                seed: args.seed,
+                styles: args.style,
+                robots: sweep::parse_robots(&args.robots)?,
+                size: mapmerge::arena::parse_size(&args.size)?,
+                duration_s: args.duration,
+            },
+            algorithm: args.algo,
+            shard: args.shard.as_deref().map(sweep::parse_shard).transpose()?,
+            out: args
+                .out
+                .unwrap_or_else(|| PathBuf::from("mapmerge-out/sweep")),
+            quiet: args.quiet,
+        };
+        sweep::sweep(&options)?
+    } else {
+        let out = args.out.unwrap_or_else(|| args.collect[0].clone());
+        sweep::collect(&args.collect, &out)?
+    };
+    let s = &report.summary;
+    println!(
+        "{} runs ({} skipped as done, {} run, {} failed) in {:.1} s",
+        report.runs, report.skipped, report.ran, s.failed_runs, report.seconds
+    );
+    println!("success:       {}", s.all.success.describe());
+    println!("wrong accepts: {}", s.all.wrong_accept.describe());
+    println!("wrote {}", report.out.join("summary.md").display());
     Ok(())
 }
 

@@ -13,6 +13,7 @@ pub mod progress;
 pub mod run;
 pub mod simulate;
 pub mod simulation_files;
+pub mod sweep;
 
 pub use arena::{ArenaCommandError, ArenaCommandOptions, ArenaCommandReport, arena};
 pub use benchmark::{BenchCommandOptions, BenchReport, CasesOptions, bench, cases};
