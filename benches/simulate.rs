@@ -193,5 +193,11 @@ fn generation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, ten_minutes, e5_building, generated_arena, generation);
+criterion_group!(
+    benches,
+    ten_minutes,
+    e5_building,
+    generated_arena,
+    generation
+);
 criterion_main!(benches);
