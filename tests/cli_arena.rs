@@ -89,3 +89,38 @@ fn a_bad_size_fails_and_writes_nothing() {
         "something was written"
     );
 }
+
+/// The office floor image shipped in `worlds/` (the walls of `worlds/office_floor.toml`) is
+/// what the command in that world file's header writes, byte for byte, and the world it
+/// makes has the generated arena's walls as its truth.
+#[test]
+fn the_shipped_office_floor_image_is_generated() {
+    let dir = tempfile::tempdir().unwrap();
+    let (world, yaml) = (
+        dir.path().join("office.toml"),
+        dir.path().join("office-floor.yaml"),
+    );
+    let o = mapmerge()
+        .args([
+            "arena", "--seed", "2026", "--size", "36x24", "--style", "yellow", "--out",
+        ])
+        .arg(&world)
+        .arg("--image")
+        .arg(&yaml)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("worlds");
+    let header = std::fs::read_to_string(shipped.join("office_floor.toml")).unwrap();
+    assert!(header.contains("mapmerge arena --seed 2026 --size 36x24 --style yellow"));
+    for f in ["office-floor.yaml", "office-floor.pgm"] {
+        let made = std::fs::read(dir.path().join(f)).unwrap();
+        assert!(
+            made == std::fs::read(shipped.join(f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let generated = mapmerge::sim::world::World::load(&world).unwrap();
+    let from_image = mapmerge::sim::world::World::load(&shipped.join("office_floor.toml")).unwrap();
+    assert_eq!(generated.truth_grid(0.05), from_image.truth_grid(0.05));
+}

@@ -23,6 +23,7 @@ const LIBRARY: &[(&str, Option<(f64, f64)>)] = &[
     ("red_clutter.toml", Some((0.15, 2.0))),
     ("red_pair.toml", Some((0.15, 2.0))),
     ("yellow_tour.toml", Some((0.15, 2.0))),
+    ("office_floor.toml", Some((0.15, 2.0))),
     ("split_pair.toml", None),
     ("orange_pair.toml", None),
 ];
