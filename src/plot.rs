@@ -214,9 +214,9 @@ pub fn log_log(
     })
 }
 
-/// One series of rates: a name and its points `(x, rate, interval low, interval high)`,
-/// rates and bounds in [0, 1].
-pub type RateSeries<'a> = (&'a str, &'a [(f64, f64, f64, f64)]);
+/// One series of rates: a name, its colour (`None`: the series colours in turn) and its
+/// points `(x, rate, interval low, interval high)`, rates and bounds in [0, 1].
+pub type RateSeries<'a> = (&'a str, Option<[u8; 3]>, &'a [(f64, f64, f64, f64)]);
 
 /// Draws rates (e.g. success against overlap) with their confidence intervals as error bars,
 /// each series a line with its points marked, x in `x_range`, y from 0 to 1, into a PNG at
@@ -242,8 +242,8 @@ pub fn rates(
             .y_desc(labels.1)
             .draw()
             .map_err(|x| e(&x))?;
-        for (k, (name, points)) in series.iter().enumerate() {
-            let colour = series_colour(k);
+        for (k, (name, rgb, points)) in series.iter().enumerate() {
+            let colour = rgb.map_or_else(|| series_colour(k), |[r, g, b]| RGBColor(r, g, b));
             let line = points.iter().map(|p| (p.0, p.1));
             chart
                 .draw_series(LineSeries::new(line, colour.stroke_width(2)))
@@ -317,6 +317,7 @@ mod tests {
 
     #[test]
     fn draws_rates_with_their_intervals() {
+        const OWN: [u8; 3] = [200, 30, 30];
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("rates.png");
         let a = [(0.05, 0.1, 0.02, 0.3), (0.5, 0.9, 0.8, 0.95)];
@@ -326,16 +327,16 @@ mod tests {
             "test",
             ("overlap", "rate"),
             (0.0, 1.0),
-            &[("a", &a), ("b", &b)],
+            &[("a", None, &a), ("b", Some(OWN), &b)],
         )
         .unwrap();
         let img = image::open(&p).unwrap().to_rgb8();
         assert_eq!(img.dimensions(), (900, 600));
-        for k in 0..2 {
-            let RGBColor(r, g, b) = series_colour(k);
+        let RGBColor(r, g, b) = series_colour(0);
+        for (name, colour) in [("a", [r, g, b]), ("b", OWN)] {
             assert!(
-                img.pixels().any(|px| px.0 == [r, g, b]),
-                "colour {k} missing"
+                img.pixels().any(|px| px.0 == colour),
+                "{name}'s colour missing"
             );
         }
     }

@@ -427,6 +427,16 @@ pub fn overlap_fractions(sim: &SimOutput) -> Vec<f64> {
         .collect()
 }
 
+/// The colour of a style's series in the plot (black for all styles together).
+fn style_colour(name: &str) -> Option<[u8; 3]> {
+    Some(match name {
+        "yellow" => [215, 170, 0],
+        "orange" => [240, 120, 20],
+        "red" => [200, 30, 30],
+        _ => [40, 40, 40],
+    })
+}
+
 /// Reads every finished run's rows (and failures) in `dirs`, in run order, each run once.
 fn read_rows(dirs: &[PathBuf]) -> Result<(Vec<MapRow>, usize, Vec<String>), SweepError> {
     let mut runs: std::collections::BTreeMap<String, Vec<MapRow>> = Default::default();
@@ -479,7 +489,7 @@ fn write_summary(dirs: &[PathBuf], out: &Path) -> Result<Summary, SweepError> {
     let series = summary::success_by_overlap(&rows);
     let refs: Vec<crate::plot::RateSeries> = series
         .iter()
-        .map(|(name, points)| (name.as_str(), points.as_slice()))
+        .map(|(name, points)| (name.as_str(), style_colour(name), points.as_slice()))
         .collect();
     crate::plot::rates(
         &plot,
