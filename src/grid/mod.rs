@@ -269,15 +269,32 @@ impl BeliefGrid {
     /// The cell index range `(i0, j0, i1, j1)` (inclusive) of the known cells, or `None` if
     /// every cell is unknown.
     pub fn known_bounds(&self) -> Option<(usize, usize, usize, usize)> {
+        self.known_bounds_in((0, 0, self.width - 1, self.height - 1))
+    }
+
+    /// The cell index range `(i0, j0, i1, j1)` (inclusive) of the known cells inside the
+    /// inclusive box `within` (same form, clipped to the grid), or `None` if none is known
+    /// there. With a box holding every known cell it equals [`known_bounds`](Self::known_bounds)
+    /// and reads only the cells of the box.
+    pub fn known_bounds_in(
+        &self,
+        within: (usize, usize, usize, usize),
+    ) -> Option<(usize, usize, usize, usize)> {
+        let (wi0, wj0) = (within.0, within.1);
+        let (wi1, wj1) = (within.2.min(self.width - 1), within.3.min(self.height - 1));
+        if wi0 > wi1 || wj0 > wj1 {
+            return None;
+        }
         let mut b: Option<(usize, usize, usize, usize)> = None;
-        for j in 0..self.height {
-            let row = &self.cells[j * self.width..(j + 1) * self.width];
+        for j in wj0..=wj1 {
+            let row = &self.cells[j * self.width + wi0..=j * self.width + wi1];
             let (Some(first), Some(last)) = (
                 row.iter().position(|&v| v != 0),
                 row.iter().rposition(|&v| v != 0),
             ) else {
                 continue;
             };
+            let (first, last) = (first + wi0, last + wi0);
             b = Some(match b {
                 None => (first, j, last, j),
                 Some((i0, j0, i1, _)) => (i0.min(first), j0, i1.max(last), j),
@@ -526,6 +543,22 @@ mod tests {
                 .crop_to_known(1)
                 .is_none()
         );
+    }
+
+    #[test]
+    fn known_bounds_in_a_box_holding_the_known_cells() {
+        let mut g = BeliefGrid::new(10, 8, 0.1, [0.0, 0.0]).unwrap();
+        assert_eq!(g.known_bounds(), None);
+        g.set(3, 2, 100);
+        g.set(6, 5, -100);
+        g.set(5, 1, 7);
+        assert_eq!(g.known_bounds(), Some((3, 1, 6, 5)));
+        for within in [(0, 0, 9, 7), (3, 1, 6, 5), (2, 0, 8, 6), (0, 0, 100, 100)] {
+            assert_eq!(g.known_bounds_in(within), Some((3, 1, 6, 5)), "{within:?}");
+        }
+        assert_eq!(g.known_bounds_in((4, 2, 9, 7)), Some((6, 5, 6, 5)));
+        assert_eq!(g.known_bounds_in((0, 6, 9, 7)), None);
+        assert_eq!(g.known_bounds_in((5, 3, 4, 7)), None, "empty box");
     }
 
     #[test]

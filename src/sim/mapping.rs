@@ -21,6 +21,9 @@
 //! M's origin (default: twice the arena's larger side, so any start fits). The output map is
 //! cropped to its known cells plus `crop_margin_cells` (if `crop`); cropping keeps the metric
 //! frame — cell centres keep their coordinates in M.
+//!
+//! **Changes.** The mapper records where it writes ([`MapChanges`]): a box holding every
+//! cell written, so that the known cells can be found without reading the whole grid.
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -92,10 +95,54 @@ impl MappingParams {
     }
 }
 
+/// Where a map has changed, as its [`Mapper`] records while writing: a box holding every
+/// cell written so far (so every known cell; a cell can also return to 0, so the box may be
+/// larger than the known cells').
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapChanges {
+    /// Inclusive cell box `(i0, j0, i1, j1)` of the cells written, `None` before the first.
+    written: Option<(usize, usize, usize, usize)>,
+}
+
+impl MapChanges {
+    /// Nothing written yet.
+    pub fn new() -> MapChanges {
+        MapChanges { written: None }
+    }
+
+    /// Every cell of `grid` possibly changed: for a grid not built by a [`Mapper`].
+    pub fn everything(grid: &BeliefGrid) -> MapChanges {
+        MapChanges {
+            written: Some((0, 0, grid.width() - 1, grid.height() - 1)),
+        }
+    }
+
+    /// An inclusive cell box `(i0, j0, i1, j1)` holding every cell written (every known
+    /// cell), or `None` if nothing was written.
+    pub fn written(&self) -> Option<(usize, usize, usize, usize)> {
+        self.written
+    }
+
+    /// Records a write to cell (i, j).
+    fn write(&mut self, i: usize, j: usize) {
+        self.written = Some(match self.written {
+            None => (i, j, i, j),
+            Some((i0, j0, i1, j1)) => (i0.min(i), j0.min(j), i1.max(i), j1.max(j)),
+        });
+    }
+}
+
+impl Default for MapChanges {
+    fn default() -> Self {
+        MapChanges::new()
+    }
+}
+
 /// One robot's map under construction.
 #[derive(Debug, Clone)]
 pub struct Mapper {
     grid: BeliefGrid,
+    changes: MapChanges,
     free_delta: i32,
     occupied_delta: i32,
     clear_on_no_return: bool,
@@ -111,6 +158,7 @@ impl Mapper {
             .unwrap_or_else(|e| unreachable!("validated mapping parameters: {e}"));
         Mapper {
             grid,
+            changes: MapChanges::new(),
             free_delta: params.free_delta,
             occupied_delta: params.occupied_delta,
             clear_on_no_return: params.clear_on_no_return,
@@ -120,6 +168,11 @@ impl Mapper {
     /// The map so far.
     pub fn grid(&self) -> &BeliefGrid {
         &self.grid
+    }
+
+    /// Where the map has changed so far.
+    pub fn changes(&self) -> &MapChanges {
+        &self.changes
     }
 
     /// The map, consumed.
@@ -196,9 +249,11 @@ impl Mapper {
         let n = (ie - i).abs() + (je - j).abs();
         let free = self.free_delta;
         let grid = &mut self.grid;
+        let changes = &mut self.changes;
         let mut bump = |i: i64, j: i64, delta: i32| {
             if i >= 0 && j >= 0 && i < w && j < h {
                 grid.add(i as usize, j as usize, delta);
+                changes.write(i as usize, j as usize);
             }
         };
         for _ in 0..n {
@@ -271,6 +326,37 @@ mod tests {
         m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[0.0, 1.0]], &[None], 0.5);
         assert_eq!(m.grid().counts().occupied, 0);
         assert_eq!(m.grid().counts().free, 11);
+    }
+
+    #[test]
+    fn the_written_box_holds_the_known_cells_even_when_one_returns_to_unknown() {
+        let p = MappingParams {
+            free_delta: 10,
+            occupied_delta: 20,
+            clear_on_no_return: true,
+            ..MappingParams::default()
+        };
+        let mut m = Mapper::new(&p, 40, 40);
+        assert_eq!(m.changes().written(), None);
+        m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[1.0, 0.0]], &[Some(0.5)], 3.0);
+        m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[0.0, 1.0]], &[Some(0.3)], 3.0);
+        let g = m.grid();
+        let written = m.changes().written().unwrap();
+        assert_eq!(g.known_bounds(), Some(written));
+        assert_eq!(g.known_bounds_in(written), g.known_bounds());
+        // The end cell of the first beam: -20, then two beams without return clearing up
+        // to it make it 0 again (unknown); the box keeps it, the known cells end before.
+        let (ie, je) = g.cell_at([0.5, 0.0]).unwrap();
+        assert_eq!((g.get(ie, je), written.2), (-20, ie));
+        for _ in 0..2 {
+            m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[1.0, 0.0]], &[None], 0.5);
+        }
+        let g = m.grid();
+        assert_eq!(g.get(ie, je), 0);
+        let written = m.changes().written().unwrap();
+        assert_eq!(written.2, ie, "the box still reaches the cell");
+        assert_eq!(g.known_bounds().unwrap().2, ie - 1);
+        assert_eq!(g.known_bounds_in(written), g.known_bounds());
     }
 
     #[test]

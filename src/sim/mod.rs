@@ -277,6 +277,7 @@ fn laser_tick(
             estimate,
             truth,
             map: r.mapper.grid(),
+            changes: r.mapper.changes(),
             map_in_world: r.frame_in_world,
             in_contact: r.in_contact,
         };

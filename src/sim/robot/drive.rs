@@ -3,6 +3,7 @@
 
 use crate::geometry::{Pose2, wrap_angle};
 use crate::grid::BeliefGrid;
+use crate::sim::mapping::MapChanges;
 use crate::sim::norm;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
@@ -18,6 +19,8 @@ pub struct ControlInput<'a> {
     pub truth: Pose2,
     /// The robot's map.
     pub map: &'a BeliefGrid,
+    /// Where `map` has changed: the record of the mapper writing it.
+    pub changes: &'a MapChanges,
     /// The true pose of the map frame in the world (for region tests only).
     pub map_in_world: Pose2,
     /// Whether the body touches a wall or another robot.

@@ -319,7 +319,7 @@ impl Explorer {
         let res = g.resolution();
         let (w, h) = (g.width(), g.height());
         let (si, sj) = g.cell_at([input.estimate.x, input.estimate.y])?;
-        let (bi0, bj0, bi1, bj1) = g.known_bounds()?;
+        let (bi0, bj0, bi1, bj1) = g.known_bounds_in(input.changes.written()?)?;
         // Window: known bounds plus a cell, and the start.
         let i0 = bi0.min(si).saturating_sub(1);
         let j0 = bj0.min(sj).saturating_sub(1);
@@ -443,6 +443,7 @@ mod tests {
     use super::*;
     use crate::geometry::Pose2;
     use crate::grid::BeliefGrid;
+    use crate::sim::mapping::MapChanges;
     use crate::sim::robot::{Controller, ControllerSpec};
     use crate::sim::sensors::{Stream, sensor_rng};
 
@@ -476,6 +477,7 @@ mod tests {
             estimate: Pose2::new(0.3, 0.0, 0.0),
             truth: Pose2::new(0.3, 0.0, 0.0),
             map: &g,
+            changes: &MapChanges::everything(&g),
             map_in_world: Pose2::IDENTITY,
             in_contact: false,
         };

@@ -119,12 +119,14 @@ mod tests {
     use super::*;
     use crate::geometry::Pose2;
     use crate::grid::BeliefGrid;
+    use crate::sim::mapping::MapChanges;
     use crate::sim::robot::{Controller, ControllerSpec, RobotKind};
     use crate::sim::sensors::{Stream, sensor_rng};
 
     #[test]
     fn stuck_robot_backs_off() {
         let g = BeliefGrid::new(10, 10, 0.05, [0.0, 0.0]).unwrap();
+        let changes = MapChanges::everything(&g);
         let spec = ControllerSpec::Waypoints(WaypointParams {
             points: vec![[5.0, 0.0]],
             ..WaypointParams::default()
@@ -142,6 +144,7 @@ mod tests {
                 estimate: Pose2::IDENTITY,
                 truth: Pose2::IDENTITY,
                 map: &g,
+                changes: &changes,
                 map_in_world: Pose2::IDENTITY,
                 in_contact: false,
             };
