@@ -23,7 +23,9 @@
 //! frame — cell centres keep their coordinates in M.
 //!
 //! **Changes.** The mapper records where it writes ([`MapChanges`]): a box holding every
-//! cell written, so that the known cells can be found without reading the whole grid.
+//! cell written, so that the known cells can be found without reading the whole grid, and
+//! per tile of 32 × 32 cells the last scan that made a cell of it occupied or not, so that
+//! what depends on the occupied cells (the explorer's clearance) is redone only near them.
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -97,24 +99,45 @@ impl MappingParams {
 
 /// Where a map has changed, as its [`Mapper`] records while writing: a box holding every
 /// cell written so far (so every known cell; a cell can also return to 0, so the box may be
-/// larger than the known cells').
+/// larger than the known cells'), and for each tile of [`TILE`](Self::TILE) ×
+/// [`TILE`](Self::TILE) cells the last update (integrated scan, counted from 1) at which one
+/// of its cells became or stopped being occupied (negative belief).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapChanges {
     /// Inclusive cell box `(i0, j0, i1, j1)` of the cells written, `None` before the first.
     written: Option<(usize, usize, usize, usize)>,
+    /// Tiles per row and per column.
+    tiles: (usize, usize),
+    /// Per tile, row-major from the bottom row: the update of its last occupancy change, 0
+    /// for none.
+    occupancy: Vec<u32>,
+    /// Updates so far.
+    updates: u32,
 }
 
 impl MapChanges {
-    /// Nothing written yet.
-    pub fn new() -> MapChanges {
-        MapChanges { written: None }
+    /// Side of a tile, cells.
+    pub const TILE: usize = 32;
+
+    /// Nothing written yet to a `width × height` grid.
+    pub fn new(width: usize, height: usize) -> MapChanges {
+        let tiles = (width.div_ceil(Self::TILE), height.div_ceil(Self::TILE));
+        MapChanges {
+            written: None,
+            tiles,
+            occupancy: vec![0; tiles.0 * tiles.1],
+            updates: 0,
+        }
     }
 
-    /// Every cell of `grid` possibly changed: for a grid not built by a [`Mapper`].
+    /// Every cell of `grid` possibly changed, at update 1: for a grid not built by a
+    /// [`Mapper`].
     pub fn everything(grid: &BeliefGrid) -> MapChanges {
-        MapChanges {
-            written: Some((0, 0, grid.width() - 1, grid.height() - 1)),
-        }
+        let mut c = MapChanges::new(grid.width(), grid.height());
+        c.written = Some((0, 0, grid.width() - 1, grid.height() - 1));
+        c.updates = 1;
+        c.occupancy.fill(1);
+        c
     }
 
     /// An inclusive cell box `(i0, j0, i1, j1)` holding every cell written (every known
@@ -123,18 +146,36 @@ impl MapChanges {
         self.written
     }
 
-    /// Records a write to cell (i, j).
-    fn write(&mut self, i: usize, j: usize) {
+    /// Updates (integrated scans) so far.
+    pub fn updates(&self) -> u32 {
+        self.updates
+    }
+
+    /// Tiles per row and per column: the grid's width and height divided by
+    /// [`TILE`](Self::TILE), rounded up.
+    pub fn tiles(&self) -> (usize, usize) {
+        self.tiles
+    }
+
+    /// The update at which a cell of tile `(ti, tj)` (cells `ti·TILE ..` and `tj·TILE ..`)
+    /// last became or stopped being occupied, 0 if none did. Panics outside the tiles.
+    pub fn occupancy_changed(&self, ti: usize, tj: usize) -> u32 {
+        assert!(
+            ti < self.tiles.0 && tj < self.tiles.1,
+            "tile outside the grid"
+        );
+        self.occupancy[tj * self.tiles.0 + ti]
+    }
+
+    /// Records a write to cell (i, j) that changed its belief from `old` to `new`.
+    fn write(&mut self, i: usize, j: usize, old: i16, new: i16) {
         self.written = Some(match self.written {
             None => (i, j, i, j),
             Some((i0, j0, i1, j1)) => (i0.min(i), j0.min(j), i1.max(i), j1.max(j)),
         });
-    }
-}
-
-impl Default for MapChanges {
-    fn default() -> Self {
-        MapChanges::new()
+        if (old < 0) != (new < 0) {
+            self.occupancy[(j / Self::TILE) * self.tiles.0 + i / Self::TILE] = self.updates;
+        }
     }
 }
 
@@ -158,7 +199,7 @@ impl Mapper {
             .unwrap_or_else(|e| unreachable!("validated mapping parameters: {e}"));
         Mapper {
             grid,
-            changes: MapChanges::new(),
+            changes: MapChanges::new(width, height),
             free_delta: params.free_delta,
             occupied_delta: params.occupied_delta,
             clear_on_no_return: params.clear_on_no_return,
@@ -190,6 +231,7 @@ impl Mapper {
         ranges: &[Option<f64>],
         max_range: f64,
     ) {
+        self.changes.updates += 1;
         let (s, c) = (libm::sin(sensor.theta), libm::cos(sensor.theta));
         for (d, r) in dirs.iter().zip(ranges) {
             let (range, hit) = match r {
@@ -252,8 +294,10 @@ impl Mapper {
         let changes = &mut self.changes;
         let mut bump = |i: i64, j: i64, delta: i32| {
             if i >= 0 && j >= 0 && i < w && j < h {
-                grid.add(i as usize, j as usize, delta);
-                changes.write(i as usize, j as usize);
+                let (i, j) = (i as usize, j as usize);
+                let old = grid.get(i, j);
+                grid.add(i, j, delta);
+                changes.write(i, j, old, grid.get(i, j));
             }
         };
         for _ in 0..n {
@@ -329,7 +373,7 @@ mod tests {
     }
 
     #[test]
-    fn the_written_box_holds_the_known_cells_even_when_one_returns_to_unknown() {
+    fn changes_hold_the_known_cells_and_the_last_occupancy_change_of_each_tile() {
         let p = MappingParams {
             free_delta: 10,
             occupied_delta: 20,
@@ -348,9 +392,19 @@ mod tests {
         // to it make it 0 again (unknown); the box keeps it, the known cells end before.
         let (ie, je) = g.cell_at([0.5, 0.0]).unwrap();
         assert_eq!((g.get(ie, je), written.2), (-20, ie));
-        for _ in 0..2 {
-            m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[1.0, 0.0]], &[None], 0.5);
-        }
+        // Every cell is in tile (0, 0); its last occupancy change is the second hit.
+        let tile = |m: &Mapper| -> Vec<u32> {
+            (0..4)
+                .map(|k| m.changes().occupancy_changed(k % 2, k / 2))
+                .collect()
+        };
+        assert_eq!((m.changes().tiles(), m.changes().updates()), ((2, 2), 2));
+        assert_eq!(tile(&m), [2, 0, 0, 0]);
+        m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[1.0, 0.0]], &[None], 0.5);
+        assert_eq!(m.grid().get(ie, je), -10);
+        assert_eq!(tile(&m), [2, 0, 0, 0], "still occupied");
+        m.integrate(&Pose2::new(0.0, 0.0, 0.0), &[[1.0, 0.0]], &[None], 0.5);
+        assert_eq!(tile(&m), [4, 0, 0, 0], "no longer occupied");
         let g = m.grid();
         assert_eq!(g.get(ie, je), 0);
         let written = m.changes().written().unwrap();

@@ -7,7 +7,10 @@
 //! pure-pursuit law. With a `region` (the operator's assignment, world metres) only frontiers
 //! inside it count; membership is tested in world coordinates by converting map coordinates
 //! with the *true* pose of the map frame — the simulator stands in for the operator who draws
-//! the region on the robot's own map.
+//! the region on the robot's own map. The search stays inside the box of the known cells
+//! (and the start), and the clearances (chamfer distances to the occupied cells) are kept from
+//! plan to plan, redone only near cells whose occupancy changed since — the same values as one
+//! chamfer pass over the whole map.
 //!
 //! **Getting stuck.** A robot commanded forward whose estimate moved less than 5 cm in
 //! `stuck_time_s`, or touching something for `contact_time_s`, backs off (reverses while
@@ -27,7 +30,9 @@
 
 use super::drive::{ControlInput, DriveCommand, StuckMonitor, steer};
 use super::kind::RobotKind;
-use crate::metric::distance::chamfer;
+use crate::grid::BeliefGrid;
+use crate::metric::distance::{CHAMFER_ORTHOGONAL, chamfer};
+use crate::sim::mapping::MapChanges;
 use crate::sim::norm;
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
@@ -112,11 +117,94 @@ pub struct Explorer {
     failures: u32,
     done: bool,
     spin_until: f64,
+    clearance: Clearance,
     // Reused planning buffers.
     dist: Vec<u32>,
     parent: Vec<u32>,
-    clear: Vec<u16>,
     queue: VecDeque<u32>,
+}
+
+/// The clearance of every cell of a map: the chamfer distance ([`chamfer`], 1/10 cell) to
+/// the nearest occupied cell, at most `cap`; brought up to date from the mapper's
+/// [`MapChanges`] by redoing only the tiles near an occupancy change. A cell's capped
+/// distance depends only on the occupied cells within `cap / CHAMFER_ORTHOGONAL` cells of
+/// it, and the chamfer passes over any rectangle holding a cell and those occupied cells give
+/// it exactly, so each value equals that of one pass over the whole map.
+#[derive(Debug, Clone, Default)]
+struct Clearance {
+    /// Row-major from the bottom row, one value per map cell.
+    values: Vec<u16>,
+    width: usize,
+    height: usize,
+    cap: u16,
+    /// The mapper's update the values reflect.
+    update: u32,
+    /// Tiles to redo, and the rectangle being redone.
+    dirty: Vec<bool>,
+    scratch: Vec<u16>,
+}
+
+impl Clearance {
+    /// Brings the values up to date with `map`, whose changes are `changes`, capped at `cap`.
+    fn update(&mut self, map: &BeliefGrid, changes: &MapChanges, cap: u16) {
+        let (w, h) = (map.width(), map.height());
+        if (w, h, cap) != (self.width, self.height, self.cap) || changes.updates() < self.update {
+            // Another map (or cap): every value from scratch.
+            self.values.clear();
+            self.values.resize(w * h, cap);
+            (self.width, self.height, self.cap, self.update) = (w, h, cap, 0);
+        }
+        let tile = MapChanges::TILE;
+        let reach = usize::from(cap.div_ceil(CHAMFER_ORTHOGONAL));
+        let spread = reach.div_ceil(tile);
+        let (tw, th) = changes.tiles();
+        self.dirty.clear();
+        self.dirty.resize(tw * th, false);
+        for tj in 0..th {
+            for ti in 0..tw {
+                if changes.occupancy_changed(ti, tj) > self.update {
+                    for b in tj.saturating_sub(spread)..=(tj + spread).min(th - 1) {
+                        for a in ti.saturating_sub(spread)..=(ti + spread).min(tw - 1) {
+                            self.dirty[b * tw + a] = true;
+                        }
+                    }
+                }
+            }
+        }
+        let cells = map.cells();
+        for tj in 0..th {
+            let mut ti = 0;
+            while ti < tw {
+                if !self.dirty[tj * tw + ti] {
+                    ti += 1;
+                    continue;
+                }
+                let first = ti;
+                while ti < tw && self.dirty[tj * tw + ti] {
+                    ti += 1;
+                }
+                // Tiles first..ti of row tj, and the rectangle reach cells around them.
+                let (x0, x1) = (first * tile, (ti * tile).min(w) - 1);
+                let (y0, y1) = (tj * tile, ((tj + 1) * tile).min(h) - 1);
+                let (ox0, ox1) = (x0.saturating_sub(reach), (x1 + reach).min(w - 1));
+                let (oy0, oy1) = (y0.saturating_sub(reach), (y1 + reach).min(h - 1));
+                let ow = ox1 - ox0 + 1;
+                self.scratch.clear();
+                for y in oy0..=oy1 {
+                    let row = &cells[y * w + ox0..=y * w + ox1];
+                    self.scratch
+                        .extend(row.iter().map(|&v| if v < 0 { 0 } else { cap }));
+                }
+                chamfer(&mut self.scratch, ow, oy1 - oy0 + 1);
+                for y in y0..=y1 {
+                    let from = (y - oy0) * ow + (x0 - ox0);
+                    self.values[y * w + x0..=y * w + x1]
+                        .copy_from_slice(&self.scratch[from..=from + (x1 - x0)]);
+                }
+            }
+        }
+        self.update = changes.updates();
+    }
 }
 
 impl Explorer {
@@ -141,9 +229,9 @@ impl Explorer {
             failures: 0,
             done: false,
             spin_until: 0.0,
+            clearance: Clearance::default(),
             dist: Vec::new(),
             parent: Vec::new(),
-            clear: Vec::new(),
             queue: VecDeque::new(),
         }
     }
@@ -308,6 +396,12 @@ impl Explorer {
     fn plan(&mut self, input: &ControlInput) -> Option<Vec<[f64; 2]>> {
         let roomy = self.swept_radius() + self.params.clearance_m + 0.05;
         let tight = self.half_width + self.params.clearance_m;
+        // Clearance capped 20 above the larger radius: both searches compare below the cap.
+        let res = input.map.resolution();
+        let cap = radius_tenths(roomy, res)
+            .max(radius_tenths(tight, res))
+            .saturating_add(20);
+        self.clearance.update(input.map, input.changes, cap);
         self.plan_with(input, roomy)
             .or_else(|| self.plan_with(input, tight))
     }
@@ -331,18 +425,9 @@ impl Explorer {
         let cells = g.cells();
         let at = |i: usize, j: usize| cells[(j + j0) * w + (i + i0)];
         // Chamfer distance (in 1/10 cell) to the nearest occupied cell, capped.
-        let radius = (keep_m / res * 10.0).ceil() as u16;
-        let cap = radius.saturating_add(20);
-        self.clear.clear();
-        self.clear.resize(n, cap);
-        for j in 0..wh {
-            for i in 0..ww {
-                if at(i, j) < 0 {
-                    self.clear[j * ww + i] = 0;
-                }
-            }
-        }
-        chamfer(&mut self.clear, ww, wh);
+        let radius = radius_tenths(keep_m, res);
+        let clear = &self.clearance.values;
+        let clear_at = |i: usize, j: usize| clear[(j + j0) * w + (i + i0)];
         let start = (sj - j0) * ww + (si - i0);
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
@@ -403,10 +488,11 @@ impl Explorer {
                 }
                 let v = at(a as usize, b as usize);
                 let near_start = (a - lsi).pow(2) + (b - lsj).pow(2) <= free_start_r;
+                let c = clear_at(a as usize, b as usize);
                 let ok = if near_start {
-                    v >= 0 && self.clear[m] > 0
+                    v >= 0 && c > 0
                 } else {
-                    v > 0 && self.clear[m] >= radius
+                    v > 0 && c >= radius
                 };
                 if ok {
                     self.dist[m] = d + 1;
@@ -438,6 +524,12 @@ impl Explorer {
     }
 }
 
+/// A distance of `keep_m` metres in the clearance's unit (1/10 cell of `res` metres), rounded
+/// up.
+fn radius_tenths(keep_m: f64, res: f64) -> u16 {
+    (keep_m / res * 10.0).ceil() as u16
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -446,6 +538,77 @@ mod tests {
     use crate::sim::mapping::MapChanges;
     use crate::sim::robot::{Controller, ControllerSpec};
     use crate::sim::sensors::{Stream, sensor_rng};
+
+    /// The clearance of one chamfer pass over the inclusive box `(i0, j0, i1, j1)` of `g`,
+    /// capped at `cap`, row-major over the box.
+    fn chamfer_over(g: &BeliefGrid, b: (usize, usize, usize, usize), cap: u16) -> Vec<u16> {
+        let (bw, bh) = (b.2 - b.0 + 1, b.3 - b.1 + 1);
+        let mut d: Vec<u16> = (b.1..=b.3)
+            .flat_map(|j| (b.0..=b.2).map(move |i| if g.get(i, j) < 0 { 0 } else { cap }))
+            .collect();
+        chamfer(&mut d, bw, bh);
+        d
+    }
+
+    #[test]
+    fn clearance_kept_up_to_date_equals_one_chamfer_pass_over_the_map() {
+        use crate::sim::mapping::{Mapper, MappingParams};
+        use rand::{RngExt, SeedableRng};
+        let p = MappingParams::default();
+        let (w, h) = (300, 240);
+        let mut m = Mapper::new(&p, w, h);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let dirs: Vec<[f64; 2]> = (0..90)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 90.0;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        let mut c = Clearance::default();
+        for round in 0..40 {
+            let pose = Pose2::new(
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-2.0..2.0),
+                0.0,
+            );
+            let ranges: Vec<Option<f64>> = dirs
+                .iter()
+                .map(|_| rng.random_bool(0.9).then(|| rng.random_range(0.2..2.5)))
+                .collect();
+            m.integrate(&pose, &dirs, &ranges, 3.0);
+            if round % 3 != 0 {
+                continue;
+            }
+            // A change of cap starts afresh.
+            let cap = if round < 30 { 85 } else { 60 };
+            c.update(m.grid(), m.changes(), cap);
+            let g = m.grid();
+            assert_eq!(
+                c.values,
+                chamfer_over(g, (0, 0, w - 1, h - 1), cap),
+                "{round}"
+            );
+            // The same values on any box holding the known cells.
+            let (i0, j0, i1, j1) = g.known_bounds().unwrap();
+            let b = (
+                i0.saturating_sub(1),
+                j0.saturating_sub(1),
+                (i1 + 1).min(w - 1),
+                (j1 + 1).min(h - 1),
+            );
+            let window = chamfer_over(g, b, cap);
+            for j in b.1..=b.3 {
+                for i in b.0..=b.2 {
+                    let k = (j - b.1) * (b.2 - b.0 + 1) + (i - b.0);
+                    assert_eq!(window[k], c.values[j * w + i], "{round}: ({i}, {j})");
+                }
+            }
+        }
+        let g = m.grid();
+        assert!(g.counts().occupied > 100);
+        let b = g.known_bounds().unwrap();
+        assert!(b.0 > 0 && b.1 > 0 && b.2 < w - 1 && b.3 < h - 1, "{b:?}");
+    }
 
     #[test]
     fn explorer_heads_for_the_nearest_frontier_in_its_region() {
