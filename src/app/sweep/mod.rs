@@ -101,7 +101,7 @@ pub struct SweepReport {
     pub runs: usize,
     /// Of them, found done and skipped.
     pub skipped: usize,
-    /// Of them, run now.
+    /// Of them, run by this call.
     pub ran: usize,
     /// The summary of every finished run in the folder(s).
     pub summary: Summary,
