@@ -118,10 +118,20 @@ pub struct Explorer {
     done: bool,
     spin_until: f64,
     clearance: Clearance,
-    // Reused planning buffers.
-    dist: Vec<u32>,
-    parent: Vec<u32>,
+    // Reused planning buffers: a window cell `k` is reached in the current search iff
+    // `visits[k].stamp == stamp` (the stamp is new at every search, so nothing is cleared).
+    visits: Vec<Visit>,
+    stamp: u32,
     queue: VecDeque<u32>,
+}
+
+/// A cell's entry in the explorer's breadth-first search: the search that reached it, its
+/// distance in steps from the start and the cell it was reached from.
+#[derive(Clone, Copy, Debug, Default)]
+struct Visit {
+    stamp: u32,
+    dist: u32,
+    parent: u32,
 }
 
 /// The clearance of every cell of a map: the chamfer distance ([`chamfer`], 1/10 cell) to
@@ -230,8 +240,8 @@ impl Explorer {
             done: false,
             spin_until: 0.0,
             clearance: Clearance::default(),
-            dist: Vec::new(),
-            parent: Vec::new(),
+            visits: Vec::new(),
+            stamp: 0,
             queue: VecDeque::new(),
         }
     }
@@ -431,19 +441,30 @@ impl Explorer {
         let start = (sj - j0) * ww + (si - i0);
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
-        self.dist.clear();
-        self.dist.resize(n, u32::MAX);
-        self.parent.clear();
-        self.parent.resize(n, u32::MAX);
+        if self.visits.len() < n {
+            self.visits.resize(n, Visit::default());
+        }
+        self.stamp = match self.stamp.checked_add(1) {
+            Some(s) => s,
+            None => {
+                self.visits.fill(Visit::default());
+                1
+            }
+        };
+        let stamp = self.stamp;
         self.queue.clear();
-        self.dist[start] = 0;
+        self.visits[start] = Visit {
+            stamp,
+            dist: 0,
+            parent: u32::MAX,
+        };
         self.queue.push_back(start as u32);
         let (lsi, lsj) = ((si - i0) as i64, (sj - j0) as i64);
         let mut found = None;
         while let Some(k) = self.queue.pop_front() {
             let k = k as usize;
             let (i, j) = ((k % ww) as i64, (k / ww) as i64);
-            let d = self.dist[k];
+            let d = self.visits[k].dist;
             // Frontier test.
             if d >= min_d && at(i as usize, j as usize) > 0 {
                 let unknown_nb = [(1, 0), (-1, 0), (0, 1), (0, -1)].iter().any(|&(di, dj)| {
@@ -483,7 +504,7 @@ impl Explorer {
                     continue;
                 }
                 let m = b as usize * ww + a as usize;
-                if self.dist[m] != u32::MAX {
+                if self.visits[m].stamp == stamp {
                     continue;
                 }
                 let v = at(a as usize, b as usize);
@@ -495,8 +516,11 @@ impl Explorer {
                     v > 0 && c >= radius
                 };
                 if ok {
-                    self.dist[m] = d + 1;
-                    self.parent[m] = k as u32;
+                    self.visits[m] = Visit {
+                        stamp,
+                        dist: d + 1,
+                        parent: k as u32,
+                    };
                     self.queue.push_back(m as u32);
                 }
             }
@@ -504,8 +528,8 @@ impl Explorer {
         let goal = found?;
         let mut cells_path = vec![goal];
         let mut k = goal;
-        while self.parent[k] != u32::MAX {
-            k = self.parent[k] as usize;
+        while self.visits[k].parent != u32::MAX {
+            k = self.visits[k].parent as usize;
             cells_path.push(k);
         }
         cells_path.reverse();
