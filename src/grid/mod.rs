@@ -285,22 +285,27 @@ impl BeliefGrid {
         if wi0 > wi1 || wj0 > wj1 {
             return None;
         }
-        let mut b: Option<(usize, usize, usize, usize)> = None;
-        for j in wj0..=wj1 {
-            let row = &self.cells[j * self.width + wi0..=j * self.width + wi1];
-            let (Some(first), Some(last)) = (
-                row.iter().position(|&v| v != 0),
-                row.iter().rposition(|&v| v != 0),
-            ) else {
-                continue;
-            };
-            let (first, last) = (first + wi0, last + wi0);
-            b = Some(match b {
-                None => (first, j, last, j),
-                Some((i0, j0, i1, _)) => (i0.min(first), j0, i1.max(last), j),
-            });
+        let w = self.width;
+        let row = |j: usize| &self.cells[j * w + wi0..=j * w + wi1];
+        let known = |&v: &i16| v != 0;
+        // The first and last rows holding a known cell, with their known columns.
+        let (j0, first) = (wj0..=wj1).find_map(|j| Some((j, row(j).iter().position(known)?)))?;
+        let (j1, last) = (j0..=wj1)
+            .rev()
+            .find_map(|j| Some((j, row(j).iter().rposition(known)?)))?;
+        let mut i0 = first.min(row(j1).iter().position(known).unwrap_or(first));
+        let mut i1 = last.max(row(j0).iter().rposition(known).unwrap_or(last));
+        // Between them, only the columns outside the edges found so far can widen the box.
+        for j in j0 + 1..j1 {
+            let r = row(j);
+            if let Some(a) = r[..i0].iter().position(known) {
+                i0 = a;
+            }
+            if let Some(b) = r[i1 + 1..].iter().rposition(known) {
+                i1 += 1 + b;
+            }
         }
-        b
+        Some((i0 + wi0, j0, i1 + wi0, j1))
     }
 
     /// The sub-grid of columns `i0..i0+w` and rows `j0..j0+h`, in the same metric frame (its
@@ -559,6 +564,38 @@ mod tests {
         assert_eq!(g.known_bounds_in((4, 2, 9, 7)), Some((6, 5, 6, 5)));
         assert_eq!(g.known_bounds_in((0, 6, 9, 7)), None);
         assert_eq!(g.known_bounds_in((5, 3, 4, 7)), None, "empty box");
+    }
+
+    #[test]
+    fn known_bounds_in_equals_a_scan_of_every_cell() {
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize
+        };
+        for _ in 0..300 {
+            let (w, h) = (1 + next() % 12, 1 + next() % 12);
+            let mut g = BeliefGrid::new(w, h, 0.1, [0.0, 0.0]).unwrap();
+            for _ in 0..next() % 6 {
+                g.set(next() % w, next() % h, 50);
+            }
+            let (a, b) = (next() % (w + 2), next() % (w + 2));
+            let (c, d) = (next() % (h + 2), next() % (h + 2));
+            let within = (a.min(b), c.min(d), a.max(b), c.max(d));
+            let mut want: Option<(usize, usize, usize, usize)> = None;
+            for j in within.1..=within.3.min(h - 1) {
+                for i in within.0..=within.2.min(w - 1) {
+                    if g.get(i, j) != 0 {
+                        want = Some(want.map_or((i, j, i, j), |(i0, j0, i1, j1)| {
+                            (i0.min(i), j0.min(j), i1.max(i), j1.max(j))
+                        }));
+                    }
+                }
+            }
+            assert_eq!(g.known_bounds_in(within), want, "{w}x{h} {within:?}");
+        }
     }
 
     #[test]
