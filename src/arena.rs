@@ -22,6 +22,7 @@
 //! same world and the same text ([`to_toml`]) on every machine.
 
 use crate::grid::CellClass;
+use crate::metric::DistanceMap;
 use crate::sim::robot::RobotKind;
 use crate::sim::world::{
     ArenaSpec, BoxSpec, PolygonSpec, StartSpec, WallSpec, World, WorldSpec, rect_vertices,
@@ -383,41 +384,13 @@ pub fn reachability(world: &World, resolution: f64, clearance_m: f64) -> Reachab
         .flat_map(|j| (0..w).map(move |i| (i, j)))
         .map(|(i, j)| CellClass::of(grid.get(i, j)) == CellClass::Occupied)
         .collect();
-    let mut state = vec![1u8; w * h];
+    // A robot centre fits where the nearest occupied cell is farther than the clearance.
     let reach = clearance_m / resolution;
-    let k = reach.floor() as isize;
-    let disk: Vec<(isize, isize)> = (-k..=k)
-        .flat_map(|dj| (-k..=k).map(move |di| (di, dj)))
-        .filter(|&(di, dj)| ((di * di + dj * dj) as f64) <= reach * reach)
+    let state: Vec<u8> = DistanceMap::euclidean(w, h, &occupied)
+        .values()
+        .iter()
+        .map(|&d| u8::from(f64::from(d) > reach))
         .collect();
-    for j in 0..h {
-        for i in 0..w {
-            if !occupied[j * w + i] {
-                continue;
-            }
-            // Only cells on an obstacle's edge can be the nearest occupied cell of a free one.
-            let edge = [(1isize, 0isize), (-1, 0), (0, 1), (0, -1)]
-                .iter()
-                .any(|&(di, dj)| {
-                    let (a, b) = (i as isize + di, j as isize + dj);
-                    a >= 0
-                        && b >= 0
-                        && (a as usize) < w
-                        && (b as usize) < h
-                        && !occupied[b as usize * w + a as usize]
-                });
-            state[j * w + i] = 0;
-            if !edge {
-                continue;
-            }
-            for &(di, dj) in &disk {
-                let (a, b) = (i as isize + di, j as isize + dj);
-                if a >= 0 && b >= 0 && (a as usize) < w && (b as usize) < h {
-                    state[b as usize * w + a as usize] = 0;
-                }
-            }
-        }
-    }
     let mut out = Reachability {
         resolution,
         width: w,
