@@ -254,7 +254,8 @@ pub fn parse_size(text: &str) -> Result<[f64; 2], ArenaError> {
     Ok(size)
 }
 
-fn check_size(size: [f64; 2]) -> Result<(), ArenaError> {
+/// Checks that both sides are finite and within [`MIN_SIDE_M`]..=[`MAX_SIDE_M`] metres.
+pub fn check_size(size: [f64; 2]) -> Result<(), ArenaError> {
     for (side, value) in [("width", size[0]), ("height", size[1])] {
         if !(value.is_finite() && (MIN_SIDE_M..=MAX_SIDE_M).contains(&value)) {
             return Err(ArenaError::Size { side, value });

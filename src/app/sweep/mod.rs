@@ -184,8 +184,17 @@ fn check(options: &SweepOptions) -> Result<(), SweepError> {
             format!("must be positive seconds, got {}", p.duration_s),
         );
     }
-    parse_robots(&format!("{}..{}", p.robots.0, p.robots.1))?;
-    Ok(())
+    let (lo, hi) = p.robots;
+    if lo < 2 || hi < lo || hi > 8 {
+        return bad(
+            "--robots",
+            format!("expected a range within 2..8, got {lo}..{hi}"),
+        );
+    }
+    crate::arena::check_size(p.size).map_err(|e| SweepError::Argument {
+        key: "--size".into(),
+        message: e.to_string(),
+    })
 }
 
 /// Runs the sweep's runs of `options.shard` that are not done yet (in parallel, one run per
@@ -506,4 +515,41 @@ fn write_summary(dirs: &[PathBuf], out: &Path) -> Result<Summary, SweepError> {
         message,
     })?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Options built in code get the command line's checks: a bad size or robot range is an
+    /// error naming the option, before anything is written.
+    #[test]
+    fn bad_options_fail_naming_the_option_and_write_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("s");
+        let options = |size: [f64; 2], robots: (usize, usize)| SweepOptions {
+            plan: SweepPlan {
+                arenas: 1,
+                seed: 1,
+                styles: vec!["yellow".into()],
+                robots,
+                size,
+                duration_s: 10.0,
+            },
+            algorithm: None,
+            shard: None,
+            out: out.clone(),
+            quiet: true,
+        };
+        for (o, key) in [
+            (options([100.0, 10.0], (2, 3)), "--size"),
+            (options([12.0, f64::NAN], (2, 3)), "--size"),
+            (options([12.0, 10.0], (3, 2)), "--robots"),
+            (options([12.0, 10.0], (1, 2)), "--robots"),
+        ] {
+            let e = sweep(&o).unwrap_err().to_string();
+            assert!(e.starts_with(key), "{e}");
+            assert!(!out.exists());
+        }
+    }
 }
