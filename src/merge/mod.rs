@@ -27,9 +27,11 @@
 //!
 //! **N maps.** Every map is cropped, despeckled and given its distance maps once
 //! ([`MergeOptions::searched_map`]), for all its pairs and placement checks. Every pair is
-//! searched; starting from map 0, the not-yet-merged map whose
-//! accepted match to a merged map is the most confident (most agreeing cells, `ω ·
-//! overlap`) is added next, its transform composed into map 0's frame. A map no merged map
+//! searched; starting from map 0, the not-yet-merged map with the most confident placement
+//! is added next, its transform composed into map 0's frame. A placement's confidence is the
+//! product of the confidences of the accepted matches chaining it to map 0 (each must be
+//! right; ties go to the most agreeing cells, `ω · overlap`), and must reach the acceptance's
+//! `min_confidence` like a single match; it is the map's reported confidence. A map no merged map
 //! accepts is reported, not forced in; so is a map that two merged maps accept at different
 //! places (their placements more than the acceptance's disagreement bounds apart): one of
 //! the two matches is wrong, and which is not known.
@@ -49,7 +51,7 @@ pub use options::{
 };
 use pair::pair_agreement;
 pub use pair::{MergeObserver, PairMatch, match_pair};
-use placement::{declined, place};
+use placement::{Placements, declined, place};
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -242,6 +244,23 @@ fn at_first_resolution(maps: &[BeliefGrid]) -> Option<Vec<BeliefGrid>> {
     })
 }
 
+/// The reason of map `k`, placed by match `p` at confidence `placed`: the match's own;
+/// where the chain is longer than that one match, the map it went through and the chain's
+/// confidence; and the `note` of the placement where merged maps accept it elsewhere.
+fn chain_reason(p: &PairMatch, k: usize, placed: f64, note: Option<&str>) -> String {
+    let through = if p.i == k { p.j } else { p.i };
+    let mut reason = p.reason.clone();
+    if through != 0 && note.is_none() {
+        reason.push_str(&format!(
+            "; through map {through}: chain confidence {placed:.2}"
+        ));
+    }
+    if let Some(note) = note {
+        reason.push_str(&format!("; through map {through}, but {note}"));
+    }
+    reason
+}
+
 /// Merges `maps` into the frame of the first (maps of another cell size resampled to the
 /// first's): every pair searched, maps added in the order
 /// of the most confident accepted match, the accepted ones fused (see the module docs).
@@ -301,8 +320,14 @@ pub fn merge_maps(
     let check = |i: usize, j: usize, pose: &Pose2| {
         pair_agreement(&searched, i, j, pose, options).unwrap_or((0.0, 0.0, 0))
     };
-    let (transforms, placed_by, order, refused) =
-        place(&pairs, &centres, &options.acceptance, &check);
+    let Placements {
+        transforms,
+        placed_by,
+        chain_confidence,
+        notes,
+        order,
+        refused,
+    } = place(&pairs, &centres, &options.acceptance, &check);
     let mut outcomes = Vec::with_capacity(n);
     for k in 0..n {
         if k == 0 {
@@ -329,8 +354,8 @@ pub fn merge_maps(
                 overlap: p.overlap_fraction,
                 matched_to: Some(if p.i == k { p.j } else { p.i }),
                 runner_up_margin: p.runner_up_margin,
-                confidence: p.confidence,
-                reason: p.reason.clone(),
+                confidence: chain_confidence[k],
+                reason: chain_reason(p, k, chain_confidence[k], notes[k].as_deref()),
             });
             continue;
         }
@@ -353,7 +378,15 @@ pub fn merge_maps(
                         to.compose(&p.pose)
                     }
                 });
-                let why = if p.accepted {
+                let why = if let (true, Some(_)) = (p.accepted, transforms[other]) {
+                    format!(
+                        "its best match (with map {other}) was accepted at confidence {:.2}, but map {other} is placed at confidence {:.2}: the chain's {:.2} is below {:.2}",
+                        p.confidence,
+                        chain_confidence[other],
+                        p.confidence * chain_confidence[other],
+                        options.acceptance.min_confidence
+                    )
+                } else if p.accepted {
                     format!(
                         "not connected to map 0: its best match (with map {other}) was accepted, but map {other} was not merged"
                     )

@@ -15,11 +15,13 @@ use std::sync::Arc;
 /// the sensor: it was fitted on laser maps, Tango maps and simulated maps at 0.05–0.2 m, and
 /// what it measures on the data kept out of the fit is reported beside it.
 ///
-/// N maps: a map that two merged maps accept at placements more than
+/// N maps: a map's confidence is the product of its chain's, and must reach
+/// `min_confidence`; a map that merged maps accept at placements more than
 /// [`AcceptanceOptions::max_disagreement_m`] or [`AcceptanceOptions::max_disagreement_deg`]
-/// apart is declined as ambiguous unless exactly one of the placements agrees with every
-/// merged map; a map must agree with every merged map it overlaps, not only the one that
-/// placed it, with ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
+/// apart takes the most confident, at the probability that it is the right one of them, and
+/// is declined as ambiguous when that is below `min_confidence`; a map must agree with every
+/// merged map it overlaps, other than those whose matches with it were weighed, with
+/// ω ≥ [`AcceptanceOptions::min_consistency_omega`]:
 ///
 /// | placed map against another merged map (scenario library) | ω | overlap (cells) |
 /// | --- | --- | --- |
@@ -44,7 +46,19 @@ pub struct AcceptanceOptions {
     /// N maps: a placed map must also agree with every other merged map it overlaps (by at
     /// least the minimum overlap) with at least this ω (default 0.9, see the table above).
     pub min_consistency_omega: f64,
+    /// Where the best other mode of the pair's landscape puts more walls on walls than the
+    /// winner (wall κ gap below 0), the winner must lead it in ω by at least this, else the
+    /// match is declined as ambiguous (default [`DEFAULT_MIN_OMEGA_LEAD`]).
+    pub min_omega_lead_over_wall_rival: f64,
 }
+
+/// The default [`AcceptanceOptions::min_omega_lead_over_wall_rival`]. On the calibration
+/// data of `docs/acceptance.md` (2026-12-17: the development set without Carpin, and the
+/// pairs of a 300-run sweep of arena seeds 1000–1099), no right match has a rival with more
+/// wall agreement and an ω lead below 0.028 (an E5 pair; on the arenas none below the cap of
+/// 0.1), while 25 of the 70 wrong matches the confidence accepts on the arenas lead by less
+/// than 0.02.
+pub const DEFAULT_MIN_OMEGA_LEAD: f64 = 0.02;
 
 /// The default [`AcceptanceOptions::min_confidence`]: above the confidence of every wrong
 /// match of the calibration set (`docs/acceptance.md`).
@@ -59,6 +73,7 @@ impl Default for AcceptanceOptions {
             max_disagreement_m: 0.5,
             max_disagreement_deg: 5.0,
             min_consistency_omega: 0.9,
+            min_omega_lead_over_wall_rival: DEFAULT_MIN_OMEGA_LEAD,
         }
     }
 }
@@ -91,6 +106,13 @@ impl AcceptanceOptions {
         } else if evidence.searched.walls.walls == 0 {
             why_not.push("no walls land on the other map: nothing to judge the pose by".into());
         }
+        let x = evidence.features();
+        if x[2] < 0.0 && x[1] < self.min_omega_lead_over_wall_rival {
+            why_not.push(format!(
+                "ambiguous: another mode puts more walls on walls (wall κ gap {:.3}) and the match leads it in ω by only {:.3} (< {:.3})",
+                x[2], x[1], self.min_omega_lead_over_wall_rival
+            ));
+        }
         if confidence < self.min_confidence {
             let (name, value) = evidence.weakest();
             why_not.push(format!(
@@ -99,7 +121,6 @@ impl AcceptanceOptions {
             ));
         }
         if why_not.is_empty() {
-            let x = evidence.features();
             (
                 true,
                 confidence,

@@ -47,7 +47,7 @@ pub struct PairMatch {
 }
 
 impl PairMatch {
-    /// How many cells agree: ω · overlap (the N-map merge adds the map with the most first).
+    /// How many cells agree: ω · overlap (the N-map merge breaks ties of confidence by it).
     pub fn agreeing_cells(&self) -> f64 {
         self.evaluation.omega * self.evaluation.overlap as f64
     }
