@@ -80,7 +80,7 @@ fn a_small_sweep_accepts_no_wrong_match_resumes_shards_and_replays() {
         "few maps merged: {}",
         summary["misses"]
     );
-    // The default accepts a wrong pose for about one map in ten on generated arenas (the
+    // The default accepts a wrong pose for one map in twenty on generated arenas (5.0 %, the
     // 600-arena sweep of docs/results.md); of these 12 maps it accepts one (yellow-7102, a
     // 6 % overlap). More means the merge got worse.
     assert!(
