@@ -213,6 +213,13 @@ impl BeliefGrid {
         &self.cells
     }
 
+    /// The cells, mutable, for writers in the crate that keep every value a belief (in
+    /// [-255, 255], e.g. through [`clamp_belief`]).
+    #[cfg(feature = "sim")]
+    pub(crate) fn cells_mut(&mut self) -> &mut [i16] {
+        &mut self.cells
+    }
+
     /// The belief of cell (i, j); panics if it is outside the grid.
     pub fn get(&self, i: usize, j: usize) -> i16 {
         self.cells[j * self.width + i]

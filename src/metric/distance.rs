@@ -265,51 +265,50 @@ impl Step for u32 {
 /// visited neighbour's plus that neighbour's step; then backward from the top-right, the
 /// same with the other neighbours. The neighbours are the orthogonal ones at `step` and,
 /// with `diagonal`, the diagonal ones at that step.
+///
+/// Row by row: a row first takes the other row's neighbours (final by then, so this part is
+/// a loop over slices the compiler vectorises), then its own left (right) neighbour in
+/// order. `min` being associative, each cell ends with the value of the cell-by-cell order.
 fn raster_passes<T: Step>(d: &mut [T], width: usize, height: usize, step: T, diagonal: Option<T>) {
-    let relax = |d: &mut [T], k: usize, m: usize, c: T| {
-        let v = d[m].plus(c);
-        if v < d[k] {
-            d[k] = v;
-        }
-    };
+    if width == 0 {
+        return;
+    }
     // Lines 7-10: forward pass, neighbours (x-1, y) and (x, y-1) (and (x±1, y-1)).
     for y in 0..height {
-        for x in 0..width {
-            let k = y * width + x;
-            if x > 0 {
-                relax(d, k, k - 1, step);
-            }
-            if y > 0 {
-                relax(d, k, k - width, step);
-                if let Some(c) = diagonal {
-                    if x > 0 {
-                        relax(d, k, k - width - 1, c);
-                    }
-                    if x + 1 < width {
-                        relax(d, k, k - width + 1, c);
-                    }
-                }
-            }
+        let (done, rest) = d.split_at_mut(y * width);
+        let row = &mut rest[..width];
+        if y > 0 {
+            from_row(row, &done[(y - 1) * width..], step, diagonal);
+        }
+        for x in 1..width {
+            row[x] = row[x].min(row[x - 1].plus(step));
         }
     }
     // Lines 11-14: backward pass, neighbours (x+1, y) and (x, y+1) (and (x±1, y+1)).
     for y in (0..height).rev() {
-        for x in (0..width).rev() {
-            let k = y * width + x;
-            if x + 1 < width {
-                relax(d, k, k + 1, step);
-            }
-            if y + 1 < height {
-                relax(d, k, k + width, step);
-                if let Some(c) = diagonal {
-                    if x + 1 < width {
-                        relax(d, k, k + width + 1, c);
-                    }
-                    if x > 0 {
-                        relax(d, k, k + width - 1, c);
-                    }
-                }
-            }
+        let (rest, done) = d.split_at_mut((y + 1) * width);
+        let row = &mut rest[y * width..];
+        if y + 1 < height {
+            from_row(row, &done[..width], step, diagonal);
+        }
+        for x in (0..width - 1).rev() {
+            row[x] = row[x].min(row[x + 1].plus(step));
+        }
+    }
+}
+
+/// Each cell of `row` takes the least of its value and those of the cells of `other` (the
+/// row below or above) at `(x, ·)` plus `step` and, with `diagonal`, at `(x ± 1, ·)` plus it.
+fn from_row<T: Step>(row: &mut [T], other: &[T], step: T, diagonal: Option<T>) {
+    for (r, &o) in row.iter_mut().zip(other) {
+        *r = (*r).min(o.plus(step));
+    }
+    if let Some(c) = diagonal {
+        for (r, &o) in row[1..].iter_mut().zip(other) {
+            *r = (*r).min(o.plus(c));
+        }
+        for (r, &o) in row.iter_mut().zip(&other[1..]) {
+            *r = (*r).min(o.plus(c));
         }
     }
 }
@@ -360,6 +359,90 @@ fn lower_envelope(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    /// Algorithm 4's raster passes cell by cell, as the paper writes them: what the row-wise
+    /// [`raster_passes`] must equal.
+    fn raster_passes_cell_by_cell<T: Step>(
+        d: &mut [T],
+        width: usize,
+        height: usize,
+        step: T,
+        diagonal: Option<T>,
+    ) {
+        let relax = |d: &mut [T], k: usize, m: usize, c: T| {
+            let v = d[m].plus(c);
+            if v < d[k] {
+                d[k] = v;
+            }
+        };
+        for y in 0..height {
+            for x in 0..width {
+                let k = y * width + x;
+                if x > 0 {
+                    relax(d, k, k - 1, step);
+                }
+                if let (true, Some(c)) = (y > 0, diagonal) {
+                    relax(d, k, k - width, step);
+                    if x > 0 {
+                        relax(d, k, k - width - 1, c);
+                    }
+                    if x + 1 < width {
+                        relax(d, k, k - width + 1, c);
+                    }
+                } else if y > 0 {
+                    relax(d, k, k - width, step);
+                }
+            }
+        }
+        for y in (0..height).rev() {
+            for x in (0..width).rev() {
+                let k = y * width + x;
+                if x + 1 < width {
+                    relax(d, k, k + 1, step);
+                }
+                if y + 1 < height {
+                    relax(d, k, k + width, step);
+                    if let Some(c) = diagonal {
+                        if x + 1 < width {
+                            relax(d, k, k + width + 1, c);
+                        }
+                        if x > 0 {
+                            relax(d, k, k + width - 1, c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    proptest! {
+        /// The row-wise passes give every cell the value of the cell-by-cell ones: the
+        /// chamfer (u16, saturating near the top) and the Manhattan map (u32).
+        #[test]
+        fn row_wise_passes_equal_the_cell_by_cell_ones(
+            width in 1usize..24,
+            height in 1usize..24,
+            seeds in proptest::collection::vec(0u32..6, 1..600),
+        ) {
+            let n = width * height;
+            let start: Vec<u16> = (0..n)
+                .map(|k| match seeds[k % seeds.len()] {
+                    0 => 0,
+                    1 => u16::MAX - 3,
+                    s => 40 * s as u16,
+                })
+                .collect();
+            let (mut a, mut b) = (start.clone(), start.clone());
+            raster_passes(&mut a, width, height, CHAMFER_ORTHOGONAL, Some(CHAMFER_DIAGONAL));
+            raster_passes_cell_by_cell(&mut b, width, height, CHAMFER_ORTHOGONAL, Some(CHAMFER_DIAGONAL));
+            prop_assert_eq!(&a, &b);
+            let start: Vec<u32> = start.iter().map(|&v| if v == 0 { 0 } else { u32::MAX - 1 }).collect();
+            let (mut a, mut b) = (start.clone(), start);
+            raster_passes(&mut a, width, height, 1, None);
+            raster_passes_cell_by_cell(&mut b, width, height, 1, None);
+            prop_assert_eq!(a, b);
+        }
+    }
 
     fn brute(width: usize, height: usize, targets: &[bool], kind: DistanceKind) -> Vec<f32> {
         let mut out = vec![f32::INFINITY; width * height];

@@ -28,7 +28,7 @@
 //! what depends on the occupied cells (the explorer's clearance) is redone only near them.
 
 use crate::geometry::Pose2;
-use crate::grid::BeliefGrid;
+use crate::grid::{BeliefGrid, clamp_belief};
 use serde::Deserialize;
 
 /// How a robot's map frame is oriented (see the module docs).
@@ -167,15 +167,17 @@ impl MapChanges {
         self.occupancy[tj * self.tiles.0 + ti]
     }
 
-    /// Records a write to cell (i, j) that changed its belief from `old` to `new`.
-    fn write(&mut self, i: usize, j: usize, old: i16, new: i16) {
+    /// Records writes to the cells of the inclusive box `(i0, j0, i1, j1)`.
+    fn wrote(&mut self, (i0, j0, i1, j1): (usize, usize, usize, usize)) {
         self.written = Some(match self.written {
-            None => (i, j, i, j),
-            Some((i0, j0, i1, j1)) => (i0.min(i), j0.min(j), i1.max(i), j1.max(j)),
+            None => (i0, j0, i1, j1),
+            Some((a0, b0, a1, b1)) => (a0.min(i0), b0.min(j0), a1.max(i1), b1.max(j1)),
         });
-        if (old < 0) != (new < 0) {
-            self.occupancy[(j / Self::TILE) * self.tiles.0 + i / Self::TILE] = self.updates;
-        }
+    }
+
+    /// Records that cell (i, j) became or stopped being occupied.
+    fn flipped(&mut self, i: usize, j: usize) {
+        self.occupancy[(j / Self::TILE) * self.tiles.0 + i / Self::TILE] = self.updates;
     }
 }
 
@@ -290,14 +292,27 @@ impl Mapper {
         };
         let n = (ie - i).abs() + (je - j).abs();
         let free = self.free_delta;
-        let grid = &mut self.grid;
+        let width = w as usize;
+        let cells = self.grid.cells_mut();
         let changes = &mut self.changes;
+        // The box of the cells this beam writes, recorded once at its end.
+        let mut written = (usize::MAX, usize::MAX, 0, 0);
         let mut bump = |i: i64, j: i64, delta: i32| {
             if i >= 0 && j >= 0 && i < w && j < h {
                 let (i, j) = (i as usize, j as usize);
-                let old = grid.get(i, j);
-                grid.add(i, j, delta);
-                changes.write(i, j, old, grid.get(i, j));
+                let k = j * width + i;
+                let old = cells[k];
+                let new = clamp_belief(i32::from(old) + delta);
+                cells[k] = new;
+                written = (
+                    written.0.min(i),
+                    written.1.min(j),
+                    written.2.max(i),
+                    written.3.max(j),
+                );
+                if (old < 0) != (new < 0) {
+                    changes.flipped(i, j);
+                }
             }
         };
         for _ in 0..n {
@@ -317,6 +332,9 @@ impl Mapper {
             bump(ie, je, -self.occupied_delta);
         } else {
             bump(ie, je, free);
+        }
+        if written.0 != usize::MAX {
+            changes.wrote(written);
         }
     }
 }

@@ -118,18 +118,29 @@ pub struct Explorer {
     done: bool,
     spin_until: f64,
     clearance: Clearance,
-    // Reused planning buffers: a window cell `k` is reached in the current search iff
-    // `visits[k].stamp == stamp` (the stamp is new at every search, so nothing is cleared).
+    // Reused planning buffers, over the search window with a border of one cell: each
+    // cell's [`Reach`], and for reached cells the distance in steps from the start and the
+    // cell it was reached from.
+    reach: Vec<Reach>,
     visits: Vec<Visit>,
-    stamp: u32,
     queue: VecDeque<u32>,
 }
 
-/// A cell's entry in the explorer's breadth-first search: the search that reached it, its
-/// distance in steps from the start and the cell it was reached from.
+/// Whether the breadth-first search may enter a cell of its window, and whether it has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+enum Reach {
+    /// Too close to a wall, not known free, or the window's border.
+    Blocked,
+    /// Admissible, not reached yet.
+    Open,
+    /// Reached (queued or done).
+    Reached,
+}
+
+/// A reached cell's distance in steps from the start and the cell it was reached from.
 #[derive(Clone, Copy, Debug, Default)]
 struct Visit {
-    stamp: u32,
     dist: u32,
     parent: u32,
 }
@@ -240,8 +251,8 @@ impl Explorer {
             done: false,
             spin_until: 0.0,
             clearance: Clearance::default(),
+            reach: Vec::new(),
             visits: Vec::new(),
-            stamp: 0,
             queue: VecDeque::new(),
         }
     }
@@ -431,39 +442,54 @@ impl Explorer {
         let j1 = (bj1.max(sj) + 1).min(h - 1);
         let ww = i1 - i0 + 1;
         let wh = j1 - j0 + 1;
-        let n = ww * wh;
         let cells = g.cells();
         let at = |i: usize, j: usize| cells[(j + j0) * w + (i + i0)];
         // Chamfer distance (in 1/10 cell) to the nearest occupied cell, capped.
         let radius = radius_tenths(keep_m, res);
         let clear = &self.clearance.values;
-        let clear_at = |i: usize, j: usize| clear[(j + j0) * w + (i + i0)];
-        let start = (sj - j0) * ww + (si - i0);
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
-        if self.visits.len() < n {
-            self.visits.resize(n, Visit::default());
+        let (lsi, lsj) = ((si - i0) as i64, (sj - j0) as i64);
+        // The window with a blocked border: padded cell (i + 1, j + 1) is window cell (i, j).
+        let pw = ww + 2;
+        let padded = pw * (wh + 2);
+        self.reach.clear();
+        self.reach.resize(padded, Reach::Blocked);
+        if self.visits.len() < padded {
+            self.visits.resize(padded, Visit::default());
         }
-        self.stamp = match self.stamp.checked_add(1) {
-            Some(s) => s,
-            None => {
-                self.visits.fill(Visit::default());
-                1
+        for j in 0..wh {
+            let row = (j + j0) * w + i0;
+            let (v, c) = (&cells[row..row + ww], &clear[row..row + ww]);
+            let out = &mut self.reach[(j + 1) * pw + 1..(j + 1) * pw + 1 + ww];
+            let dj = (j as i64 - lsj).pow(2);
+            for (i, ((o, &v), &c)) in out.iter_mut().zip(v).zip(c).enumerate() {
+                let near_start = (i as i64 - lsi).pow(2) + dj <= free_start_r;
+                let ok = if near_start {
+                    v >= 0 && c > 0
+                } else {
+                    v > 0 && c >= radius
+                };
+                if ok {
+                    *o = Reach::Open;
+                }
             }
-        };
-        let stamp = self.stamp;
-        self.queue.clear();
+        }
+        let start = (sj - j0 + 1) * pw + (si - i0 + 1);
+        self.reach[start] = Reach::Reached;
         self.visits[start] = Visit {
-            stamp,
             dist: 0,
             parent: u32::MAX,
         };
+        self.queue.clear();
         self.queue.push_back(start as u32);
-        let (lsi, lsj) = ((si - i0) as i64, (sj - j0) as i64);
+        // The eight neighbours' offsets in the padded window, in the search's order.
+        let pwi = pw as isize;
+        let neighbours = [1, -1, pwi, -pwi, pwi + 1, -pwi + 1, pwi - 1, -pwi - 1];
         let mut found = None;
         while let Some(k) = self.queue.pop_front() {
             let k = k as usize;
-            let (i, j) = ((k % ww) as i64, (k / ww) as i64);
+            let (i, j) = ((k % pw - 1) as i64, (k / pw - 1) as i64);
             let d = self.visits[k].dist;
             // Frontier test.
             if d >= min_d && at(i as usize, j as usize) > 0 {
@@ -477,8 +503,8 @@ impl Explorer {
                 });
                 if unknown_nb {
                     let pm = g.cell_center(i as usize + i0, j as usize + j0);
-                    let pw = crate::sim::apply(&input.map_in_world, pm);
-                    let in_region = self.region.is_none_or(|r| r.contains(pw));
+                    let in_world = crate::sim::apply(&input.map_in_world, pm);
+                    let in_region = self.region.is_none_or(|r| r.contains(in_world));
                     let listed = self
                         .blacklist
                         .iter()
@@ -489,35 +515,12 @@ impl Explorer {
                     }
                 }
             }
-            for (di, dj) in [
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
-                let (a, b) = (i + di, j + dj);
-                if a < 0 || b < 0 || a >= ww as i64 || b >= wh as i64 {
-                    continue;
-                }
-                let m = b as usize * ww + a as usize;
-                if self.visits[m].stamp == stamp {
-                    continue;
-                }
-                let v = at(a as usize, b as usize);
-                let near_start = (a - lsi).pow(2) + (b - lsj).pow(2) <= free_start_r;
-                let c = clear_at(a as usize, b as usize);
-                let ok = if near_start {
-                    v >= 0 && c > 0
-                } else {
-                    v > 0 && c >= radius
-                };
-                if ok {
+            for off in neighbours {
+                // In bounds: k is inside the border, so its neighbours are in the window.
+                let m = k.wrapping_add_signed(off);
+                if self.reach[m] == Reach::Open {
+                    self.reach[m] = Reach::Reached;
                     self.visits[m] = Visit {
-                        stamp,
                         dist: d + 1,
                         parent: k as u32,
                     };
@@ -533,14 +536,15 @@ impl Explorer {
             cells_path.push(k);
         }
         cells_path.reverse();
+        let centre = |k: usize| g.cell_center(k % pw - 1 + i0, k / pw - 1 + j0);
         let step = ((0.2 / res).round() as usize).max(1);
         let mut path: Vec<[f64; 2]> = cells_path
             .iter()
             .skip(1)
             .step_by(step)
-            .map(|&k| g.cell_center(k % ww + i0, k / ww + j0))
+            .map(|&k| centre(k))
             .collect();
-        let last = g.cell_center(goal % ww + i0, goal / ww + j0);
+        let last = centre(goal);
         if path.last() != Some(&last) {
             path.push(last);
         }
