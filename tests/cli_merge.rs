@@ -11,7 +11,7 @@
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::{BeliefGrid, CellClass, ros};
 use mapmerge::merge::fuse;
-use mapmerge::synthetic::{moved_copy, padded, rooms};
+use mapmerge::synthetic::{keep_window, moved_copy, padded, rooms};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -335,6 +335,31 @@ fn of_three_maps_the_unrelated_one_is_declined_and_the_others_fused() {
         "{v}"
     );
     assert_near(&pose_of(&v["transforms"][2]), &truth, &m2, 2.0, 1.0);
+    // Every pair is listed, map j in map i's frame, with its own decision; the match that
+    // placed map 2 is the one with map 0, and its confidence is map 2's.
+    let pairs = v["pairs"].as_array().unwrap();
+    let ij: Vec<(u64, u64)> = pairs
+        .iter()
+        .map(|p| (p["i"].as_u64().unwrap(), p["j"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(ij, vec![(0, 1), (0, 2), (1, 2)]);
+    for p in pairs {
+        assert_eq!(p["features"].as_array().unwrap().len(), 6, "{p}");
+        assert!(p["evidence"]["overlap_cells"].is_u64(), "{p}");
+        assert!(
+            p["reason"]
+                .as_str()
+                .unwrap()
+                .starts_with(if p["accepted"] == true {
+                    "accepted"
+                } else {
+                    "declined"
+                })
+        );
+    }
+    assert_eq!(pairs[1]["accepted"], true);
+    assert_eq!(pairs[1]["confidence"], v["confidence"][2]);
+    assert_eq!(pairs[1]["pose"], v["transforms"][2]);
     // The merged map is maps 0 and 2 fused at the reported pose, without map 1.
     let merged = ros::load_map(&out).unwrap();
     let (g0, g2) = (ros::load_map(&a).unwrap(), ros::load_map(&b).unwrap());
@@ -593,4 +618,46 @@ fn success_rates_of_the_adaptive_walk() {
             assert!(n >= 10, "{label}: {n}");
         }
     }
+}
+
+/// Three strips of one floor, each overlapping the next: the third shares nothing with the
+/// first, so it is placed through the second, and its confidence is the product of the two
+/// matches' along that chain (and its reason names the map it went through).
+#[test]
+fn a_map_placed_through_another_has_its_chain_confidence() {
+    let dir = tempfile::tempdir().unwrap();
+    let world = rooms(200, 80, 0.05, 31);
+    let strip = |i0, i1| keep_window(&world, i0, 0, i1, 80);
+    let t1 = rotation_about(known_centre(&world), 30f64.to_radians(), [0.4, -0.3]);
+    let t2 = rotation_about(known_centre(&world), -70f64.to_radians(), [-0.2, 0.5]);
+    let (m1, m2) = (
+        moved(&strip(45, 165), &t1, 0),
+        moved(&strip(115, 200), &t2, 0),
+    );
+    let a = save(dir.path(), "a", &strip(0, 110));
+    let b = save(dir.path(), "b", &m1);
+    let c = save(dir.path(), "c", &m2);
+    let v = merge_json(&[&a, &b, &c], &[]);
+    check_shape(&v, &[&a, &b, &c]);
+    assert_eq!(v["accepted"], serde_json::json!([true, true, true]), "{v}");
+    assert_eq!(v["matched_to"], serde_json::json!([null, 0, 1]), "{v}");
+    assert_near(&pose_of(&v["transforms"][1]), &t1, &m1, 2.0, 1.0);
+    assert_near(&pose_of(&v["transforms"][2]), &t2, &m2, 2.0, 1.0);
+    let pairs = v["pairs"].as_array().unwrap();
+    assert_eq!(
+        pairs[1]["accepted"], false,
+        "maps 0 and 2 share nothing: {}",
+        pairs[1]
+    );
+    let (c01, c12) = (
+        pairs[0]["confidence"].as_f64().unwrap(),
+        pairs[2]["confidence"].as_f64().unwrap(),
+    );
+    let c2 = v["confidence"][2].as_f64().unwrap();
+    assert!((c2 - c01 * c12).abs() < 1e-12, "{c2} against {c01} × {c12}");
+    let reason = v["reasons"][2].as_str().unwrap();
+    assert!(
+        reason.contains("through map 1: chain confidence"),
+        "{reason}"
+    );
 }
