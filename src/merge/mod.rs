@@ -1,5 +1,5 @@
 //! Merging maps: a pairwise search, a local polish, acceptance, fusion, and N maps merged one
-//! after another in the order of the most confident match (the paper's section 4.2: "if
+//! after another in the order of the most confident placement (the paper's section 4.2: "if
 //! more maps are available, the method can be iterated").
 //!
 //! **Pairwise.** For maps `i < j` the chosen strategy ([`crate::search::search`]) finds the
@@ -262,8 +262,8 @@ fn chain_reason(p: &PairMatch, k: usize, placed: f64, note: Option<&str>) -> Str
 }
 
 /// Merges `maps` into the frame of the first (maps of another cell size resampled to the
-/// first's): every pair searched, maps added in the order
-/// of the most confident accepted match, the accepted ones fused (see the module docs).
+/// first's): every pair searched, maps added in the order of their placements' chain
+/// confidence, the accepted ones fused (see the module docs).
 pub fn merge_maps(
     maps: &[BeliefGrid],
     options: &MergeOptions,
