@@ -130,10 +130,10 @@ pub struct Explorer {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 enum Reach {
+    /// Not looked at yet.
+    Unseen,
     /// Too close to a wall, not known free, or the window's border.
     Blocked,
-    /// Admissible, not reached yet.
-    Open,
     /// Reached (queued or done).
     Reached,
 }
@@ -447,34 +447,35 @@ impl Explorer {
         // Chamfer distance (in 1/10 cell) to the nearest occupied cell, capped.
         let radius = radius_tenths(keep_m, res);
         let clear = &self.clearance.values;
+        let clear_at = |i: usize, j: usize| clear[(j + j0) * w + (i + i0)];
         let free_start_r = ((0.5 / res).ceil() as i64).pow(2);
         let min_d = (self.params.min_frontier_distance_m / res).ceil() as u32;
         let (lsi, lsj) = ((si - i0) as i64, (sj - j0) as i64);
         // The window with a blocked border: padded cell (i + 1, j + 1) is window cell (i, j).
+        // A cell is judged when the search first meets it (most plans meet a small part).
         let pw = ww + 2;
-        let padded = pw * (wh + 2);
+        let ph = wh + 2;
+        let padded = pw * ph;
         self.reach.clear();
-        self.reach.resize(padded, Reach::Blocked);
+        self.reach.resize(padded, Reach::Unseen);
+        self.reach[..pw].fill(Reach::Blocked);
+        self.reach[padded - pw..].fill(Reach::Blocked);
+        for j in 1..ph - 1 {
+            self.reach[j * pw] = Reach::Blocked;
+            self.reach[j * pw + pw - 1] = Reach::Blocked;
+        }
         if self.visits.len() < padded {
             self.visits.resize(padded, Visit::default());
         }
-        for j in 0..wh {
-            let row = (j + j0) * w + i0;
-            let (v, c) = (&cells[row..row + ww], &clear[row..row + ww]);
-            let out = &mut self.reach[(j + 1) * pw + 1..(j + 1) * pw + 1 + ww];
-            let dj = (j as i64 - lsj).pow(2);
-            for (i, ((o, &v), &c)) in out.iter_mut().zip(v).zip(c).enumerate() {
-                let near_start = (i as i64 - lsi).pow(2) + dj <= free_start_r;
-                let ok = if near_start {
-                    v >= 0 && c > 0
-                } else {
-                    v > 0 && c >= radius
-                };
-                if ok {
-                    *o = Reach::Open;
-                }
+        let admissible = |i: i64, j: i64| {
+            let (a, b) = (i as usize, j as usize);
+            let (v, c) = (at(a, b), clear_at(a, b));
+            if (i - lsi).pow(2) + (j - lsj).pow(2) <= free_start_r {
+                v >= 0 && c > 0
+            } else {
+                v > 0 && c >= radius
             }
-        }
+        };
         let start = (sj - j0 + 1) * pw + (si - i0 + 1);
         self.reach[start] = Reach::Reached;
         self.visits[start] = Visit {
@@ -485,7 +486,16 @@ impl Explorer {
         self.queue.push_back(start as u32);
         // The eight neighbours' offsets in the padded window, in the search's order.
         let pwi = pw as isize;
-        let neighbours = [1, -1, pwi, -pwi, pwi + 1, -pwi + 1, pwi - 1, -pwi - 1];
+        let neighbours = [
+            (1, 0, 1),
+            (-1, 0, -1),
+            (0, 1, pwi),
+            (0, -1, -pwi),
+            (1, 1, pwi + 1),
+            (1, -1, -pwi + 1),
+            (-1, 1, pwi - 1),
+            (-1, -1, -pwi - 1),
+        ];
         let mut found = None;
         while let Some(k) = self.queue.pop_front() {
             let k = k as usize;
@@ -515,10 +525,15 @@ impl Explorer {
                     }
                 }
             }
-            for off in neighbours {
-                // In bounds: k is inside the border, so its neighbours are in the window.
+            for (di, dj, off) in neighbours {
+                // In bounds: k is inside the border, so its neighbours are in the padding.
                 let m = k.wrapping_add_signed(off);
-                if self.reach[m] == Reach::Open {
+                if self.reach[m] != Reach::Unseen {
+                    continue;
+                }
+                if !admissible(i + di, j + dj) {
+                    self.reach[m] = Reach::Blocked;
+                } else {
                     self.reach[m] = Reach::Reached;
                     self.visits[m] = Visit {
                         dist: d + 1,
