@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Scores the merges of tools/sweep_corpus.sh against the truth, per map and per pair.
 
-usage: tools/sweep_pairs.py MERGE.json CORPUS_DIR [--pairs OUT.json] [--list]
+usage: tools/sweep_pairs.py MERGE.json CORPUS_DIR [--mapmerge BIN] [--pairs OUT.json] [--list]
 
 Per map (map k in map 0's frame, as the merge placed it) and per searched pair (map j in map
-i's frame, as the pair's match found it): right when the centre of the moved map's image
-lands within 0.25 m of where the truth puts it and the rotation is within 2° (the sweep's
-criterion). Prints the maps' success / wrong-accept / declined counts by robot count, the
+i's frame, as the pair's match found it): right when the centre of the moved map's known
+cells (read with `mapmerge info --json`) lands within 0.25 m of where the truth puts it and
+the rotation is within 2° (the sweep's criterion). Prints the maps' success / wrong-accept / declined counts by robot count, the
 pairs' accepted right and wrong counts, and with --list every wrongly accepted map.
 --pairs writes the pairs in the shape tools/calibrate.py reads (source "arena"), with each
 pair's evidence. Only the standard library is needed.
@@ -17,6 +17,7 @@ import glob
 import json
 import math
 import os
+import subprocess
 
 RIGHT_M, RIGHT_DEG = 0.25, 2.0
 
@@ -33,14 +34,15 @@ def apply(p, q):
     return (c * q[0] - s * q[1] + p[0], s * q[0] + c * q[1] + p[1])
 
 
-def image_centre(run, yaml_file):
-    """The centre of a ROS map's image in its own frame (origin plus half the extent)."""
-    text = open(os.path.join(run, yaml_file)).read()
-    origin = [float(v) for v in text.split("origin:")[1].split("[")[1].split("]")[0].split(",")[:2]]
-    resolution = float(text.split("resolution:")[1].split()[0])
-    header = open(os.path.join(run, text.split("image:")[1].split()[0]), "rb").read(64).split()
-    width, height = int(header[1]), int(header[2])
-    return (origin[0] + width * resolution / 2, origin[1] + height * resolution / 2)
+def known_centre(mapmerge, run, yaml_file):
+    """The centre of the box of a map's known cells in its own frame, as the sweep scores it
+    (`search::cases::known_centre`), from `mapmerge info --json`."""
+    out = subprocess.run([mapmerge, "info", "--json", yaml_file], cwd=run, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise ValueError(f"{os.path.join(run, yaml_file)}: {out.stderr.strip()}")
+    info = json.loads(out.stdout)
+    (i0, j0, i1, j1), origin, r = info["known_bounds"], info["origin"], info["resolution"]
+    return (origin[0] + (i0 + i1 + 1) * r / 2, origin[1] + (j0 + j1 + 1) * r / 2)
 
 
 def error(found, truth, centre):
@@ -54,6 +56,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("merge_json", help="the file name of the merges in each run folder, e.g. merge-default.json")
     ap.add_argument("corpus")
+    ap.add_argument("--mapmerge", default="mapmerge", help="the mapmerge binary (default: on PATH)")
     ap.add_argument("--pairs", help="write the labelled pairs here")
     ap.add_argument("--list", action="store_true", help="list the wrongly accepted maps")
     a = ap.parse_args()
@@ -68,11 +71,11 @@ def main():
             print(f"{name}: skipped ({e})")
             continue
         frames = [m["frame_in_world"] for m in truth["maps"]]
-        files = [m["file"] for m in truth["maps"]]
+        centres = [known_centre(a.mapmerge, run, m["file"]) for m in truth["maps"]]
         n = len(frames)
         for k in range(1, n):
             t = merge["transforms"][k]
-            e_m, e_deg = error((t["x"], t["y"], t["theta"]), relative(frames[0], frames[k]), image_centre(run, files[k]))
+            e_m, e_deg = error((t["x"], t["y"], t["theta"]), relative(frames[0], frames[k]), centres[k])
             right = e_m <= RIGHT_M and e_deg <= RIGHT_DEG
             verdict = ("success" if right else "wrong") if merge["accepted"][k] else "declined"
             maps[n][verdict] += 1
@@ -81,7 +84,7 @@ def main():
                 wrong_maps.append(f"{name} map {k}: confidence {merge['confidence'][k]:.2f}, {e_m:.2f} m {e_deg:.1f}°: {merge['reasons'][k]}")
         for p in merge.get("pairs", []):
             i, j, q = p["i"], p["j"], p["pose"]
-            e_m, e_deg = error((q["x"], q["y"], q["theta"]), relative(frames[i], frames[j]), image_centre(run, files[j]))
+            e_m, e_deg = error((q["x"], q["y"], q["theta"]), relative(frames[i], frames[j]), centres[j])
             pairs.append({
                 "source": "arena", "family": "arena-" + name.split("-")[0], "case": f"{name}/{i}-{j}",
                 "features": p["features"], "evidence": p.get("evidence"), "confidence": p["confidence"],
