@@ -213,13 +213,6 @@ impl BeliefGrid {
         &self.cells
     }
 
-    /// The cells, mutable, for writers in the crate that keep every value a belief (in
-    /// [-255, 255], e.g. through [`clamp_belief`]).
-    #[cfg(feature = "sim")]
-    pub(crate) fn cells_mut(&mut self) -> &mut [i16] {
-        &mut self.cells
-    }
-
     /// The belief of cell (i, j); panics if it is outside the grid.
     pub fn get(&self, i: usize, j: usize) -> i16 {
         self.cells[j * self.width + i]
@@ -230,10 +223,14 @@ impl BeliefGrid {
         self.cells[j * self.width + i] = clamp_belief(belief);
     }
 
-    /// Adds `delta` to the belief of cell (i, j), clamped to [-255, 255].
-    pub fn add(&mut self, i: usize, j: usize, delta: i32) {
+    /// Adds `delta` to the belief of cell (i, j), clamped to [-255, 255]; the belief before
+    /// and after.
+    pub fn add(&mut self, i: usize, j: usize, delta: i32) -> (i16, i16) {
         let k = j * self.width + i;
-        self.cells[k] = clamp_belief(self.cells[k] as i32 + delta);
+        let old = self.cells[k];
+        let new = clamp_belief(i32::from(old) + delta);
+        self.cells[k] = new;
+        (old, new)
     }
 
     /// The class of cell (i, j).

@@ -28,7 +28,7 @@
 //! what depends on the occupied cells (the explorer's clearance) is redone only near them.
 
 use crate::geometry::Pose2;
-use crate::grid::{BeliefGrid, clamp_belief};
+use crate::grid::BeliefGrid;
 use serde::Deserialize;
 
 /// How a robot's map frame is oriented (see the module docs).
@@ -292,18 +292,14 @@ impl Mapper {
         };
         let n = (ie - i).abs() + (je - j).abs();
         let free = self.free_delta;
-        let width = w as usize;
-        let cells = self.grid.cells_mut();
+        let grid = &mut self.grid;
         let changes = &mut self.changes;
         // The box of the cells this beam writes, recorded once at its end.
         let mut written = (usize::MAX, usize::MAX, 0, 0);
         let mut bump = |i: i64, j: i64, delta: i32| {
             if i >= 0 && j >= 0 && i < w && j < h {
                 let (i, j) = (i as usize, j as usize);
-                let k = j * width + i;
-                let old = cells[k];
-                let new = clamp_belief(i32::from(old) + delta);
-                cells[k] = new;
+                let (old, new) = grid.add(i, j, delta);
                 written = (
                     written.0.min(i),
                     written.1.min(j),
