@@ -25,6 +25,7 @@ use crate::grid::ros;
 use crate::grid::{BeliefGrid, ros::RosMapError};
 use crate::merge::evidence::Evidence;
 use crate::merge::{MergeError, MergeOptions, merge_maps};
+use crate::score::PoseError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -257,11 +258,8 @@ pub fn evaluate(case: &EvalCase, options: &MergeOptions) -> Result<Vec<MapResult
         let truth = case.truth[k];
         let centre = crate::search::cases::known_centre(&case.maps[k]);
         let errors = truth.map(|t| {
-            let (a, b) = (m.transform.apply(centre), t.apply(centre));
-            (
-                (a[0] - b[0]).hypot(a[1] - b[1]),
-                m.transform.rotation_distance(&t).to_degrees(),
-            )
+            let e = PoseError::at(&m.transform, &t, centre);
+            (e.translation_m, e.rotation_deg)
         });
         let tolerance = right_tolerance_m(&case.maps[k]);
         let right = errors.is_some_and(|(d, a)| d <= tolerance && a <= RIGHT_DEGREES);

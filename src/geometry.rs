@@ -75,6 +75,13 @@ impl Pose2 {
         (Point2::new(self.x, self.y) - Point2::new(other.x, other.y)).norm()
     }
 
+    /// Distance between where the two poses put `point` (a point of the moved frame),
+    /// metres.
+    pub fn distance_at(&self, other: &Pose2, point: [f64; 2]) -> f64 {
+        let (a, b) = (self.apply(point), other.apply(point));
+        (a[0] - b[0]).hypot(a[1] - b[1])
+    }
+
     /// Absolute difference of the rotations, wrapped to [0, π], radians.
     pub fn rotation_distance(&self, other: &Pose2) -> f64 {
         wrap_angle(self.theta - other.theta).abs()

@@ -23,6 +23,16 @@ impl PoseError {
         }
     }
 
+    /// The error of `found` against `truth` where each puts `point` (a point of the moved
+    /// frame, e.g. its map's known centre, so that a turn about a far-away origin does not
+    /// count as a shift), and their rotation difference.
+    pub fn at(found: &Pose2, truth: &Pose2, point: [f64; 2]) -> PoseError {
+        PoseError {
+            translation_m: found.distance_at(truth, point),
+            rotation_deg: found.rotation_distance(truth).to_degrees(),
+        }
+    }
+
     /// Whether both errors are within the bounds.
     pub fn within(&self, max_translation_m: f64, max_rotation_deg: f64) -> bool {
         self.translation_m <= max_translation_m && self.rotation_deg <= max_rotation_deg
@@ -57,6 +67,28 @@ pub fn psi_at_truth(objective: &FastPsi, found: &Pose2, truth: &Pose2) -> PsiAtT
 mod tests {
     use super::*;
     use crate::metric::DistanceKind;
+
+    /// Measured at a point, a turn about that point is no shift there, and a shift is the
+    /// same everywhere.
+    #[test]
+    fn errors_at_a_point() {
+        let p = [10.0, -4.0];
+        // 180° about p: p stays, the origin moves 2|p|.
+        let turned = Pose2::new(2.0 * p[0], 2.0 * p[1], std::f64::consts::PI);
+        let e = PoseError::at(&turned, &Pose2::IDENTITY, p);
+        assert!(
+            e.translation_m < 1e-9 && (e.rotation_deg - 180.0).abs() < 1e-9,
+            "{e:?}"
+        );
+        let far = PoseError::of(&turned, &Pose2::IDENTITY).translation_m;
+        assert!((far - 2.0 * p[0].hypot(p[1])).abs() < 1e-9);
+        let shifted = Pose2::new(0.3, 0.4, 0.0);
+        let e = PoseError::at(&shifted, &Pose2::IDENTITY, p);
+        assert!(
+            (e.translation_m - 0.5).abs() < 1e-12 && e.rotation_deg == 0.0,
+            "{e:?}"
+        );
+    }
 
     #[test]
     fn errors_wrap_and_measure() {

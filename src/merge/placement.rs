@@ -145,9 +145,10 @@ pub(super) fn place(
         // Every other merged map that accepts it must put it in the same place.
         let (acc, centre) = (acceptance, centres[new]);
         let apart = |t: &Pose2, u: &Pose2| {
-            let (a, b) = (t.apply(centre), u.apply(centre));
-            let d = (a[0] - b[0]).hypot(a[1] - b[1]);
-            let angle = t.rotation_distance(u).to_degrees();
+            let (d, angle) = (
+                t.distance_at(u, centre),
+                t.rotation_distance(u).to_degrees(),
+            );
             (d > acc.max_disagreement_m || angle > acc.max_disagreement_deg).then_some((d, angle))
         };
         // Every merged map that accepts it, by place: the best match (index, placement,

@@ -14,6 +14,7 @@ pub mod summary;
 use super::run::{RunOptions, prepare, simulate_and_merge};
 use crate::grid::BeliefGrid;
 use crate::io::{OutputError, create_dir, write_bytes};
+use crate::score::PoseError;
 use crate::search::Algorithm;
 use crate::sim::{NoObserver, SimOutput};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -368,9 +369,8 @@ fn rows_of(
             let m = &outcome.maps[k];
             let truth = sim.relative_truth(k);
             let centre = crate::search::cases::known_centre(maps[k]);
-            let (a, b) = (m.transform.apply(centre), truth.apply(centre));
-            let error_m = (a[0] - b[0]).hypot(a[1] - b[1]);
-            let error_deg = m.transform.rotation_distance(&truth).to_degrees();
+            let error = PoseError::at(&m.transform, &truth, centre);
+            let (error_m, error_deg) = (error.translation_m, error.rotation_deg);
             let evidence = outcome.deciding_pair(k).map(|p| p.evidence);
             MapRow {
                 run: run.id.clone(),
