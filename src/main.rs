@@ -132,6 +132,10 @@ struct SweepArgs {
     /// Search strategy (default: coarse-to-fine).
     #[arg(long)]
     algo: Option<Algorithm>,
+    /// Accept a match only with at least this confidence (0–1, as `merge --min-confidence`;
+    /// default 0.5): the rates at a stricter or looser operating point.
+    #[arg(long, value_parser = parse_probability)]
+    min_confidence: Option<f64>,
     /// Run only every N-th run, starting with run K (0 ≤ K < N), e.g. a batch array's task.
     #[arg(long)]
     shard: Option<String>,
@@ -615,6 +619,7 @@ fn sweep(args: SweepArgs) -> CliResult {
                 duration_s: args.duration,
             },
             algorithm: args.algo,
+            min_confidence: args.min_confidence,
             shard: args.shard.as_deref().map(sweep::parse_shard).transpose()?,
             out: args
                 .out

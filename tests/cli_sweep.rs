@@ -1,5 +1,7 @@
 //! `mapmerge sweep` as a user calls it: a small sweep of generated arenas writes its rows,
-//! summary and plot and accepts no map at a wrong pose; a resumed sweep skips finished runs;
+//! summary and plot; at the strict operating point (`--min-confidence 0.95`) it accepts no map
+//! at a wrong pose, at the default at most the one its rate predicts; a resumed sweep skips
+//! finished runs;
 //! two shards collected give the rows of the whole sweep; a run replayed with `mapmerge run`
 //! finds the pose its row records; bad arguments fail naming the option.
 
@@ -39,19 +41,67 @@ fn rows_without_times(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// The small sweep's runs: 9 arenas, 3 of each style; 2, 3 and 2 robots.
+const SMALL: [&str; 6] = [
+    "--arenas",
+    "3",
+    "--style",
+    "yellow,orange,red",
+    "--robots",
+    "2..3",
+];
+
 #[test]
-fn a_small_sweep_accepts_no_wrong_match_resumes_shards_and_replays() {
+fn a_small_sweep_at_confidence_095_accepts_no_wrong_match() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("strict");
+    let printed = sweep(&out, &[&SMALL[..], &["--min-confidence", "0.95"]].concat());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let count = |key: &str| summary["all"][key]["count"].as_u64().unwrap();
+    assert_eq!(summary["all"]["success"]["of"], 12, "{summary}");
+    // Of the 1197 maps of docs/results.md's held-out sweep, 4 are wrongly accepted at 0.95
+    // (0.3 %): none of these 12 is.
+    assert_eq!(
+        count("wrong_accept"),
+        0,
+        "wrong accepts: {}",
+        summary["misses"]
+    );
+    assert!(
+        count("success") >= 6,
+        "few maps merged: {}",
+        summary["misses"]
+    );
+    // Every accepted map's (chain) confidence reaches the threshold, and the runs' scenarios
+    // carry it, so that a replay merges as the sweep did.
+    let csv = std::fs::read_to_string(out.join("rows.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (accepted, confidence) = (col("accepted"), col("confidence"));
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[accepted] == "true" {
+            assert!(f[confidence].parse::<f64>().unwrap() >= 0.95, "{line}");
+        }
+    }
+    let scenario =
+        std::fs::read_to_string(out.join("runs").join("yellow-7102").join("scenario.toml"))
+            .unwrap();
+    assert!(
+        scenario.contains("[merge.acceptance]\nmin_confidence = 0.95"),
+        "{scenario}"
+    );
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("min confidence 0.95"), "{md}");
+    assert!(printed.contains("wrong accepts: 0/12"), "{printed}");
+}
+
+#[test]
+fn a_small_sweep_merges_resumes_shards_and_replays() {
     let dir = tempfile::tempdir().unwrap();
     let full = dir.path().join("full");
-    // 9 arenas, 3 of each style; 2, 3 and 2 robots.
-    let args = [
-        "--arenas",
-        "3",
-        "--style",
-        "yellow,orange,red",
-        "--robots",
-        "2..3",
-    ];
+    let args = SMALL;
     let printed = sweep(&full, &args);
     for f in [
         "sweep.json",
@@ -81,8 +131,9 @@ fn a_small_sweep_accepts_no_wrong_match_resumes_shards_and_replays() {
         summary["misses"]
     );
     // The default accepts a wrong pose for one map in twenty on generated arenas (5.0 %, the
-    // 600-arena sweep of docs/results.md); of these 12 maps it accepts one (yellow-7102, a
-    // 6 % overlap). More means the merge got worse.
+    // 600-arena held-out sweep of docs/results.md); of these 12 maps it accepts one
+    // (yellow-7102: the maps share a strip of corridor, 6 % of a map, and the merge slides
+    // it along; confidence 0.76). More means the merge got worse.
     assert!(
         count("wrong_accept") <= 1,
         "wrong accepts: {}",
@@ -168,6 +219,7 @@ fn bad_arguments_fail_naming_the_option_and_write_nothing() {
         (&["--style", "purple"][..], "--style"),
         (&["--arenas", "0"][..], "--arenas"),
         (&["--duration", "-5"][..], "--duration"),
+        (&["--min-confidence", "1.5"][..], "--min-confidence"),
     ] {
         let out = dir.path().join("s");
         let o = mapmerge()

@@ -18,7 +18,7 @@ use crate::score::PoseError;
 use crate::search::Algorithm;
 use crate::sim::{NoObserver, SimOutput};
 use indicatif::{ProgressBar, ProgressStyle};
-use plan::{RunPlan, SweepPlan, place, plan_runs, scenario_toml, world_toml};
+use plan::{MergeSettings, RunPlan, SweepPlan, place, plan_runs, scenario_toml, world_toml};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -78,6 +78,9 @@ pub struct SweepOptions {
     pub plan: SweepPlan,
     /// The merge's strategy (`None`: the default).
     pub algorithm: Option<Algorithm>,
+    /// The merge's smallest accepted confidence (`None`: the default,
+    /// [`crate::merge::DEFAULT_MIN_CONFIDENCE`]); in [0, 1].
+    pub min_confidence: Option<f64>,
     /// Run only the runs `index mod n == k` of the plan: `(k, n)`, `0 ≤ k < n`.
     pub shard: Option<(usize, usize)>,
     /// The sweep folder (created if missing; resumed if it holds this sweep).
@@ -86,11 +89,24 @@ pub struct SweepOptions {
     pub quiet: bool,
 }
 
-/// The plan and the strategy, as `sweep.json` records them.
+/// The plan and the merge settings, as `sweep.json` records them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct SweepFile {
     plan: SweepPlan,
     algorithm: Option<String>,
+    /// Left out of the file when the default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    min_confidence: Option<f64>,
+}
+
+impl SweepFile {
+    /// What every run's scenario says of its merge.
+    fn merge(&self) -> MergeSettings<'_> {
+        MergeSettings {
+            algorithm: self.algorithm.as_deref(),
+            min_confidence: self.min_confidence,
+        }
+    }
 }
 
 /// What a sweep (or a collection) did.
@@ -179,6 +195,11 @@ fn check(options: &SweepOptions) -> Result<(), SweepError> {
             );
         }
     }
+    if let Some(c) = options.min_confidence
+        && !(0.0..=1.0).contains(&c)
+    {
+        return bad("--min-confidence", format!("expected 0 to 1, got {c}"));
+    }
     if !(p.duration_s.is_finite() && p.duration_s > 0.0) {
         return bad(
             "--duration",
@@ -206,6 +227,7 @@ pub fn sweep(options: &SweepOptions) -> Result<SweepReport, SweepError> {
     let file = SweepFile {
         plan: options.plan.clone(),
         algorithm: options.algorithm.map(|a| a.to_string()),
+        min_confidence: options.min_confidence,
     };
     let sweep_file = options.out.join(SWEEP_FILE);
     if sweep_file.exists() {
@@ -238,10 +260,9 @@ pub fn sweep(options: &SweepOptions) -> Result<SweepReport, SweepError> {
         })
         .collect();
     let bar = progress_bar(options.quiet, pending.len());
-    let algorithm = options.algorithm.map(|a| a.to_string());
     pending.par_iter().for_each(|run| {
         let dir = options.out.join("runs").join(&run.id);
-        if let Err(message) = execute(run, &dir, algorithm.as_deref()) {
+        if let Err(message) = execute(run, &dir, file.merge()) {
             // A failed run is reported in the summary, and run again on a resume.
             let _ = create_dir(&dir)
                 .and_then(|_| write_bytes(&dir.join(FAILURE_FILE), message.as_bytes()));
@@ -249,7 +270,7 @@ pub fn sweep(options: &SweepOptions) -> Result<SweepReport, SweepError> {
         bar.inc(1);
     });
     bar.finish_and_clear();
-    let summary = write_summary(std::slice::from_ref(&options.out), &options.out)?;
+    let summary = write_summary(std::slice::from_ref(&options.out), &options.out, &file)?;
     Ok(SweepReport {
         out: options.out.clone(),
         runs: runs.len(),
@@ -285,7 +306,7 @@ pub fn collect(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, SweepError> 
         plans.push((d.clone(), f));
     }
     create_dir(out)?;
-    let summary = write_summary(dirs, out)?;
+    let summary = write_summary(dirs, out, &plans[0].1)?;
     let runs = plan_runs(&plans[0].1.plan).len();
     Ok(SweepReport {
         out: out.to_path_buf(),
@@ -300,7 +321,7 @@ pub fn collect(dirs: &[PathBuf], out: &Path) -> Result<SweepReport, SweepError> 
 fn describe(f: &SweepFile) -> String {
     let p = &f.plan;
     format!(
-        "{} arenas × {} from seed {}, {}–{} robots, {}×{} m, {} s, algo {}",
+        "{} arenas × {} from seed {}, {}–{} robots, {}×{} m, {} s, algo {}, min confidence {}",
         p.arenas,
         p.styles.join("/"),
         p.seed,
@@ -309,7 +330,9 @@ fn describe(f: &SweepFile) -> String {
         p.size[0],
         p.size[1],
         p.duration_s,
-        f.algorithm.as_deref().unwrap_or("default")
+        f.algorithm.as_deref().unwrap_or("default"),
+        f.min_confidence
+            .map_or_else(|| "default".to_string(), |c| c.to_string())
     )
 }
 
@@ -336,13 +359,13 @@ fn progress_bar(quiet: bool, runs: usize) -> ProgressBar {
 }
 
 /// Generates, writes, simulates, merges and scores one run; its rows land in `rows.json`.
-fn execute(run: &RunPlan, dir: &Path, algorithm: Option<&str>) -> Result<(), String> {
+fn execute(run: &RunPlan, dir: &Path, merge: MergeSettings<'_>) -> Result<(), String> {
     let placed = place(run)?;
     create_dir(dir).map_err(|e| e.to_string())?;
     let _ = std::fs::remove_file(dir.join(FAILURE_FILE));
     let scenario = dir.join("scenario.toml");
     write_bytes(&dir.join("world.toml"), world_toml(&placed).as_bytes())
-        .and_then(|_| write_bytes(&scenario, scenario_toml(run, &placed, algorithm).as_bytes()))
+        .and_then(|_| write_bytes(&scenario, scenario_toml(run, &placed, merge).as_bytes()))
         .map_err(|e| e.to_string())?;
     let prepared = prepare(&RunOptions {
         scenario: Some(scenario),
@@ -486,11 +509,11 @@ fn read_rows(dirs: &[PathBuf]) -> Result<(Vec<MapRow>, usize, Vec<String>), Swee
 
 /// Writes `rows.csv`, `summary.md`, `summary.json` and `success-vs-overlap.png` of every
 /// finished run in `dirs` into `out`.
-fn write_summary(dirs: &[PathBuf], out: &Path) -> Result<Summary, SweepError> {
+fn write_summary(dirs: &[PathBuf], out: &Path, file: &SweepFile) -> Result<Summary, SweepError> {
     let (rows, runs, failures) = read_rows(dirs)?;
     let summary = summarise(&rows, runs, failures);
     write_bytes(&out.join("rows.csv"), csv(&rows).as_bytes())?;
-    let md = format!("# Sweep\n\n{}", markdown(&summary));
+    let md = format!("# Sweep\n\n{}.\n\n{}", describe(file), markdown(&summary));
     write_bytes(&out.join("summary.md"), md.as_bytes())?;
     let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
     write_bytes(&out.join("summary.json"), json.as_bytes())?;
@@ -537,6 +560,7 @@ mod tests {
                 duration_s: 10.0,
             },
             algorithm: None,
+            min_confidence: None,
             shard: None,
             out: out.clone(),
             quiet: true,

@@ -199,9 +199,18 @@ pub fn world_toml(placed: &PlacedRun) -> String {
     to_toml(&placed.arena)
 }
 
-/// The run's scenario file: the world beside it (`world.toml`), its robots, the default merge
-/// (or `algorithm`), the sweep's seed. `mapmerge run` on it replays the run.
-pub fn scenario_toml(run: &RunPlan, placed: &PlacedRun, algorithm: Option<&str>) -> String {
+/// What a sweep's runs change of the default merge (`None`: the default).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MergeSettings<'a> {
+    /// The strategy's command-line name.
+    pub algorithm: Option<&'a str>,
+    /// The smallest accepted confidence.
+    pub min_confidence: Option<f64>,
+}
+
+/// The run's scenario file: the world beside it (`world.toml`), its robots, the merge (the
+/// default but for `merge`), the sweep's seed. `mapmerge run` on it replays the run.
+pub fn scenario_toml(run: &RunPlan, placed: &PlacedRun, merge: MergeSettings<'_>) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -246,8 +255,11 @@ pub fn scenario_toml(run: &RunPlan, placed: &PlacedRun, algorithm: Option<&str>)
         );
     }
     let _ = writeln!(s, "[merge]\nseed = 1");
-    if let Some(a) = algorithm {
+    if let Some(a) = merge.algorithm {
         let _ = writeln!(s, "algo = \"{a}\"");
+    }
+    if let Some(c) = merge.min_confidence {
+        let _ = writeln!(s, "\n[merge.acceptance]\nmin_confidence = {c:?}");
     }
     s
 }
@@ -303,7 +315,7 @@ mod tests {
                     r.name
                 );
             }
-            let text = scenario_toml(&run, &placed, None);
+            let text = scenario_toml(&run, &placed, MergeSettings::default());
             assert!(text.contains("world = \"world.toml\"") && text.contains("[[robots]]"));
         }
     }
