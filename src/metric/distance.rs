@@ -10,6 +10,7 @@
 //!   approximation of the Euclidean distance, in tenths of a cell.
 
 use crate::grid::{BeliefGrid, CellClass};
+use rayon::prelude::*;
 
 /// Which distance between cells a distance map (and so ψ) measures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -104,39 +105,62 @@ impl DistanceMap {
         // Squared distances; a large finite value stands for "no target" so that the
         // parabola intersections stay finite.
         const FAR: f64 = 1e20;
-        let mut sq: Vec<f64> = targets.iter().map(|&t| if t { 0.0 } else { FAR }).collect();
-        let n = width.max(height);
-        let mut f = vec![0.0; n];
-        let mut out = vec![0.0; n];
-        let mut v = vec![0usize; n];
-        let mut z = vec![0.0; n + 1];
-        // Columns first.
-        for x in 0..width {
-            for y in 0..height {
-                f[y] = sq[y * width + x];
-            }
-            lower_envelope(&f[..height], &mut out[..height], &mut v, &mut z);
-            for y in 0..height {
-                sq[y * width + x] = out[y];
-            }
-        }
-        // Then rows.
-        for y in 0..height {
-            let row = &mut sq[y * width..(y + 1) * width];
-            f[..width].copy_from_slice(row);
-            lower_envelope(&f[..width], &mut out[..width], &mut v, &mut z);
-            row.copy_from_slice(&out[..width]);
-        }
-        let values = sq
-            .into_iter()
-            .map(|s| {
-                if s >= FAR / 2.0 {
-                    f32::INFINITY
-                } else {
-                    s.sqrt() as f32
-                }
-            })
+        // Columns first, in strips of `STRIP` neighbouring columns (in parallel): a strip is
+        // read row by row and held column by column, so that both passes read memory in
+        // order. Each column and row gets the same one-dimensional transform as a plain
+        // column-then-row loop would give it, so the result is the same, bit for bit.
+        const STRIP: usize = 16;
+        let lines = if height == 0 {
+            0
+        } else {
+            width.div_ceil(STRIP)
+        };
+        let strips: Vec<Vec<f64>> = (0..lines)
+            .into_par_iter()
+            .map_init(
+                || Envelope::new(height),
+                |env, s| {
+                    let x0 = s * STRIP;
+                    let n = STRIP.min(width - x0);
+                    let mut columns = vec![0.0; n * height];
+                    for y in 0..height {
+                        let row = &targets[y * width + x0..][..n];
+                        for (k, &t) in row.iter().enumerate() {
+                            columns[k * height + y] = if t { 0.0 } else { FAR };
+                        }
+                    }
+                    for column in columns.chunks_exact_mut(height) {
+                        env.transform(column);
+                    }
+                    columns
+                },
+            )
             .collect();
+        // Then rows (in parallel), gathered from the strips.
+        let mut values = vec![0.0f32; width * height];
+        values
+            .par_chunks_mut(width.max(1))
+            .take(if width == 0 { 0 } else { height })
+            .enumerate()
+            .for_each_init(
+                || (Envelope::new(width), vec![0.0; width]),
+                |(env, row), (y, out)| {
+                    for (s, columns) in strips.iter().enumerate() {
+                        let x0 = s * STRIP;
+                        for (k, c) in columns.chunks_exact(height).enumerate() {
+                            row[x0 + k] = c[y];
+                        }
+                    }
+                    env.transform(row);
+                    for (o, &sq) in out.iter_mut().zip(row.iter()) {
+                        *o = if sq >= FAR / 2.0 {
+                            f32::INFINITY
+                        } else {
+                            sq.sqrt() as f32
+                        };
+                    }
+                },
+            );
         DistanceMap {
             width,
             height,
@@ -313,6 +337,33 @@ fn from_row<T: Step>(row: &mut [T], other: &[T], step: T, diagonal: Option<T>) {
     }
 }
 
+/// The scratch of [`lower_envelope`] for lines of up to `n` cells.
+struct Envelope {
+    f: Vec<f64>,
+    v: Vec<usize>,
+    z: Vec<f64>,
+}
+
+impl Envelope {
+    fn new(n: usize) -> Envelope {
+        Envelope {
+            f: vec![0.0; n],
+            v: vec![0; n.max(1)],
+            z: vec![0.0; n + 1],
+        }
+    }
+
+    /// `line`'s squared-distance transform, in place.
+    fn transform(&mut self, line: &mut [f64]) {
+        let n = line.len();
+        if n == 0 {
+            return;
+        }
+        self.f[..n].copy_from_slice(line);
+        lower_envelope(&self.f[..n], line, &mut self.v, &mut self.z);
+    }
+}
+
 /// One-dimensional squared-distance transform of `f` into `d` (Felzenszwalb–Huttenlocher,
 /// Algorithm 1): the lower envelope of the parabolas `(q - p)² + f(p)`.
 fn lower_envelope(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
@@ -460,6 +511,59 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The Euclidean transform as a plain loop, each column then each row through
+    /// [`lower_envelope`]: what the strip-wise, parallel [`DistanceMap::euclidean`] must equal
+    /// bit for bit.
+    fn euclidean_by_loops(width: usize, height: usize, targets: &[bool]) -> Vec<f32> {
+        let far = 1e20;
+        let mut sq: Vec<f64> = targets.iter().map(|&t| if t { 0.0 } else { far }).collect();
+        let n = width.max(height);
+        let (mut f, mut out, mut v, mut z) =
+            (vec![0.0; n], vec![0.0; n], vec![0; n], vec![0.0; n + 1]);
+        for x in 0..width {
+            for y in 0..height {
+                f[y] = sq[y * width + x];
+            }
+            lower_envelope(&f[..height], &mut out[..height], &mut v, &mut z);
+            for y in 0..height {
+                sq[y * width + x] = out[y];
+            }
+        }
+        for y in 0..height {
+            let row = &mut sq[y * width..(y + 1) * width];
+            f[..width].copy_from_slice(row);
+            lower_envelope(&f[..width], &mut out[..width], &mut v, &mut z);
+            row.copy_from_slice(&out[..width]);
+        }
+        sq.into_iter()
+            .map(|s| {
+                if s >= far / 2.0 {
+                    f32::INFINITY
+                } else {
+                    s.sqrt() as f32
+                }
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// Strips, gathered rows and threads change nothing: widths and heights around the
+        /// strip width, sparse and dense targets.
+        #[test]
+        fn euclidean_equals_the_plain_loops(
+            (w, h, t) in (1usize..70, 1usize..40, 0.0f64..0.3).prop_flat_map(|(w, h, p)| {
+                (Just(w), Just(h), proptest::collection::vec(proptest::bool::weighted(p), w * h))
+            })
+        ) {
+            let fast = DistanceMap::euclidean(w, h, &t);
+            let plain = euclidean_by_loops(w, h, &t);
+            prop_assert!(
+                fast.values().iter().zip(&plain).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "differs on a {w} × {h} grid"
+            );
+        }
     }
 
     fn grid_strategy() -> impl Strategy<Value = (usize, usize, Vec<bool>)> {
