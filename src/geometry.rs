@@ -20,6 +20,25 @@ pub struct Pose2 {
     pub theta: f64,
 }
 
+/// A [`Pose2`] with its sine and cosine computed once ([`Pose2::point_transform`]):
+/// [`PointTransform::apply`] gives what [`Pose2::apply`] gives, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointTransform {
+    sin: f64,
+    cos: f64,
+    x: f64,
+    y: f64,
+}
+
+impl PointTransform {
+    /// `R(θ)·p + t` (eq. 1).
+    #[inline]
+    pub fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        let (s, c) = (self.sin, self.cos);
+        [c * p[0] - s * p[1] + self.x, s * p[0] + c * p[1] + self.y]
+    }
+}
+
 impl Pose2 {
     /// The identity pose.
     pub const IDENTITY: Pose2 = Pose2 {
@@ -49,8 +68,18 @@ impl Pose2 {
 
     /// Applies the pose to a point: `R(θ)·p + t` (eq. 1).
     pub fn apply(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.theta.sin_cos();
-        [c * p[0] - s * p[1] + self.x, s * p[0] + c * p[1] + self.y]
+        self.point_transform().apply(p)
+    }
+
+    /// The pose ready to move many points: its sine and cosine computed once.
+    pub fn point_transform(&self) -> PointTransform {
+        let (sin, cos) = self.theta.sin_cos();
+        PointTransform {
+            sin,
+            cos,
+            x: self.x,
+            y: self.y,
+        }
     }
 
     /// Rotates a vector by θ without translating it.

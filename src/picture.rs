@@ -19,7 +19,7 @@
 //! uniform block of k × k pixels (k an integer, [`cell_scale`]), and a legend of the colours
 //! sits below the map. [`grid_to_rgb`] and [`overlay_image`] give one pixel per cell.
 
-use crate::geometry::Pose2;
+use crate::geometry::{PointTransform, Pose2};
 use crate::grid::{BeliefGrid, CellClass, PALETTE};
 use crate::io::{OutputError, write_atomically};
 use image::codecs::png::PngEncoder;
@@ -170,10 +170,13 @@ pub fn overlay_image(layers: &[(&BeliefGrid, Pose2)]) -> Result<RgbImage, Overla
     }
     let (width, height) = (width as u32, height as u32);
 
-    let inverses: Vec<(&BeliefGrid, Pose2, [u8; 3])> = layers
+    let inverses: Vec<(&BeliefGrid, PointTransform, [u8; 3])> = layers
         .iter()
         .enumerate()
-        .map(|(k, (grid, pose))| (*grid, pose.inverse(), PALETTE[k % PALETTE.len()]))
+        .map(|(k, (grid, pose))| {
+            let inverse = pose.inverse().point_transform();
+            (*grid, inverse, PALETTE[k % PALETTE.len()])
+        })
         .collect();
     Ok(RgbImage::from_fn(width, height, |x, y| {
         let row = f64::from(height - 1 - y);

@@ -64,6 +64,7 @@ pub fn moved_copy(grid: &BeliefGrid, pose: &Pose2) -> BeliefGrid {
         grid.origin(),
     )
     .expect("same shape as a valid grid");
+    let pose = pose.point_transform();
     for j in 0..grid.height() {
         for i in 0..grid.width() {
             let p = pose.apply(out.cell_center(i, j));

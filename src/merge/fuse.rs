@@ -46,7 +46,7 @@ pub fn fuse(layers: &[(&BeliefGrid, Pose2)]) -> Result<BeliefGrid, MergeError> {
     let origin = [o[0] + lo[0] as f64 * res, o[1] + lo[1] as f64 * res];
     let mut sum = vec![0i32; w * h];
     for (g, pose) in layers {
-        let inv = pose.inverse();
+        let inv = pose.inverse().point_transform();
         let go = g.origin();
         let gr = g.resolution();
         // The canvas cells this layer can reach: its known box moved by the pose.

@@ -429,12 +429,13 @@ pub fn overlap_fractions(sim: &SimOutput) -> Vec<f64> {
         let robot = &sim.robots[k];
         let mut seen = vec![false; w * h];
         let map = &robot.map;
+        let frame = robot.frame_in_world.point_transform();
         for j in 0..map.height() {
             for i in 0..map.width() {
                 if map.get(i, j) == 0 {
                     continue;
                 }
-                let p = robot.frame_in_world.apply(map.cell_center(i, j));
+                let p = frame.apply(map.cell_center(i, j));
                 let (x, y) = ((p[0] / r).floor(), (p[1] / r).floor());
                 if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
                     seen[y as usize * w + x as usize] = true;
