@@ -28,7 +28,16 @@ for case, binary, *answer, seconds in rows:
 old, new = sys.argv[2], sys.argv[3]
 both = [d for d in by.values() if old in d and new in d]
 differ = [c for c, d in by.items() if old in d and new in d and d[old][0] != d[new][0]]
-print(f"{len(both)} cases, {len(both) - len(differ)} with the same answers; differing: {differ}")
+print(f"{len(both)} cases, {len(both) - len(differ)} with the same answers")
+# How far the differing answers are apart: translation (m), rotation (degrees), decision and
+# confidence (the "within a cell and 0.1°, the same decisions").
+import math
+for c in differ:
+    (xo, yo, to, ao, co), (xn, yn, tn, an, cn) = (
+        [float(v) if i != 3 else v for i, v in enumerate(by[c][b][0])] for b in (old, new))
+    dt = math.degrees(abs(math.remainder(tn - to, 2 * math.pi)))
+    same = "same decision" if ao == an else f"DECISION {ao} -> {an}"
+    print(f"  {c}: {math.hypot(xn - xo, yn - yo):.4f} m, {dt:.4f} deg, {same}, confidence {co:.4f} -> {cn:.4f}")
 t_old = statistics.median(d[old][1] for d in both)
 t_new = statistics.median(d[new][1] for d in both)
 print(f"median merge time: {t_old:.3f} s ({old}), {t_new:.3f} s ({new}), ratio {t_new / t_old:.3f}")
