@@ -8,14 +8,14 @@
 //!
 //! 1. **Top level.** The bound of every box of the coarsest level ([`SHAPES`]`[0]`) at every
 //!    rotation (in parallel over rotations).
-//! 2. **Incumbent.** Beams: from the [`BEAM`]`[0]` top-level boxes of lowest bound, then
-//!    level after level the [`BEAM`]`[l]` of lowest bound among their children, down to
-//!    single poses; and, where the maps are large enough to be halved, from the level-3 boxes
-//!    around each distinct coarse mode of coarse-to-fine's first steps (every pose of the
-//!    halved maps scored, [`coarse_modes`]). The poses they end on are evaluated; the best is
-//!    the incumbent `U`, an upper bound of the lattice optimum. Only the search's time, not
-//!    its result, depends on how good `U` is: a threshold near ψ of no overlap at all would
-//!    keep most of the lattice.
+//! 2. **Incumbent.** Beams: where the maps are large enough to be halved, from the level-3
+//!    boxes around each distinct coarse mode of coarse-to-fine's first steps (every pose of
+//!    the halved maps scored, [`coarse_modes`]), level after level the [`MODE_BEAM`]`[l]` of
+//!    lowest bound among their children, down to single poses; on maps too small to halve,
+//!    from the [`BEAM`]`[0]` top-level boxes of lowest bound the same way. The poses they end
+//!    on are evaluated; the best is the incumbent `U`, an upper bound of the lattice optimum.
+//!    Only the search's time, not its result, depends on how good `U` is: a threshold near ψ
+//!    of no overlap at all would keep most of the lattice.
 //! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
 //!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split, level
 //!    after level, keeping the children whose bound is at most `T`; the poses left at
@@ -154,9 +154,6 @@ fn descend(
 /// 4 096 top boxes the incumbent is 5.2 against the optimum's 4.18, and the descent at that
 /// threshold takes minutes).
 pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
-
-/// [`BEAM`] where the beams around coarse-to-fine's modes also seed the incumbent.
-pub const NARROW_BEAM: [usize; 7] = [4096, 4096, 4096, 1024, 64, 16, 16];
 
 /// The level (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from …
 const MODE_LEVEL: usize = 3;
@@ -321,28 +318,14 @@ pub(super) fn search(
             (bounds_of(&rotation, &all), rotation.terms_per_box())
         })
         .collect();
-    // Phase 2: the incumbent, from the beam's poses.
-    let ranked: Vec<Ranked> = top
-        .iter()
-        .enumerate()
-        .flat_map(|(k, (bounds, _))| {
-            all.iter()
-                .zip(bounds)
-                .map(move |(&at, &bound)| Ranked { bound, k, at })
-        })
-        .collect();
-    // … and from beams around coarse-to-fine's distinct coarse modes, where the maps are large
-    // enough to be halved (the top-level bounds rank boxes too loosely to find the optimum
-    // alone: on the spurious scenario's pair the global beam's best pose had ψ 5.51, the
-    // optimum 4.86); then the global beam is narrow.
+    // Phase 2: the incumbent. Where the maps are large enough to be halved, from beams around
+    // coarse-to-fine's distinct coarse modes: the top-level bounds rank boxes too loosely to
+    // find the optimum alone (on the spurious scenario's pair the best pose of a beam from the
+    // top level had ψ 5.51, the optimum 4.86), and a beam from the top level beside the modes'
+    // gave the same incumbent on the development set's Carpin and E5 0.2 m pairs while taking
+    // a fifth of the search's time.
     let coarse = coarse_modes(problem, request, &ModeOptions::default());
-    let widths = if coarse.is_some() {
-        &NARROW_BEAM
-    } else {
-        &BEAM
-    };
-    let mut dive_poses = beam(pooled, lattice, 0, ranked, widths);
-    if let Some(coarse) = coarse {
+    let mut dive_poses = if let Some(coarse) = coarse {
         let modes: Vec<(Pose2, f64)> = coarse
             .candidates
             .iter()
@@ -353,10 +336,21 @@ pub(super) fn search(
         let start = bound_groups(pooled, MODE_LEVEL, &groups, |boxes: &[BoxIndex]| {
             boxes.to_vec()
         });
-        dive_poses.extend(beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM));
         stats.coarse_scored = coarse.scored;
-    }
-    // Each pose once (the beams may meet), in lattice order.
+        beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM)
+    } else {
+        let ranked: Vec<Ranked> = top
+            .iter()
+            .enumerate()
+            .flat_map(|(k, (bounds, _))| {
+                all.iter()
+                    .zip(bounds)
+                    .map(move |(&at, &bound)| Ranked { bound, k, at })
+            })
+            .collect();
+        beam(pooled, lattice, 0, ranked, &BEAM)
+    };
+    // Each pose once (a beam's boxes may meet), in lattice order.
     dive_poses.sort_unstable();
     dive_poses.dedup();
     stats.bound_seconds = t0.elapsed().as_secs_f64();
