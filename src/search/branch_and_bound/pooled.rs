@@ -95,6 +95,28 @@ impl Pooled {
     /// each pass by [`sliding_min`] (rows in f32, then, rounded down to fixed point, which
     /// commutes with the minimum, whole rows at a time along y).
     fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, the only requirement of `new_avx2`.
+            return unsafe { Pooled::new_avx2(base, w, lo, hi) };
+        }
+        Pooled::new_body(base, w, lo, hi)
+    }
+
+    /// [`Pooled::new_body`] compiled for AVX2 (the same minima and roundings, element by
+    /// element, so the same table).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn new_avx2(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
+        Pooled::new_body(base, w, lo, hi)
+    }
+
+    /// The body of [`Pooled::new`].
+    #[inline(always)]
+    fn new_body(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
@@ -170,6 +192,7 @@ impl Pooled {
 
 /// In place, `v[n] = min(v[n .. n + w])` for every `n` with `n + w <= v.len()` (the rest is
 /// left partly pooled): by doubling, `log₂ w + 1` passes of pairwise minima.
+#[inline(always)]
 fn sliding_min(v: &mut [f32], w: usize) {
     let n = v.len();
     let mut p = 1;
