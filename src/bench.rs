@@ -15,7 +15,7 @@ use crate::grid::{BeliefGrid, ros};
 use crate::io::{OutputError, create_dir, write_bytes};
 use crate::metric::{FastPsi, MetricError, PsiSettings};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::score::PoseError;
+use crate::score::{PoseError, median};
 use crate::search::{self, Algorithm, Problem, SearchRequest, SearchSpace};
 use crate::sim::{NoObserver, SimError, simulate};
 use crate::synthetic::{moved_copy, padded};
@@ -440,7 +440,10 @@ pub fn run_bench(
                 .filter(|r| r.case == case.name && r.algorithm == a)
                 .collect();
             let n = rs.len();
-            let med = |f: &dyn Fn(&RunRecord) -> f64| median(rs.iter().map(|r| f(r)).collect());
+            let med = |f: &dyn Fn(&RunRecord) -> f64| {
+                let v: Vec<f64> = rs.iter().map(|r| f(r)).collect();
+                median(&v).unwrap_or(f64::NAN)
+            };
             rows.push(Row {
                 case: case.name.clone(),
                 algorithm: a,
@@ -461,19 +464,6 @@ pub fn run_bench(
         runs,
         options: options.clone(),
     })
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
 }
 
 impl BenchResult {

@@ -333,9 +333,8 @@ pub fn summarise(results: &[MapResult]) -> Vec<FamilySummary> {
     }
     families
         .into_iter()
-        .map(|(mut f, mut t)| {
-            t.sort_by(f64::total_cmp);
-            f.median_seconds = t.get(t.len() / 2).copied().unwrap_or(0.0);
+        .map(|(mut f, t)| {
+            f.median_seconds = crate::score::median(&t).unwrap_or(0.0);
             f
         })
         .collect()

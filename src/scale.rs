@@ -196,7 +196,6 @@ pub fn measure(
         }
         last = Some(outcome.maps[1].clone());
     }
-    seconds.sort_by(f64::total_cmp);
     let found = last.expect("at least one run");
     let known = |m: &BeliefGrid| m.counts().known();
     let canvas = |m: &BeliefGrid| m.width() * m.height();
@@ -207,7 +206,7 @@ pub fn measure(
         canvas_cells: canvas(&case.m1) + canvas(&case.m2),
         algorithm: algorithm.name().to_string(),
         threads,
-        median_seconds: seconds[seconds.len() / 2],
+        median_seconds: crate::score::median(&seconds).expect("at least one run"),
         peak_mb: peak,
         error: pose_error(case, &found.transform),
         accepted: found.accepted,

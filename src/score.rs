@@ -1,9 +1,23 @@
 //! Scoring recovered poses against ground truth: translation and rotation error, and whether
-//! ψ's optimum sits at the truth (ψ at the found pose against ψ at the true pose).
+//! ψ's optimum sits at the truth (ψ at the found pose against ψ at the true pose); and the
+//! median that the reports (benchmark, evaluation, scale, sweep) summarise by.
 
 use crate::geometry::Pose2;
 use crate::metric::{FastPsi, Objective};
 use serde::{Deserialize, Serialize};
+
+/// The median of `values` (the mean of the two middle ones for an even count); `None` when
+/// there is none.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some((v[n / 2 - 1] + v[n / 2]) / 2.0),
+    }
+}
 
 /// How far one recovered pose is from the truth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -66,6 +80,13 @@ pub fn psi_at_truth(objective: &FastPsi, found: &Pose2, truth: &Pose2) -> PsiAtT
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_of_odd_even_and_no_values() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[]), None);
+    }
     use crate::metric::DistanceKind;
 
     /// Measured at a point, a turn about that point is no shift there, and a shift is the

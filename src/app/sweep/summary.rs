@@ -299,9 +299,8 @@ pub fn summarise(rows: &[MapRow], runs: usize, failures: Vec<String>) -> Summary
     // Per run, not per map: the run's first row carries its times.
     let firsts: Vec<&MapRow> = rows.iter().filter(|r| r.map == 1).collect();
     let median = |f: fn(&MapRow) -> f64| {
-        let mut v: Vec<f64> = firsts.iter().map(|r| f(r)).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(0.0)
+        let v: Vec<f64> = firsts.iter().map(|r| f(r)).collect();
+        crate::score::median(&v).unwrap_or(0.0)
     };
     let misses = rows
         .iter()
