@@ -724,6 +724,10 @@ mod tests {
         let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
         for w in [1, 2, 5, 9] {
             let t = Pooled::new(&base, w, [-20, -15], [50, 45]);
+            // The code compiled for AVX2 (where the CPU has it) and the portable code agree.
+            let portable = Pooled::new_body(&base, w, [-20, -15], [50, 45]);
+            assert_eq!(t.values, portable.values, "w {w}");
+            assert_eq!(t.step, portable.step);
             for (x, y) in [(-20, -15), (0, 0), (13, 7), (50, 45), (31, -3)] {
                 let mut m = f32::INFINITY;
                 for dy in 0..w {
