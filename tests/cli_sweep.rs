@@ -85,13 +85,25 @@ fn a_small_sweep_at_confidence_095_accepts_no_wrong_match() {
             assert!(f[confidence].parse::<f64>().unwrap() >= 0.95, "{line}");
         }
     }
-    let scenario =
-        std::fs::read_to_string(out.join("runs").join("yellow-7102").join("scenario.toml"))
-            .unwrap();
+    let scenario_file = out.join("runs").join("yellow-7102").join("scenario.toml");
+    let scenario = std::fs::read_to_string(&scenario_file).unwrap();
     assert!(
         scenario.contains("[merge.acceptance]\nmin_confidence = 0.95"),
         "{scenario}"
     );
+    // Replayed alone, the map the default accepts at a wrong pose (confidence 0.76) is
+    // declined, naming the threshold.
+    let o = mapmerge()
+        .arg("run")
+        .arg(&scenario_file)
+        .args(["--no-output", "--json", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let map = &report["maps"][1];
+    assert_eq!(map["accepted"], false, "{map}");
+    assert!(map["reason"].as_str().unwrap().contains("< 0.95"), "{map}");
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("min confidence 0.95"), "{md}");
     assert!(printed.contains("wrong accepts: 0/12"), "{printed}");
