@@ -70,6 +70,17 @@ impl<T: Sum> ClampedTable<T> {
         })
     }
 
+    /// What every cell on the table's outermost ring and beyond it costs: the outside cap.
+    pub fn beyond(&self) -> T {
+        self.values[0]
+    }
+
+    /// The table's lowest column and row (the same) and its highest column and row, in the
+    /// grid's cells: cells outside `(lo, hi)` (exclusive) cost [`ClampedTable::beyond`].
+    pub fn extent(&self) -> (i64, [i64; 2]) {
+        (self.lo, self.hi)
+    }
+
     /// The largest distance in the table (every lookup is at most this).
     pub fn largest(&self) -> f64 {
         self.values.iter().map(|v| v.to_f64()).fold(0.0, f64::max)

@@ -131,32 +131,58 @@ impl Pooled {
         }
         // Rows lo_y .. hi_y + w − 1, each pooled along x; one padding entry at the end.
         let rows = ny + wu - 1;
-        let mut values = vec![0u16; rows * nx + 1];
-        let mut line = vec![0f32; nx + wu - 1];
-        for (r, out) in values.chunks_exact_mut(nx).take(rows).enumerate() {
-            base.copy_row(&mut line, lo[0], lo[1] + r as i64);
-            sliding_min(&mut line, wu);
-            for (o, v) in out.iter_mut().zip(&line) {
-                *o = (v * scale).floor() as u16;
-            }
-        }
-        // Along y: the same doubling, on whole rows.
-        let mut p = 1;
-        while 2 * p <= wu {
-            for y in 0..rows - p {
-                let (head, tail) = values.split_at_mut((y + p) * nx);
-                for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
-                    *a = (*a).min(b);
+        // Beyond the base table's ring every cell costs the outside cap `C`, so a window that
+        // holds no cell strictly inside the ring pools to `C`: only the core of origins whose
+        // windows reach inside is computed (rows `r0 ..= r1` of the x-pass and columns
+        // `c0 ..= c1`), the rest is `C` (rounded as every entry is), which is what the full
+        // passes give there, bit for bit.
+        let beyond = (base.beyond() * scale).floor() as u16;
+        let (tlo, thi) = base.extent();
+        // The core's first and last index along an axis of `n` entries, if it has any.
+        let within = |first: i64, last: i64, n: usize| {
+            let (first, last) = (first.max(0), last.min(n as i64 - 1));
+            (first <= last).then_some((first as usize, last as usize))
+        };
+        let columns = within(tlo - w + 2 - lo[0], thi[0] - 1 - lo[0], nx);
+        let core_rows = within(tlo + 1 - lo[1], thi[1] - 1 - lo[1], rows);
+        let mut values = vec![beyond; rows * nx + 1];
+        if let (Some((c0, c1)), Some((r0, r1))) = (columns, core_rows) {
+            let mut line = vec![0f32; c1 - c0 + wu];
+            for r in r0..=r1 {
+                base.copy_row(&mut line, lo[0] + c0 as i64, lo[1] + r as i64);
+                sliding_min(&mut line, wu);
+                let out = &mut values[r * nx + c0..=r * nx + c1];
+                for (o, v) in out.iter_mut().zip(&line) {
+                    *o = (v * scale).floor() as u16;
                 }
             }
-            p *= 2;
-        }
-        if p < wu {
-            let d = wu - p;
-            for y in 0..ny {
-                let (head, tail) = values.split_at_mut((y + d) * nx);
-                for (a, &b) in head[y * nx..].iter_mut().zip(&tail[..nx]) {
-                    *a = (*a).min(b);
+            // Along y: the same doubling, on whole rows (their core columns), from the first
+            // output row whose window reaches row r0 down to row r1 (the rows below hold `C`
+            // and stay so).
+            let y0 = (r0 + 1).saturating_sub(wu);
+            let mut p = 1;
+            while 2 * p <= wu {
+                for y in y0..(rows - p).min(r1 + 1) {
+                    let (head, tail) = values.split_at_mut((y + p) * nx);
+                    for (a, &b) in head[y * nx + c0..=y * nx + c1]
+                        .iter_mut()
+                        .zip(&tail[c0..=c1])
+                    {
+                        *a = (*a).min(b);
+                    }
+                }
+                p *= 2;
+            }
+            if p < wu {
+                let d = wu - p;
+                for y in y0..ny.min(r1 + 1) {
+                    let (head, tail) = values.split_at_mut((y + d) * nx);
+                    for (a, &b) in head[y * nx + c0..=y * nx + c1]
+                        .iter_mut()
+                        .zip(&tail[c0..=c1])
+                    {
+                        *a = (*a).min(b);
+                    }
                 }
             }
         }
@@ -737,6 +763,41 @@ mod tests {
                 }
                 let v = t.value(t.flat([x, y]) as usize);
                 assert!(v <= m && v > m - t.step, "w {w} at ({x}, {y}): {v} vs {m}");
+            }
+        }
+    }
+
+    /// Every entry of a table whose origins reach far beyond the base table on every side
+    /// (where only its core is pooled, the rest is the outside cap) is the window's minimum
+    /// rounded down to the table's step, as the passes over every entry give it.
+    #[test]
+    fn every_entry_is_the_rounded_window_minimum_inside_and_beyond_the_core() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        for class in [0, 1] {
+            let base = ClampedTable::<f32>::new(&fast.map1().classes[class].distance).unwrap();
+            let (tlo, thi) = base.extent();
+            for w in [1, 2, 3, 5, 8, 9, 17] {
+                for (lo, hi) in [
+                    ([tlo - 30, tlo - 25], [thi[0] + 20, thi[1] + 35]),
+                    ([tlo + 3, tlo + 2], [thi[0] - 4, thi[1] - 1]),
+                    ([thi[0] + 1, tlo - 40], [thi[0] + 30, tlo - 20]),
+                ] {
+                    let t = Pooled::new(&base, w, lo, hi);
+                    for y in lo[1]..=hi[1] {
+                        for x in lo[0]..=hi[0] {
+                            let mut m = f32::INFINITY;
+                            for dy in 0..w {
+                                for dx in 0..w {
+                                    m = m.min(base.get(x + dx, y + dy));
+                                }
+                            }
+                            let want = (m / t.step).floor() as u16;
+                            let got = t.values[t.flat([x, y]) as usize];
+                            assert_eq!(got, want, "class {class}, w {w}, ({x}, {y})");
+                        }
+                    }
+                }
             }
         }
     }
