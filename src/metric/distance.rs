@@ -110,39 +110,31 @@ impl DistanceMap {
         // order. Each column and row gets the same one-dimensional transform as a plain
         // column-then-row loop would give it, so the result is the same, bit for bit.
         const STRIP: usize = 16;
-        let lines = if height == 0 {
-            0
-        } else {
-            width.div_ceil(STRIP)
-        };
-        let strips: Vec<Vec<f64>> = (0..lines)
-            .into_par_iter()
-            .map_init(
-                || Envelope::new(height),
-                |env, s| {
-                    let x0 = s * STRIP;
-                    let n = STRIP.min(width - x0);
-                    let mut columns = vec![0.0; n * height];
-                    for y in 0..height {
-                        let row = &targets[y * width + x0..][..n];
-                        for (k, &t) in row.iter().enumerate() {
-                            columns[k * height + y] = if t { 0.0 } else { FAR };
-                        }
-                    }
-                    for column in columns.chunks_exact_mut(height) {
-                        env.transform(column);
-                    }
-                    columns
-                },
-            )
-            .collect();
-        // Then rows (in parallel), gathered from the strips.
         let mut values = vec![0.0f32; width * height];
-        values
-            .par_chunks_mut(width.max(1))
-            .take(if width == 0 { 0 } else { height })
-            .enumerate()
-            .for_each_init(
+        if !values.is_empty() {
+            let strips: Vec<Vec<f64>> = (0..width.div_ceil(STRIP))
+                .into_par_iter()
+                .map_init(
+                    || Envelope::new(height),
+                    |env, s| {
+                        let x0 = s * STRIP;
+                        let n = STRIP.min(width - x0);
+                        let mut columns = vec![0.0; n * height];
+                        for y in 0..height {
+                            let row = &targets[y * width + x0..][..n];
+                            for (k, &t) in row.iter().enumerate() {
+                                columns[k * height + y] = if t { 0.0 } else { FAR };
+                            }
+                        }
+                        for column in columns.chunks_exact_mut(height) {
+                            env.transform(column);
+                        }
+                        columns
+                    },
+                )
+                .collect();
+            // Then rows (in parallel), gathered from the strips.
+            values.par_chunks_mut(width).enumerate().for_each_init(
                 || (Envelope::new(width), vec![0.0; width]),
                 |(env, row), (y, out)| {
                     for (s, columns) in strips.iter().enumerate() {
@@ -161,6 +153,7 @@ impl DistanceMap {
                     }
                 },
             );
+        }
         DistanceMap {
             width,
             height,

@@ -160,29 +160,26 @@ impl Pooled {
             // output row whose window reaches row r0 down to row r1 (the rows below hold `C`
             // and stay so).
             let y0 = (r0 + 1).saturating_sub(wu);
+            // Row y's core columns take the minimum with row y + d's.
+            let min_with_row = |values: &mut [u16], y: usize, d: usize| {
+                let (head, tail) = values.split_at_mut((y + d) * nx);
+                for (a, &b) in head[y * nx + c0..=y * nx + c1]
+                    .iter_mut()
+                    .zip(&tail[c0..=c1])
+                {
+                    *a = (*a).min(b);
+                }
+            };
             let mut p = 1;
             while 2 * p <= wu {
                 for y in y0..(rows - p).min(r1 + 1) {
-                    let (head, tail) = values.split_at_mut((y + p) * nx);
-                    for (a, &b) in head[y * nx + c0..=y * nx + c1]
-                        .iter_mut()
-                        .zip(&tail[c0..=c1])
-                    {
-                        *a = (*a).min(b);
-                    }
+                    min_with_row(&mut values, y, p);
                 }
                 p *= 2;
             }
             if p < wu {
-                let d = wu - p;
                 for y in y0..ny.min(r1 + 1) {
-                    let (head, tail) = values.split_at_mut((y + d) * nx);
-                    for (a, &b) in head[y * nx + c0..=y * nx + c1]
-                        .iter_mut()
-                        .zip(&tail[c0..=c1])
-                    {
-                        *a = (*a).min(b);
-                    }
+                    min_with_row(&mut values, y, wu - p);
                 }
             }
         }

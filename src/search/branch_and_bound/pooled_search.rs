@@ -148,7 +148,9 @@ fn descend(
     out
 }
 
-/// Boxes kept per level of [`SHAPES`] by the beam of phase 2 (the top level's from phase 1).
+/// Boxes kept per level of [`SHAPES`] by phase 2's beam from the top level (the top level's
+/// bounds from phase 1), on maps too small to halve (larger maps seed the incumbent from
+/// coarse-to-fine's modes instead, [`MODE_BEAM`]).
 /// On the built-in pair the optimum's box ranks 27 000th of 462 000 at the top level, 2 300th
 /// at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
 /// 4 096 top boxes the incumbent is 5.2 against the optimum's 4.18, and the descent at that
