@@ -80,6 +80,7 @@ pub fn psi_at_truth(objective: &FastPsi, found: &Pose2, truth: &Pose2) -> PsiAtT
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metric::DistanceKind;
 
     #[test]
     fn median_of_odd_even_and_no_values() {
@@ -87,7 +88,6 @@ mod tests {
         assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
         assert_eq!(median(&[]), None);
     }
-    use crate::metric::DistanceKind;
 
     /// Measured at a point, a turn about that point is no shift there, and a shift is the
     /// same everywhere.

@@ -244,21 +244,20 @@ fn at_first_resolution(maps: &[BeliefGrid]) -> Option<Vec<BeliefGrid>> {
     })
 }
 
-/// The reason of map `k`, placed by match `p` at confidence `placed`: the match's own;
-/// where the chain is longer than that one match, the map it went through and the chain's
-/// confidence; and the `note` of the placement where merged maps accept it elsewhere.
+/// The reason of map `k`, placed by match `p` at confidence `placed`: the match's own, and
+/// where merged maps accept it elsewhere the placement's `note` (which gives the confidence
+/// weighed against them), else where the chain is longer than that one match the map it went
+/// through and the chain's confidence.
 fn chain_reason(p: &PairMatch, k: usize, placed: f64, note: Option<&str>) -> String {
     let through = if p.i == k { p.j } else { p.i };
-    let mut reason = p.reason.clone();
-    if through != 0 && note.is_none() {
-        reason.push_str(&format!(
-            "; through map {through}: chain confidence {placed:.2}"
-        ));
+    match note {
+        Some(note) => format!("{}; map {through} places it, but {note}", p.reason),
+        None if through != 0 => format!(
+            "{}; through map {through}: chain confidence {placed:.2}",
+            p.reason
+        ),
+        None => p.reason.clone(),
     }
-    if let Some(note) = note {
-        reason.push_str(&format!("; through map {through}, but {note}"));
-    }
-    reason
 }
 
 /// Merges `maps` into the frame of the first (maps of another cell size resampled to the
