@@ -911,9 +911,7 @@ fn refine_pair(a: &BeliefGrid, b: &BeliefGrid, pair: &mut E5Pair) -> Result<(), 
     let (o1, _) = refine_offset(&coarse.psi, &fine.psi, &pose);
     let (o2, s2) = refine_offset(&coarse.chamfer, &fine.chamfer, &pose);
     let (p1, p2) = (pose(&o1), pose(&o2));
-    let (c1, c2, c0) = (p1.apply(centre), p2.apply(centre), annotated.apply(centre));
-    let dist = |u: [f64; 2], v: [f64; 2]| (u[0] - v[0]).hypot(u[1] - v[1]);
-    let apart_m = dist(c1, c2);
+    let apart_m = p1.distance_at(&p2, centre);
     let apart_deg = p1.rotation_distance(&p2).to_degrees();
     let e = fast.evaluate(&p1);
     let smaller = fa.counts().known().min(fb.counts().known()).max(1);
@@ -922,7 +920,7 @@ fn refine_pair(a: &BeliefGrid, b: &BeliefGrid, pair: &mut E5Pair) -> Result<(), 
     pair.chamfer_pose = Some(p2.normalized());
     pair.disagreement_m = Some(apart_m);
     pair.disagreement_deg = Some(apart_deg);
-    pair.moved_m = Some(dist(c1, c0));
+    pair.moved_m = Some(p1.distance_at(&annotated, centre));
     pair.overlap = Some(overlap);
     pair.omega = Some(e.omega);
     pair.chamfer = Some(s2);

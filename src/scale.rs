@@ -217,9 +217,8 @@ pub fn measure(
 /// and the rotation, degrees.
 fn pose_error(case: &PairCase, found: &Pose2) -> [f64; 2] {
     let c = crate::search::cases::known_centre(&case.m2);
-    let (a, b) = (found.apply(c), case.truth.apply(c));
     [
-        (a[0] - b[0]).hypot(a[1] - b[1]) / case.m2.resolution(),
+        found.distance_at(&case.truth, c) / case.m2.resolution(),
         found.rotation_distance(&case.truth).to_degrees(),
     ]
 }

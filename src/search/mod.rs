@@ -84,9 +84,8 @@ impl SearchSpace {
     /// rotation difference in radians (in [0, π]). "Within 2 cells and 1°" in the tests and
     /// benchmarks means `cells <= 2 && radians <= 1°` here.
     pub fn pose_error(&self, found: &Pose2, truth: &Pose2) -> (f64, f64) {
-        let (a, b) = (found.apply(self.pivot), truth.apply(self.pivot));
         (
-            (a[0] - b[0]).hypot(a[1] - b[1]) / self.resolution,
+            found.distance_at(truth, self.pivot) / self.resolution,
             found.rotation_distance(truth),
         )
     }
