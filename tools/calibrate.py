@@ -23,13 +23,26 @@ SAFETY = 0.25
 
 
 # Statistics that were tried but are not features of the model, from the evidence.
-EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "confidence"]
+EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "tolerant_omega", "tolerant_omega_gap", "confidence"]
 
 
 def kappa(w):
     chance = w["near_walls"] / max(w["known"], 1)
     agreement = w["agreeing"] / max(w["walls"], 1)
     return (agreement - chance) / (1 - chance) if chance < 1 else 0.0
+
+
+def tolerant_omega(w):
+    """ω within a cell's tolerance (`WallAgreement::tolerant_omega`)."""
+    return 1 - w.get("far_disagreeing", 0) / max(w["known"], 1)
+
+
+def tolerant_gap(e):
+    """The winner's tolerant ω minus the rival's, capped like the ω gap (0.1)."""
+    rival = e.get("rival")
+    if not rival or rival["overlap_cells"] == 0:
+        return 0.1
+    return min(0.1, tolerant_omega(e["searched"]["walls"]) - tolerant_omega(rival["walls"]))
 
 
 def load(files):
@@ -39,7 +52,8 @@ def load(files):
             if r.get("features") is None:
                 continue
             e = r["evidence"]
-            extras = [kappa(e["searched"]["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"], r["confidence"]]
+            extras = [kappa(e["searched"]["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"],
+                      tolerant_omega(e["searched"]["walls"]), tolerant_gap(e), r["confidence"]]
             rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
     return rows
 
@@ -63,7 +77,7 @@ def separation(rows):
 
 
 def fit(rows, iterations=3000, rate=1.0, l2=1e-3):
-    n = len(FEATURES)
+    n = len(rows[0][0])
     mu = [sum(r[0][k] for r in rows) / len(rows) for k in range(n)]
     sd = [max(1e-6, math.sqrt(sum((r[0][k] - mu[k]) ** 2 for r in rows) / len(rows))) for k in range(n)]
     z = [[(r[0][k] - mu[k]) / sd[k] for k in range(n)] for r in rows]
@@ -86,17 +100,23 @@ def fit(rows, iterations=3000, rate=1.0, l2=1e-3):
 
 def score(model, x):
     w, mu, sd = model
-    return w[0] + sum(w[k + 1] * (x[k] - mu[k]) / sd[k] for k in range(len(FEATURES)))
+    return w[0] + sum(w[k + 1] * (x[k] - mu[k]) / sd[k] for k in range(len(mu)))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--holdout", required=True, help="source kept out of the fit (e.g. carpin)")
+    ap.add_argument("--with", dest="extra", default="",
+                    help="comma-separated statistics of the separation table fitted beside the six features "
+                         "(an experiment: the model printed then has more weights than MODEL)")
     ap.add_argument("files", nargs="+")
     a = ap.parse_args()
     rows = load(a.files)
     print("## Separation of each statistic (all cases)\n")
     separation(rows)
+    names = FEATURES + EXTRAS
+    fitted = list(range(len(FEATURES))) + [names.index(x) for x in a.extra.split(",") if x]
+    rows = [([r[0][k] for k in fitted],) + r[1:] for r in rows]
     cal = [r for r in rows if r[2] != a.holdout]
     model = fit(cal)
     threshold = max(score(model, r[0]) for r in cal if not r[1]) + SAFETY

@@ -38,6 +38,12 @@ pub struct WallAgreement {
     pub known: usize,
     /// Of those, the ones within the tolerance of an occupied cell of the other map.
     pub near_walls: usize,
+    /// Known cells landing on a known cell of the other class that no wall within the
+    /// tolerance explains: an occupied cell on free space farther than the tolerance from
+    /// the other map's walls, or a free cell on a wall farther than the tolerance from its
+    /// own map's walls.
+    #[serde(default)]
+    pub far_disagreeing: usize,
 }
 
 impl WallAgreement {
@@ -49,6 +55,12 @@ impl WallAgreement {
     /// The fraction of landing known cells near a wall: what agreement chance gives.
     pub fn chance(&self) -> f64 {
         self.near_walls as f64 / self.known.max(1) as f64
+    }
+
+    /// ω within a cell's tolerance: the share of landing known cells that no disagreement
+    /// farther than [`WALL_TOLERANCE_CELLS`] from a wall contradicts (1 without cells).
+    pub fn tolerant_omega(&self) -> f64 {
+        1.0 - self.far_disagreeing as f64 / self.known.max(1) as f64
     }
 
     /// Cohen's κ of agreement against chance: `(agreement − chance) / (1 − chance)`.
@@ -90,12 +102,20 @@ impl<'a> WallView<'a> {
     pub fn at(&self, pose: &Pose2) -> WallAgreement {
         let (mut w, mut back) = (WallAgreement::default(), WallAgreement::default());
         rayon::join(
-            || one_way(self.m2, self.m1, &self.to_walls1, pose, &mut w),
+            || {
+                one_way(
+                    self.m2,
+                    self.m1,
+                    [&self.to_walls2, &self.to_walls1],
+                    pose,
+                    &mut w,
+                )
+            },
             || {
                 one_way(
                     self.m1,
                     self.m2,
-                    &self.to_walls2,
+                    [&self.to_walls1, &self.to_walls2],
                     &pose.inverse(),
                     &mut back,
                 )
@@ -106,6 +126,7 @@ impl<'a> WallView<'a> {
             agreeing: w.agreeing + back.agreeing,
             known: w.known + back.known,
             near_walls: w.near_walls + back.near_walls,
+            far_disagreeing: w.far_disagreeing + back.far_disagreeing,
         }
     }
 }
@@ -140,7 +161,7 @@ impl WallView<'_> {
         );
         // Per tile: agreeing, disagreeing, walls, agreeing walls, known, near walls.
         let mut t = vec![[0usize; 6]; nx * ny];
-        landings(self.m2, self.m1, pose, |v, u, a, b| {
+        landings(self.m2, self.m1, pose, |v, u, _, [a, b]| {
             let e = &mut t[(b / side) * nx + a / side];
             let (wall, other_wall) = (v < 0, u < 0);
             e[if wall == other_wall { 0 } else { 1 }] += 1;
@@ -169,6 +190,7 @@ impl WallView<'_> {
                 agreeing: e[3],
                 known: e[4],
                 near_walls: e[5],
+                far_disagreeing: 0,
             };
             out.tiles += 1;
             out.worst_omega = out.worst_omega.min(omega);
@@ -184,32 +206,38 @@ impl WallView<'_> {
     }
 }
 
-/// Adds to `w` the cells of `from` moved by `pose` into `to`'s frame.
+/// Adds to `w` the cells of `from` moved by `pose` into `to`'s frame; `walls` holds the
+/// distances to `from`'s and to `to`'s walls.
 fn one_way(
     from: &BeliefGrid,
     to: &BeliefGrid,
-    to_walls: &DistanceMap,
+    walls: [&DistanceMap; 2],
     pose: &Pose2,
     w: &mut WallAgreement,
 ) {
-    landings(from, to, pose, |v, _, a, b| {
+    let [from_walls, to_walls] = walls;
+    landings(from, to, pose, |v, u, [i, j], [a, b]| {
         let near = to_walls.get(a, b) <= WALL_TOLERANCE_CELLS;
         w.known += 1;
         w.near_walls += near as usize;
         if v < 0 {
             w.walls += 1;
             w.agreeing += near as usize;
+            w.far_disagreeing += (u > 0 && !near) as usize;
+        } else if u < 0 && from_walls.get(i, j) > WALL_TOLERANCE_CELLS {
+            w.far_disagreeing += 1;
         }
     });
 }
 
-/// Calls `f(v, u, a, b)` for every known cell of `from` (belief `v`) whose centre, moved by
-/// `pose` into `to`'s frame, lands on a known cell `(a, b)` of `to` (belief `u`).
+/// Calls `f(v, u, [i, j], [a, b])` for every known cell `(i, j)` of `from` (belief `v`) whose
+/// centre, moved by `pose` into `to`'s frame, lands on a known cell `(a, b)` of `to` (belief
+/// `u`).
 fn landings(
     from: &BeliefGrid,
     to: &BeliefGrid,
     pose: &Pose2,
-    mut f: impl FnMut(i16, i16, usize, usize),
+    mut f: impl FnMut(i16, i16, [usize; 2], [usize; 2]),
 ) {
     let (c, s) = (pose.theta.cos(), pose.theta.sin());
     let (res, o) = (from.resolution(), from.origin());
@@ -234,7 +262,7 @@ fn landings(
             let (a, b) = (fi as usize, fj as usize);
             let u = to_cells[b * to.width() + a];
             if u != 0 {
-                f(v, u, a, b);
+                f(v, u, [i, j], [a, b]);
             }
         }
     }
@@ -434,9 +462,16 @@ mod tests {
         assert!(at.walls > 500);
         assert_eq!(at.agreeing, at.walls);
         assert!((at.kappa() - 1.0).abs() < 1e-12, "{}", at.kappa());
+        assert_eq!(at.far_disagreeing, 0);
+        assert_eq!(at.tolerant_omega(), 1.0);
         assert!(at.chance() > 0.05 && at.chance() < 0.8, "{}", at.chance());
         let off = view.at(&Pose2::new(0.45, 0.25, 0.0));
         assert!(off.kappa() < 0.6 * at.kappa(), "{off:?}");
+        // Walls four cells off the other map's cross its free space.
+        assert!(off.far_disagreeing > off.walls / 4, "{off:?}");
+        // One cell off, every wall is within the tolerance.
+        let beside = view.at(&Pose2::new(0.1, 0.0, 0.0));
+        assert_eq!(beside.far_disagreeing, 0, "{beside:?}");
         // A moved copy agrees at its true pose.
         let truth = Pose2::new(0.3, -0.2, 0.4);
         let moved = moved_copy(&world, &truth);
