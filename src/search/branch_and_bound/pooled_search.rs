@@ -7,7 +7,9 @@
 //! three phases:
 //!
 //! 1. **Top level.** The bound of every box of the coarsest level ([`SHAPES`]`[0]`) at every
-//!    rotation (in parallel over rotations).
+//!    rotation (in parallel over rotations; where the incumbent comes from coarse modes, inside
+//!    phase 3's pass over the rotations, so that each rotation's landing cells are computed
+//!    once).
 //! 2. **Incumbent.** Beams: where the maps are large enough to be halved, from the level-3
 //!    boxes around each distinct coarse mode of coarse-to-fine's first steps (every pose of
 //!    the halved maps scored, [`coarse_modes`]), level after level the [`MODE_BEAM`]`[l]` of
@@ -28,7 +30,7 @@
 //! threshold is fixed before the descent, so the result and every count are the same on any
 //! number of threads.
 use super::near::Near;
-use super::pooled::{LANES, LevelShape, PooledBounds, RotationLevel};
+use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
 use crate::geometry::Pose2;
 use crate::metric::{Evaluation, FastPsi};
@@ -108,12 +110,12 @@ struct Descent {
     seconds: f64,
 }
 
-/// Phase 3 at rotation `k`: the boxes of the top level kept at `threshold`, split down to
-/// level 0.
+/// Phase 3 at one rotation (its `landing`): the boxes of the top level kept at `threshold`,
+/// split down to level 0.
 fn descend(
     pooled: &PooledBounds,
     lattice: &Lattice,
-    k: usize,
+    landing: &Landing,
     top: Vec<BoxIndex>,
     threshold: f64,
 ) -> Descent {
@@ -122,11 +124,10 @@ fn descend(
         ..Descent::default()
     };
     let mut kept = top;
-    let landing = (!kept.is_empty()).then(|| pooled.landing(k));
     for (l, &shape) in SHAPES.iter().enumerate().skip(1) {
-        let Some(landing) = landing.as_ref().filter(|_| !kept.is_empty()) else {
+        if kept.is_empty() {
             break;
-        };
+        }
         let boxes = children(lattice, shape, &kept);
         let rotation = pooled.rotation(landing, l);
         let bounds = bounds_of(&rotation, &boxes);
@@ -310,23 +311,22 @@ pub(super) fn search(
     let t0 = Instant::now();
     let mut stats = Stats::empty(lattice);
     stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
-    // Phase 1: every top-level box at every rotation.
     let (ni, nj) = boxes_along(lattice, SHAPES[0]);
     let all: Vec<BoxIndex> = (0..nj).flat_map(|j| (0..ni).map(move |i| (i, j))).collect();
-    let top: Vec<(Vec<f64>, usize)> = (0..lattice.ntheta)
-        .into_par_iter()
-        .map(|k| {
-            let rotation = pooled.rotation(&pooled.landing(k), 0);
-            (bounds_of(&rotation, &all), rotation.terms_per_box())
-        })
-        .collect();
+    let top_bounds = |landing: &Landing| {
+        let rotation = pooled.rotation(landing, 0);
+        (bounds_of(&rotation, &all), rotation.terms_per_box())
+    };
     // Phase 2: the incumbent. Where the maps are large enough to be halved, from beams around
     // coarse-to-fine's distinct coarse modes: the top-level bounds rank boxes too loosely to
     // find the optimum alone (on the spurious scenario's pair the best pose of a beam from the
     // top level had ψ 5.51, the optimum 4.86), and a beam from the top level beside the modes'
     // gave the same incumbent on the development set's Carpin and E5 0.2 m pairs while taking
-    // a fifth of the search's time.
+    // a fifth of the search's time. Phase 1 then runs inside the descent, rotation by rotation,
+    // so that each rotation's landing cells are computed once. On maps too small to halve,
+    // phase 1 runs first and the beam starts from its best boxes.
     let coarse = coarse_modes(problem, request, &ModeOptions::default());
+    let mut top: Vec<(Vec<f64>, usize)> = Vec::new();
     let mut dive_poses = if let Some(coarse) = coarse {
         let modes: Vec<(Pose2, f64)> = coarse
             .candidates
@@ -341,6 +341,11 @@ pub(super) fn search(
         stats.coarse_scored = coarse.scored;
         beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM)
     } else {
+        // Phase 1: every top-level box at every rotation.
+        top = (0..lattice.ntheta)
+            .into_par_iter()
+            .map(|k| top_bounds(&pooled.landing(k)))
+            .collect();
         let ranked: Vec<Ranked> = top
             .iter()
             .enumerate()
@@ -374,7 +379,8 @@ pub(super) fn search(
         .evaluation
         .psi;
     stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
-    // Phase 3: every box within the threshold, down to level 0.
+    // Phase 3: every box within the threshold, down to level 0 (with phase 1's bounds of the
+    // rotation where phase 1 has not run).
     let threshold = incumbent
         + if options.runner_up {
             options.margin_cap
@@ -387,17 +393,26 @@ pub(super) fn search(
     let descents: Vec<Descent> = (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
+            let landing = pooled.landing(k);
+            let own;
+            let (bounds, terms) = match top.get(k) {
+                Some((b, t)) => (b, *t),
+                None => {
+                    own = top_bounds(&landing);
+                    (&own.0, own.1)
+                }
+            };
             let kept: Vec<BoxIndex> = all
                 .iter()
-                .zip(&top[k].0)
+                .zip(bounds)
                 .filter(|(_, b)| **b <= threshold)
                 .map(|(x, _)| *x)
                 .collect();
-            let mut d = descend(pooled, lattice, k, kept, threshold);
+            let mut d = descend(pooled, lattice, &landing, kept, threshold);
             let pl = &mut d.per_level[0];
             pl[0] = all.len() as u64;
-            pl[1] = (all.len() * top[k].1) as u64;
-            pl[2] = top[k].0.iter().filter(|b| **b > threshold).count() as u64;
+            pl[1] = (all.len() * terms) as u64;
+            pl[2] = bounds.iter().filter(|b| **b > threshold).count() as u64;
             let t = Instant::now();
             d.evaluations = d
                 .poses
