@@ -72,12 +72,24 @@ pub struct LevelShape {
 /// rounded down to a multiple of `step` (a power of two: 16-bit fixed point, half the memory
 /// of f32; rounding down keeps every bound a lower bound). One more entry pads the end, so
 /// that a 32-bit load at any entry stays inside.
+///
+/// A row is stored *interleaved* by a `stride` (1: plain): origin column `x` (from `lo`) sits
+/// at `(x mod stride)·columns + ⌊x / stride⌋` of its row, so origins `stride` apart are
+/// neighbours in memory. Map 1's tables of a level of box side `s` are interleaved by `s`:
+/// eight boxes side by side in a row then read eight neighbouring entries, one load instead
+/// of a gather (`accumulate_avx2`).
 #[derive(Debug, Clone)]
 struct Pooled {
     values: Vec<u16>,
     step: f32,
     lo: [i64; 2],
     dims: [i64; 2],
+    /// Columns are interleaved by this (1: plain rows).
+    stride: i64,
+    /// `⌈dims[0] / stride⌉`: entries per residue class of a row.
+    columns: i64,
+    /// Entries per stored row: `stride · columns`.
+    row: i64,
 }
 
 impl LevelShape {
@@ -191,6 +203,40 @@ impl Pooled {
             step: 1.0 / scale,
             lo,
             dims,
+            stride: 1,
+            columns: dims[0],
+            row: dims[0],
+        }
+    }
+
+    /// The same table with its rows interleaved by `stride` (see [`Pooled`]); the entries a
+    /// row gains as padding are never read.
+    fn interleaved(self, stride: i64) -> Pooled {
+        if stride == 1 {
+            return self;
+        }
+        let nx = self.dims[0] as usize;
+        let (s, columns) = (
+            stride as usize,
+            (self.dims[0] as usize).div_ceil(stride as usize),
+        );
+        let row = s * columns;
+        let mut values = vec![0u16; row * self.dims[1] as usize + 1];
+        for (plain, out) in self
+            .values
+            .chunks_exact(nx)
+            .zip(values.chunks_exact_mut(row))
+        {
+            for (x, &v) in plain.iter().enumerate() {
+                out[(x % s) * columns + x / s] = v;
+            }
+        }
+        Pooled {
+            values,
+            stride,
+            columns: columns as i64,
+            row: row as i64,
+            ..self
         }
     }
 
@@ -203,7 +249,16 @@ impl Pooled {
     /// The flat index of origin `p` (which must lie inside the table).
     #[inline(always)]
     fn flat(&self, p: [i64; 2]) -> i64 {
-        (p[1] - self.lo[1]) * self.dims[0] + (p[0] - self.lo[0])
+        let x = p[0] - self.lo[0];
+        (p[1] - self.lo[1]) * self.row + (x % self.stride) * self.columns + x / self.stride
+    }
+
+    /// What a move of the origin by `o` adds to a flat index: `o[0]` must be a multiple of
+    /// the stride, and the moved origin inside the table.
+    #[inline(always)]
+    fn shift(&self, o: [i64; 2]) -> i64 {
+        debug_assert_eq!(o[0] % self.stride, 0);
+        o[1] * self.row + o[0] / self.stride
     }
 
     /// Whether origin `p` lies inside the table.
@@ -386,8 +441,8 @@ impl<'a> PooledBounds<'a> {
                 let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
                 let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
                 let into1 = [
-                    Pooled::new(&base1, g + s - 1, o_lo, o_hi),
-                    Pooled::new(&base1, g + s, o_lo, o_hi),
+                    Pooled::new(&base1, g + s - 1, o_lo, o_hi).interleaved(s),
+                    Pooled::new(&base1, g + s, o_lo, o_hi).interleaved(s),
                 ];
                 // m1 → m2: origins g·E + ⌊o_lo − ε⌋, E from the landing cells at (0, 0)
                 // and o over the lattice's corners, per rotation (their sum is where m1's
@@ -632,8 +687,7 @@ impl RotationLevel<'_> {
             let mut sums = [[0f32; LANES]; 2];
             for (d, list) in lists.iter().enumerate() {
                 let side = usize::from(d == 2);
-                let width = list.table.dims[0];
-                let flat = offs.map(|o| o[side][1] * width + o[side][0]);
+                let flat = offs.map(|o| list.table.shift(o[side]));
                 accumulate(&mut sums[side], list, &flat);
             }
             let w = self.weights[*c];
@@ -705,14 +759,26 @@ unsafe fn accumulate_avx2(
     // bits at 2-byte steps from indices the caller guarantees inside `table` with the entry
     // after them (x86 is little-endian: the low half is the entry itself).
     unsafe {
-        let lanes = _mm256_loadu_si256(off.as_ptr().cast());
-        let low = _mm256_set1_epi32(0xFFFF);
-        let base = table.as_ptr().cast::<i32>();
         let mut sum = _mm256_loadu_ps(acc.as_ptr());
-        for &(index, weight) in groups {
-            let at = _mm256_add_epi32(lanes, _mm256_set1_epi32(index as i32));
-            let v = _mm256_and_si256(_mm256_i32gather_epi32::<2>(base, at), low);
-            sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
+        if (1..LANES).all(|n| off[n] == off[0] + n as i32) {
+            // Eight neighbouring entries (boxes side by side in an interleaved table): one
+            // 128-bit load of `table[index + off[0] ..][..8]`, inside since the last lane's
+            // entry is.
+            let first = table.as_ptr().offset(off[0] as isize);
+            for &(index, weight) in groups {
+                let v = _mm_loadu_si128(first.offset(index as isize).cast());
+                let v = _mm256_cvtepu16_epi32(v);
+                sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
+            }
+        } else {
+            let lanes = _mm256_loadu_si256(off.as_ptr().cast());
+            let low = _mm256_set1_epi32(0xFFFF);
+            let base = table.as_ptr().cast::<i32>();
+            for &(index, weight) in groups {
+                let at = _mm256_add_epi32(lanes, _mm256_set1_epi32(index as i32));
+                let v = _mm256_and_si256(_mm256_i32gather_epi32::<2>(base, at), low);
+                sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
+            }
         }
         _mm256_storeu_ps(acc.as_mut_ptr(), sum);
     }
@@ -828,9 +894,16 @@ mod tests {
                     let k = rng.random_range(0..lattice.ntheta);
                     let rotation = pooled.rotation(&pooled.landing(k), l);
                     let lanes = rng.random_range(1..=LANES);
-                    let boxes: Vec<(i64, i64)> = (0..lanes)
-                        .map(|_| (rng.random_range(0..ni), rng.random_range(0..nj)))
-                        .collect();
+                    let boxes: Vec<(i64, i64)> = if rng.random_bool(0.5) {
+                        (0..lanes)
+                            .map(|_| (rng.random_range(0..ni), rng.random_range(0..nj)))
+                            .collect()
+                    } else {
+                        // Boxes side by side in a row: the interleaved tables' one-load path.
+                        let last = (ni - LANES as i64).max(1);
+                        let (i0, j) = (rng.random_range(0..last), rng.random_range(0..nj));
+                        (0..LANES as i64).map(|n| (i0 + n, j)).collect()
+                    };
                     let bounds = rotation.bounds(&boxes);
                     for (n, &(i, j)) in boxes.iter().enumerate() {
                         let mut least = f64::INFINITY;
@@ -855,10 +928,11 @@ mod tests {
         );
     }
 
-    /// The gather path and the portable path add the same values (up to the rounding of the
-    /// fused multiply-add).
+    /// The gather path, the one-load path (lanes at neighbouring entries) and the portable
+    /// path add the same values (up to the rounding of the fused multiply-add); the two AVX2
+    /// paths bit for bit.
     #[test]
-    fn gathers_and_portable_sums_agree() {
+    fn gathers_loads_and_portable_sums_agree() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let table: Vec<u16> = (0..5000).map(|_| rng.random_range(0..50000u16)).collect();
         let groups: Vec<(i64, f32)> = (0..700)
@@ -869,26 +943,68 @@ mod tests {
                 )
             })
             .collect();
-        let offset: [i64; LANES] = std::array::from_fn(|n| (n as i64) * 97);
-        let mut portable = [0f32; LANES];
-        accumulate_portable(&mut portable, &table, &groups, &offset);
-        let mut dispatched = [0f32; LANES];
         let list = Groups {
             table: &Pooled {
                 values: table.clone(),
                 step: 1.0,
                 lo: [0, 0],
                 dims: [5000, 1],
+                stride: 1,
+                columns: 5000,
+                row: 5000,
             },
             entries: groups.clone(),
             span: [[0, 0], [4000, 0]],
             index_range: [0, 4000],
         };
-        accumulate(&mut dispatched, &list, &offset);
-        for (a, b) in portable.iter().zip(&dispatched) {
-            assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} vs {b}");
+        let mut by_path = Vec::new();
+        for stride in [97, 1] {
+            let offset: [i64; LANES] = std::array::from_fn(|n| (n as i64) * stride + 3);
+            let mut portable = [0f32; LANES];
+            accumulate_portable(&mut portable, &table, &groups, &offset);
+            let mut dispatched = [0f32; LANES];
+            accumulate(&mut dispatched, &list, &offset);
+            for (a, b) in portable.iter().zip(&dispatched) {
+                assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} vs {b}");
+            }
+            assert!(portable.iter().all(|&v| v > 0.0));
+            by_path.push(dispatched);
         }
-        assert!(portable.iter().all(|&v| v > 0.0));
+        // The same lanes read by a gather (lane 0's offset repeated breaks the run of
+        // neighbours) and by one load.
+        let run: [i64; LANES] = std::array::from_fn(|n| n as i64 + 3);
+        let mut broken = run;
+        broken[LANES - 1] = run[0];
+        let (mut loaded, mut gathered) = ([0f32; LANES], [0f32; LANES]);
+        accumulate(&mut loaded, &list, &run);
+        accumulate(&mut gathered, &list, &broken);
+        assert_eq!(loaded[..LANES - 1], gathered[..LANES - 1]);
+        assert_eq!(loaded, by_path[1]);
+    }
+
+    /// An interleaved table holds the plain table's entries, and moving an origin by a
+    /// multiple of the stride moves its flat index by [`Pooled::shift`].
+    #[test]
+    fn interleaved_tables_hold_the_same_entries() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
+        let (lo, hi) = ([-20, -15], [61, 45]);
+        let plain = Pooled::new(&base, 5, lo, hi);
+        for stride in [2, 8, 16] {
+            let t = plain.clone().interleaved(stride);
+            assert!(t.values.len() <= plain.values.len() + (stride as usize) * 61);
+            for y in lo[1]..=hi[1] {
+                for x in lo[0]..=hi[0] {
+                    let v = t.values[t.flat([x, y]) as usize];
+                    assert_eq!(v, plain.values[plain.flat([x, y]) as usize], "({x}, {y})");
+                    let o = [stride * 2, 3];
+                    if x + o[0] <= hi[0] && y + o[1] <= hi[1] {
+                        assert_eq!(t.flat([x + o[0], y + o[1]]), t.flat([x, y]) + t.shift(o));
+                    }
+                }
+            }
+        }
     }
 
     /// Without an unknown cap (off-grid cells not all at one cap) there are no tables.
