@@ -325,11 +325,106 @@ struct Groups<'t> {
 /// One class's cells at one rotation: m2's landing cells in map 1 at translation `(0, 0)`
 /// (the lower of the two candidates, split by whether the position is within `EPS` of a
 /// cell edge) and m1's landing cells in map 2.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 struct ClassLanding {
-    narrow: Vec<[i64; 2]>,
-    wide: Vec<[i64; 2]>,
-    from1: Vec<[i64; 2]>,
+    narrow: Cells,
+    wide: Cells,
+    from1: Cells,
+}
+
+/// Landing cells, and their block counts per block side as levels ask for them.
+#[derive(Debug, Default)]
+struct Cells {
+    cells: Vec<[i64; 2]>,
+    /// Index: the block side exponent.
+    blocks: [std::sync::OnceLock<BlockCounts>; MAX_SHIFT + 1],
+}
+
+/// Block side exponents up to this are counted from the cells; larger ones from the counts
+/// of blocks half their side (four blocks a block: the cells are walked once for those).
+const FROM_CELLS_UP_TO: u32 = 2;
+
+/// The largest block side exponent.
+const MAX_SHIFT: usize = 8;
+
+/// The cells of a list counted in blocks of side `2^shift` over the blocks' bounding box.
+#[derive(Debug)]
+struct BlockCounts {
+    shift: u32,
+    /// The first block's origin (cells), a multiple of `2^shift`.
+    origin: [i64; 2],
+    /// Blocks along x and y.
+    dims: [usize; 2],
+    /// Row-major.
+    counts: Vec<u32>,
+}
+
+impl BlockCounts {
+    /// `cells` counted in blocks of side `2^shift` (a block's origin is `g·⌊cell / g⌋`).
+    fn of_cells(cells: &[[i64; 2]], shift: u32) -> BlockCounts {
+        // ⌊c / g⌋·g by arithmetic shifts (which round towards −∞).
+        let origin = |c: &[i64; 2]| [(c[0] >> shift) << shift, (c[1] >> shift) << shift];
+        let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
+        for c in cells {
+            let k = origin(c);
+            for a in 0..2 {
+                span[0][a] = span[0][a].min(k[a]);
+                span[1][a] = span[1][a].max(k[a]);
+            }
+        }
+        if cells.is_empty() {
+            span = [[0; 2]; 2];
+        }
+        let dims = [0, 1].map(|a| (((span[1][a] - span[0][a]) >> shift) + 1) as usize);
+        let mut counts = vec![0u32; dims[0] * dims[1]];
+        for c in cells {
+            let k = origin(c);
+            let x = ((k[0] - span[0][0]) >> shift) as usize;
+            let y = ((k[1] - span[0][1]) >> shift) as usize;
+            counts[y * dims[0] + x] += 1;
+        }
+        BlockCounts {
+            shift,
+            origin: span[0],
+            dims,
+            counts,
+        }
+    }
+
+    /// The same cells counted in blocks of twice the side.
+    fn coarser(&self) -> BlockCounts {
+        let shift = self.shift + 1;
+        let origin = self.origin.map(|o| (o >> shift) << shift);
+        // Blocks of the finer grid before its first one, to align with the coarser grid.
+        let pad = [0, 1].map(|a| ((self.origin[a] - origin[a]) >> self.shift) as usize);
+        let dims = [0, 1].map(|a| (self.dims[a] + pad[a]).div_ceil(2));
+        let mut counts = vec![0u32; dims[0] * dims[1]];
+        for (y, row) in self.counts.chunks_exact(self.dims[0]).enumerate() {
+            let out = &mut counts[((y + pad[1]) / 2) * dims[0]..][..dims[0]];
+            for (x, &c) in row.iter().enumerate() {
+                out[(x + pad[0]) / 2] += c;
+            }
+        }
+        BlockCounts {
+            shift,
+            origin,
+            dims,
+            counts,
+        }
+    }
+}
+
+impl Cells {
+    /// The cells' counts in blocks of side `2^shift` (`shift ≥ 1`), computed once.
+    fn blocks(&self, shift: u32) -> &BlockCounts {
+        self.blocks[shift as usize].get_or_init(|| {
+            if shift <= FROM_CELLS_UP_TO {
+                BlockCounts::of_cells(&self.cells, shift)
+            } else {
+                self.blocks(shift - 1).coarser()
+            }
+        })
+    }
 }
 
 /// Where both maps' cells land at one rotation ([`PooledBounds::landing`]).
@@ -509,10 +604,13 @@ impl<'a> PooledBounds<'a> {
                 } else {
                     &mut out.wide
                 }
+                .cells
                 .push(lo);
             });
             for_each_landing(&m1.classes[c].runs, &t12, |u| {
-                out.from1.push([floor_to_i64(u[0]), floor_to_i64(u[1])]);
+                out.from1
+                    .cells
+                    .push([floor_to_i64(u[0]), floor_to_i64(u[1])]);
             });
             out
         });
@@ -571,40 +669,38 @@ fn window12(g: i64, span: f64) -> i64 {
     g + 1 + -floor_to_i64(-(span + 2.0 * EPS + 1e-9))
 }
 
-/// The group list of the blocks of side `g` holding `cells` in `table`: a block's origin is
-/// `g·⌊cell / g⌋`. Single cells (`g = 1`) are one entry each, in the order given; larger
-/// blocks are counted in a grid over their bounding box, in row-major order.
-fn groups<'t>(table: &'t Pooled, cells: &[[i64; 2]], shift: u32) -> Groups<'t> {
+/// The group list of the blocks of side `g = 2^shift` holding `cells` in `table`: a block's
+/// origin is `g·⌊cell / g⌋`. Single cells (`g = 1`) are one entry each, in the order given;
+/// larger blocks are counted in a grid over their bounding box ([`Cells::blocks`]), in
+/// row-major order.
+fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
     let g = 1i64 << shift;
-    // ⌊c / g⌋·g by arithmetic shifts (which round towards −∞).
-    let origin = |c: &[i64; 2]| [(c[0] >> shift) << shift, (c[1] >> shift) << shift];
     let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
-    for c in cells {
-        let k = origin(c);
+    let mut extend = |k: [i64; 2]| {
         for a in 0..2 {
             span[0][a] = span[0][a].min(k[a]);
             span[1][a] = span[1][a].max(k[a]);
         }
-    }
-    let mut entries: Vec<(i64, f32)> = Vec::with_capacity(cells.len());
-    if g == 1 || cells.is_empty() {
-        entries.extend(cells.iter().map(|c| (table.flat(*c), table.step)));
-    } else {
-        let dims = [0, 1].map(|a| (((span[1][a] - span[0][a]) >> shift) + 1) as usize);
-        let mut counts = vec![0u32; dims[0] * dims[1]];
-        for c in cells {
-            let k = origin(c);
-            let x = ((k[0] - span[0][0]) >> shift) as usize;
-            let y = ((k[1] - span[0][1]) >> shift) as usize;
-            counts[y * dims[0] + x] += 1;
+    };
+    let mut entries: Vec<(i64, f32)> = Vec::new();
+    if g == 1 || cells.cells.is_empty() {
+        entries.reserve(cells.cells.len());
+        for c in &cells.cells {
+            extend(*c);
+            entries.push((table.flat(*c), table.step));
         }
-        for (n, &count) in counts.iter().enumerate() {
-            if count > 0 {
-                let key = [
-                    span[0][0] + (n % dims[0]) as i64 * g,
-                    span[0][1] + (n / dims[0]) as i64 * g,
-                ];
-                entries.push((table.flat(key), count as f32 * table.step));
+    } else {
+        let blocks = cells.blocks(shift);
+        for (y, row) in blocks.counts.chunks_exact(blocks.dims[0]).enumerate() {
+            for (x, &count) in row.iter().enumerate() {
+                if count > 0 {
+                    let key = [
+                        blocks.origin[0] + x as i64 * g,
+                        blocks.origin[1] + y as i64 * g,
+                    ];
+                    extend(key);
+                    entries.push((table.flat(key), count as f32 * table.step));
+                }
             }
         }
     }
