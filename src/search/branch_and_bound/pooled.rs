@@ -1078,6 +1078,44 @@ mod tests {
         assert_eq!(loaded, by_path[1]);
     }
 
+    /// Block counts summed from blocks half the side are the counts of the cells themselves,
+    /// negative cells and odd grid origins included.
+    #[test]
+    fn coarser_block_counts_are_the_cells_counts() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let cells: Vec<[i64; 2]> = (0..3000)
+            .map(|_| [rng.random_range(-77..190), rng.random_range(-40..61)])
+            .collect();
+        let blocks = |b: &BlockCounts| {
+            let g = 1i64 << b.shift;
+            let mut out = Vec::new();
+            for (n, &c) in b.counts.iter().enumerate() {
+                if c > 0 {
+                    let (x, y) = ((n % b.dims[0]) as i64, (n / b.dims[0]) as i64);
+                    out.push(([b.origin[0] + x * g, b.origin[1] + y * g], c));
+                }
+            }
+            out.sort_unstable();
+            out
+        };
+        let mut summed = BlockCounts::of_cells(&cells, 1);
+        for shift in 2..=6 {
+            summed = summed.coarser();
+            let direct = BlockCounts::of_cells(&cells, shift);
+            assert_eq!(blocks(&summed), blocks(&direct), "shift {shift}");
+            assert_eq!(summed.counts.iter().sum::<u32>(), 3000);
+        }
+        // Through the cache, the same.
+        let list = Cells {
+            cells: cells.clone(),
+            ..Cells::default()
+        };
+        assert_eq!(
+            blocks(list.blocks(5)),
+            blocks(&BlockCounts::of_cells(&cells, 5))
+        );
+    }
+
     /// An interleaved table holds the plain table's entries, and moving an origin by a
     /// multiple of the stride moves its flat index by [`Pooled::shift`].
     #[test]
