@@ -84,8 +84,8 @@ struct Pooled {
     step: f32,
     lo: [i64; 2],
     dims: [i64; 2],
-    /// Columns are interleaved by this (1: plain rows).
-    stride: i64,
+    /// Columns are interleaved by `2^stride_shift` (0: plain rows).
+    stride_shift: u32,
     /// `⌈dims[0] / stride⌉`: entries per residue class of a row.
     columns: i64,
     /// Entries per stored row: `stride · columns`.
@@ -203,15 +203,16 @@ impl Pooled {
             step: 1.0 / scale,
             lo,
             dims,
-            stride: 1,
+            stride_shift: 0,
             columns: dims[0],
             row: dims[0],
         }
     }
 
-    /// The same table with its rows interleaved by `stride` (see [`Pooled`]); the entries a
-    /// row gains as padding are never read.
+    /// The same table with its rows interleaved by `stride`, a power of two (see
+    /// [`Pooled`]); the entries a row gains as padding are never read.
     fn interleaved(self, stride: i64) -> Pooled {
+        assert!(stride > 0 && (stride & (stride - 1)) == 0, "stride {stride}");
         if stride == 1 {
             return self;
         }
@@ -233,7 +234,7 @@ impl Pooled {
         }
         Pooled {
             values,
-            stride,
+            stride_shift: stride.trailing_zeros(),
             columns: columns as i64,
             row: row as i64,
             ..self
@@ -249,16 +250,18 @@ impl Pooled {
     /// The flat index of origin `p` (which must lie inside the table).
     #[inline(always)]
     fn flat(&self, p: [i64; 2]) -> i64 {
+        // `x ≥ 0`: the residue and quotient by masks and shifts.
         let x = p[0] - self.lo[0];
-        (p[1] - self.lo[1]) * self.row + (x % self.stride) * self.columns + x / self.stride
+        let residue = x & ((1 << self.stride_shift) - 1);
+        (p[1] - self.lo[1]) * self.row + residue * self.columns + (x >> self.stride_shift)
     }
 
     /// What a move of the origin by `o` adds to a flat index: `o[0]` must be a multiple of
     /// the stride, and the moved origin inside the table.
     #[inline(always)]
     fn shift(&self, o: [i64; 2]) -> i64 {
-        debug_assert_eq!(o[0] % self.stride, 0);
-        o[1] * self.row + o[0] / self.stride
+        debug_assert_eq!(o[0] & ((1 << self.stride_shift) - 1), 0);
+        o[1] * self.row + (o[0] >> self.stride_shift)
     }
 
     /// Whether origin `p` lies inside the table.
@@ -1045,7 +1048,7 @@ mod tests {
                 step: 1.0,
                 lo: [0, 0],
                 dims: [5000, 1],
-                stride: 1,
+                stride_shift: 0,
                 columns: 5000,
                 row: 5000,
             },
