@@ -106,13 +106,18 @@ impl Pooled {
     /// The table of `base` over origins `[lo, hi]` (inclusive), windows `w` wide: separable,
     /// each pass by [`sliding_min`] (rows in f32, then, rounded down to fixed point, which
     /// commutes with the minimum, whole rows at a time along y).
-    fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
+    /// Rows are interleaved by `stride`, a power of two (1: plain rows).
+    fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2], stride: i64) -> Pooled {
+        assert!(
+            stride > 0 && (stride & (stride - 1)) == 0,
+            "stride {stride}"
+        );
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, the only requirement of `new_avx2`.
-            return unsafe { Pooled::new_avx2(base, w, lo, hi) };
+            return unsafe { Pooled::new_avx2(base, w, lo, hi, stride) };
         }
-        Pooled::new_body(base, w, lo, hi)
+        Pooled::new_body(base, w, lo, hi, stride)
     }
 
     /// [`Pooled::new_body`] compiled for AVX2 (the same minima and roundings, element by
@@ -122,13 +127,25 @@ impl Pooled {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn new_avx2(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
-        Pooled::new_body(base, w, lo, hi)
+    unsafe fn new_avx2(
+        base: &ClampedTable<f32>,
+        w: i64,
+        lo: [i64; 2],
+        hi: [i64; 2],
+        stride: i64,
+    ) -> Pooled {
+        Pooled::new_body(base, w, lo, hi, stride)
     }
 
     /// The body of [`Pooled::new`].
     #[inline(always)]
-    fn new_body(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2]) -> Pooled {
+    fn new_body(
+        base: &ClampedTable<f32>,
+        w: i64,
+        lo: [i64; 2],
+        hi: [i64; 2],
+        stride: i64,
+    ) -> Pooled {
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
@@ -196,6 +213,7 @@ impl Pooled {
             }
         }
         values.truncate(ny * nx);
+        let (columns, row) = interleave_rows(&mut values, nx, stride as usize);
         values.push(0);
         values.shrink_to_fit();
         Pooled {
@@ -203,41 +221,9 @@ impl Pooled {
             step: 1.0 / scale,
             lo,
             dims,
-            stride_shift: 0,
-            columns: dims[0],
-            row: dims[0],
-        }
-    }
-
-    /// The same table with its rows interleaved by `stride`, a power of two (see
-    /// [`Pooled`]); the entries a row gains as padding are never read.
-    fn interleaved(self, stride: i64) -> Pooled {
-        assert!(stride > 0 && (stride & (stride - 1)) == 0, "stride {stride}");
-        if stride == 1 {
-            return self;
-        }
-        let nx = self.dims[0] as usize;
-        let (s, columns) = (
-            stride as usize,
-            (self.dims[0] as usize).div_ceil(stride as usize),
-        );
-        let row = s * columns;
-        let mut values = vec![0u16; row * self.dims[1] as usize + 1];
-        for (plain, out) in self
-            .values
-            .chunks_exact(nx)
-            .zip(values.chunks_exact_mut(row))
-        {
-            for (x, &v) in plain.iter().enumerate() {
-                out[(x % s) * columns + x / s] = v;
-            }
-        }
-        Pooled {
-            values,
             stride_shift: stride.trailing_zeros(),
             columns: columns as i64,
             row: row as i64,
-            ..self
         }
     }
 
@@ -269,6 +255,29 @@ impl Pooled {
     fn contains(&self, p: [i64; 2]) -> bool {
         (0..2).all(|a| p[a] >= self.lo[a] && p[a] < self.lo[a] + self.dims[a])
     }
+}
+
+/// Interleaves the rows of `nx` entries of `values` by `stride` in place (see [`Pooled`]):
+/// each row grows to `stride · ⌈nx / stride⌉` entries, whose padding is never read. Rows are
+/// moved from the last, each to a start at or after its own, so no row is overwritten before
+/// it moves. Returns the entries per residue class and per row.
+fn interleave_rows(values: &mut Vec<u16>, nx: usize, stride: usize) -> (usize, usize) {
+    if stride == 1 {
+        return (nx, nx);
+    }
+    let ny = values.len() / nx;
+    let columns = nx.div_ceil(stride);
+    let row = stride * columns;
+    values.resize(ny * row, 0);
+    let mut plain = vec![0u16; nx];
+    for y in (0..ny).rev() {
+        plain.copy_from_slice(&values[y * nx..(y + 1) * nx]);
+        let out = &mut values[y * row..(y + 1) * row];
+        for (x, &v) in plain.iter().enumerate() {
+            out[(x % stride) * columns + x / stride] = v;
+        }
+    }
+    (columns, row)
 }
 
 /// In place, `v[n] = min(v[n .. n + w])` for every `n` with `n + w <= v.len()` (the rest is
@@ -539,8 +548,8 @@ impl<'a> PooledBounds<'a> {
                 let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
                 let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
                 let into1 = [
-                    Pooled::new(&base1, g + s - 1, o_lo, o_hi).interleaved(s),
-                    Pooled::new(&base1, g + s, o_lo, o_hi).interleaved(s),
+                    Pooled::new(&base1, g + s - 1, o_lo, o_hi, s),
+                    Pooled::new(&base1, g + s, o_lo, o_hi, s),
                 ];
                 // m1 → m2: origins g·E + ⌊o_lo − ε⌋, E from the landing cells at (0, 0)
                 // and o over the lattice's corners, per rotation (their sum is where m1's
@@ -570,7 +579,7 @@ impl<'a> PooledBounds<'a> {
                 widths.dedup();
                 let into2: Vec<(i64, Pooled)> = widths
                     .into_iter()
-                    .map(|w| (w, Pooled::new(&base2, w, o_lo, o_hi)))
+                    .map(|w| (w, Pooled::new(&base2, w, o_lo, o_hi, 1)))
                     .collect();
                 Some(ClassTables { into1, into2 })
             });
@@ -911,9 +920,9 @@ mod tests {
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
         for w in [1, 2, 5, 9] {
-            let t = Pooled::new(&base, w, [-20, -15], [50, 45]);
+            let t = Pooled::new(&base, w, [-20, -15], [50, 45], 1);
             // The code compiled for AVX2 (where the CPU has it) and the portable code agree.
-            let portable = Pooled::new_body(&base, w, [-20, -15], [50, 45]);
+            let portable = Pooled::new_body(&base, w, [-20, -15], [50, 45], 1);
             assert_eq!(t.values, portable.values, "w {w}");
             assert_eq!(t.step, portable.step);
             for (x, y) in [(-20, -15), (0, 0), (13, 7), (50, 45), (31, -3)] {
@@ -945,7 +954,7 @@ mod tests {
                     ([tlo + 3, tlo + 2], [thi[0] - 4, thi[1] - 1]),
                     ([thi[0] + 1, tlo - 40], [thi[0] + 30, tlo - 20]),
                 ] {
-                    let t = Pooled::new(&base, w, lo, hi);
+                    let t = Pooled::new(&base, w, lo, hi, 1);
                     for y in lo[1]..=hi[1] {
                         for x in lo[0]..=hi[0] {
                             let mut m = f32::INFINITY;
@@ -1127,9 +1136,9 @@ mod tests {
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
         let (lo, hi) = ([-20, -15], [61, 45]);
-        let plain = Pooled::new(&base, 5, lo, hi);
+        let plain = Pooled::new(&base, 5, lo, hi, 1);
         for stride in [2, 8, 16] {
-            let t = plain.clone().interleaved(stride);
+            let t = Pooled::new(&base, 5, lo, hi, stride);
             assert!(t.values.len() <= plain.values.len() + (stride as usize) * 61);
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
