@@ -2,15 +2,17 @@
 # Compares two mapmerge binaries on the development set: the same answers (pose of map b,
 # accepted, confidence) and the median merge time, the two interleaved case by case.
 #   tools/compare-versions.sh OLD_BINARY NEW_BINARY DEVSET_DIR [CASES_PER_FAMILY]
+# ALGO=A passes `--algo A` to both; FAMILIES="f1 f2" picks the families (default: all seven).
 set -euo pipefail
 old=$1 new=$2 devset=$3 per=${4:-7}
+algo=(${ALGO:+--algo "$ALGO"})
 out=$(mktemp)
-for fam in carpin-0.1 carpin-0.2 e5-0.2 e5-0.1 e5-0.05 decline-mirror decline-crops; do
+for fam in ${FAMILIES:-carpin-0.1 carpin-0.2 e5-0.2 e5-0.1 e5-0.05 decline-mirror decline-crops}; do
   n=0
   for d in "$devset/$fam"/*/; do
     n=$((n + 1)); [ "$n" -gt "$per" ] && break
     for bin in "$old" "$new"; do
-      "$bin" merge "$d/a.yaml" "$d/b.yaml" --json 2>/dev/null | python3 -c '
+      "$bin" merge "$d/a.yaml" "$d/b.yaml" "${algo[@]}" --json 2>/dev/null | python3 -c '
 import json, sys
 j = json.load(sys.stdin); t = j["transforms"][1]
 print("\t".join(map(str, [sys.argv[1], sys.argv[2], "%.6f" % t["x"], "%.6f" % t["y"],
