@@ -89,11 +89,41 @@ fn children(lattice: &Lattice, next: LevelShape, parents: &[BoxIndex]) -> Vec<Bo
     out
 }
 
-/// Bounds of `boxes` at one rotation and level, [`LANES`] at a time.
+/// A run of at least this many boxes within [`LANES`] neighbours of one row is bounded with
+/// the lanes of all those neighbours (one load per block instead of a share of a gather,
+/// [`RotationLevel::bounds`]), the bounds of the boxes not asked for discarded.
+const RUN: usize = 3;
+
+/// Bounds of `boxes` at one rotation and level, [`LANES`] at a time: runs of boxes side by
+/// side in a row (as [`children`] sorts them) as [`LANES`] neighbours, the rest in chunks.
+/// A box's bound is the same whichever lanes it shares.
 fn bounds_of(rotation: &RotationLevel, boxes: &[BoxIndex]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(boxes.len());
-    for chunk in boxes.chunks(LANES) {
-        out.extend_from_slice(&rotation.bounds(chunk)[..chunk.len()]);
+    let mut out = vec![0.0; boxes.len()];
+    let mut rest: Vec<usize> = Vec::new();
+    let mut n = 0;
+    while n < boxes.len() {
+        let (i0, j) = boxes[n];
+        let mut m = n + 1;
+        while m < boxes.len() && boxes[m].1 == j && (i0..i0 + LANES as i64).contains(&boxes[m].0) {
+            m += 1;
+        }
+        if m - n >= RUN {
+            let lanes: [BoxIndex; LANES] = std::array::from_fn(|t| (i0 + t as i64, j));
+            let bounds = rotation.bounds(&lanes);
+            for t in n..m {
+                out[t] = bounds[(boxes[t].0 - i0) as usize];
+            }
+        } else {
+            rest.extend(n..m);
+        }
+        n = m;
+    }
+    for chunk in rest.chunks(LANES) {
+        let lanes: Vec<BoxIndex> = chunk.iter().map(|&t| boxes[t]).collect();
+        let bounds = rotation.bounds(&lanes);
+        for (&t, &b) in chunk.iter().zip(&bounds) {
+            out[t] = b;
+        }
     }
     out
 }
@@ -468,4 +498,46 @@ pub(super) fn search(
     }
     let result = evaluator.finish(margin).expect("poses were evaluated");
     (result, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::DistanceKind;
+    use crate::search::SearchSpace;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Bounding boxes together (runs as neighbouring lanes, the rest in chunks) gives each box
+    /// the bound it has alone.
+    #[test]
+    fn boxes_bounded_together_get_their_own_bounds() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+        let pooled = tables(&fast, &lattice).expect("overlap-aware");
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut runs = 0;
+        for l in [3, 4, 5] {
+            let (ni, nj) = boxes_along(&lattice, SHAPES[l]);
+            for _ in 0..6 {
+                let k = rng.random_range(0..lattice.ntheta);
+                let rotation = pooled.rotation(&pooled.landing(k), l);
+                let mut boxes: Vec<BoxIndex> = (0..nj)
+                    .flat_map(|j| (0..ni).map(move |i| (i, j)))
+                    .filter(|_| rng.random_bool(0.6))
+                    .collect();
+                boxes.sort_unstable_by_key(|&(i, j)| (j, i));
+                runs += boxes
+                    .windows(RUN)
+                    .filter(|w| w[RUN - 1].0 - w[0].0 < 8)
+                    .count();
+                let together = bounds_of(&rotation, &boxes);
+                for (b, &bound) in boxes.iter().zip(&together) {
+                    assert_eq!(bound, rotation.bounds(&[*b])[0], "level {l} box {b:?}");
+                }
+            }
+        }
+        assert!(runs > 20, "the runs' path was taken {runs} times");
+    }
 }
