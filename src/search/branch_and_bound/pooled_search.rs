@@ -423,12 +423,14 @@ pub(super) fn search(
     let descents: Vec<Descent> = (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
-            let landing = pooled.landing(k);
+            // The rotation's landing cells: for phase 1's bounds where they are not known yet,
+            // else only if a box is kept.
+            let mut landing = None;
             let own;
             let (bounds, terms) = match top.get(k) {
                 Some((b, t)) => (b, *t),
                 None => {
-                    own = top_bounds(&landing);
+                    own = top_bounds(landing.insert(pooled.landing(k)));
                     (&own.0, own.1)
                 }
             };
@@ -438,7 +440,15 @@ pub(super) fn search(
                 .filter(|(_, b)| **b <= threshold)
                 .map(|(x, _)| *x)
                 .collect();
-            let mut d = descend(pooled, lattice, &landing, kept, threshold);
+            let mut d = if kept.is_empty() {
+                Descent {
+                    per_level: vec![[0; 3]; SHAPES.len()],
+                    ..Descent::default()
+                }
+            } else {
+                let landing = landing.get_or_insert_with(|| pooled.landing(k));
+                descend(pooled, lattice, landing, kept, threshold)
+            };
             let pl = &mut d.per_level[0];
             pl[0] = all.len() as u64;
             pl[1] = (all.len() * terms) as u64;
