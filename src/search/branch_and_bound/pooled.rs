@@ -359,7 +359,8 @@ const FROM_CELLS_UP_TO: u32 = 2;
 /// The largest block side exponent.
 const MAX_SHIFT: usize = 8;
 
-/// The cells of a list counted in blocks of side `2^shift` over the blocks' bounding box.
+/// The cells of a list counted in blocks of side `2^shift` over the blocks' bounding box (its
+/// first and last row and column each hold a counted block).
 #[derive(Debug)]
 struct BlockCounts {
     shift: u32,
@@ -403,7 +404,15 @@ impl BlockCounts {
         }
     }
 
-    /// The same cells counted in blocks of twice the side.
+    /// The first and the last block's origin: the blocks' bounding box.
+    fn span(&self) -> [[i64; 2]; 2] {
+        let g = 1i64 << self.shift;
+        let last = [0, 1].map(|a| self.origin[a] + (self.dims[a] as i64 - 1) * g);
+        [self.origin, last]
+    }
+
+    /// The same cells counted in blocks of twice the side (a finer grid's edge rows and
+    /// columns hold blocks, so the coarser grid's do).
     fn coarser(&self) -> BlockCounts {
         let shift = self.shift + 1;
         let origin = self.origin.map(|o| (o >> shift) << shift);
@@ -512,7 +521,20 @@ fn landing_range(corners: [f64; 4], t: &CellTransform) -> ([i64; 2], [i64; 2]) {
 impl<'a> PooledBounds<'a> {
     /// The tables of `fast` on `lattice` for `shapes`, or `None` unless `fast` is overlap-aware
     /// with capped distances and every class of positive weight has cells in both maps.
+    ///
+    /// # Panics
+    /// If a shape's block side exponent exceeds its level or `MAX_SHIFT` (8; the shapes are
+    /// the search's constants, not input).
     pub fn new(fast: &'a FastPsi, lattice: &'a Lattice, shapes: &[LevelShape]) -> Option<Self> {
+        for shape in shapes {
+            assert!(
+                shape
+                    .group
+                    .iter()
+                    .all(|&g| g <= shape.level && g as usize <= MAX_SHIFT),
+                "block sides of {shape:?} beyond the level or {MAX_SHIFT}"
+            );
+        }
         fast.unknown_cap()?;
         let (m1, m2) = (fast.map1(), fast.map2());
         let weights = fast.class_weights();
@@ -688,21 +710,19 @@ fn window12(g: i64, span: f64) -> i64 {
 fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
     let g = 1i64 << shift;
     let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
-    let mut extend = |k: [i64; 2]| {
-        for a in 0..2 {
-            span[0][a] = span[0][a].min(k[a]);
-            span[1][a] = span[1][a].max(k[a]);
-        }
-    };
     let mut entries: Vec<(i64, f32)> = Vec::new();
     if g == 1 || cells.cells.is_empty() {
         entries.reserve(cells.cells.len());
         for c in &cells.cells {
-            extend(*c);
+            for a in 0..2 {
+                span[0][a] = span[0][a].min(c[a]);
+                span[1][a] = span[1][a].max(c[a]);
+            }
             entries.push((table.flat(*c), table.step));
         }
     } else {
         let blocks = cells.blocks(shift);
+        span = blocks.span();
         for (y, row) in blocks.counts.chunks_exact(blocks.dims[0]).enumerate() {
             for (x, &count) in row.iter().enumerate() {
                 if count > 0 {
@@ -710,7 +730,6 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
                         blocks.origin[0] + x as i64 * g,
                         blocks.origin[1] + y as i64 * g,
                     ];
-                    extend(key);
                     entries.push((table.flat(key), count as f32 * table.step));
                 }
             }
@@ -1115,6 +1134,11 @@ mod tests {
             summed = summed.coarser();
             let direct = BlockCounts::of_cells(&cells, shift);
             assert_eq!(blocks(&summed), blocks(&direct), "shift {shift}");
+            // The same bounding box: its edges hold blocks.
+            assert_eq!(summed.span(), direct.span(), "shift {shift}");
+            let (first, last) = (blocks(&direct)[0].0, blocks(&direct).last().unwrap().0);
+            assert_eq!(direct.span()[0][0], first[0]);
+            assert_eq!(direct.span()[1][0], last[0]);
             assert_eq!(summed.counts.iter().sum::<u32>(), 3000);
         }
         // Through the cache, the same.

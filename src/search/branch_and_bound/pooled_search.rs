@@ -118,9 +118,12 @@ fn bounds_of(rotation: &RotationLevel, boxes: &[BoxIndex]) -> Vec<f64> {
         }
         n = m;
     }
+    let mut lanes = [(0, 0); LANES];
     for chunk in rest.chunks(LANES) {
-        let lanes: Vec<BoxIndex> = chunk.iter().map(|&t| boxes[t]).collect();
-        let bounds = rotation.bounds(&lanes);
+        for (lane, &t) in lanes.iter_mut().zip(chunk) {
+            *lane = boxes[t];
+        }
+        let bounds = rotation.bounds(&lanes[..chunk.len()]);
         for (&t, &b) in chunk.iter().zip(&bounds) {
             out[t] = b;
         }
