@@ -102,12 +102,22 @@ impl LevelShape {
     }
 }
 
+/// What a [`Pooled`] table covers and how it is stored: windows `w` wide, origins `[lo, hi]`
+/// (inclusive), rows interleaved by `stride`, a power of two (1: plain rows).
+#[derive(Debug, Clone, Copy)]
+struct TableLayout {
+    w: i64,
+    lo: [i64; 2],
+    hi: [i64; 2],
+    stride: i64,
+}
+
 impl Pooled {
-    /// The table of `base` over origins `[lo, hi]` (inclusive), windows `w` wide: separable,
-    /// each pass by [`sliding_min`] (rows in f32, then, rounded down to fixed point, which
-    /// commutes with the minimum, whole rows at a time along y).
-    /// Rows are interleaved by `stride`, a power of two (1: plain rows).
-    fn new(base: &ClampedTable<f32>, w: i64, lo: [i64; 2], hi: [i64; 2], stride: i64) -> Pooled {
+    /// The table of `base` laid out as `layout`: separable, each pass by [`sliding_min`] (rows
+    /// in f32, then, rounded down to fixed point, which commutes with the minimum, whole rows
+    /// at a time along y).
+    fn new(base: &ClampedTable<f32>, layout: TableLayout) -> Pooled {
+        let stride = layout.stride;
         assert!(
             stride > 0 && (stride & (stride - 1)) == 0,
             "stride {stride}"
@@ -115,9 +125,9 @@ impl Pooled {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, the only requirement of `new_avx2`.
-            return unsafe { Pooled::new_avx2(base, w, lo, hi, stride) };
+            return unsafe { Pooled::new_avx2(base, layout) };
         }
-        Pooled::new_body(base, w, lo, hi, stride)
+        Pooled::new_body(base, layout)
     }
 
     /// [`Pooled::new_body`] compiled for AVX2 (the same minima and roundings, element by
@@ -127,25 +137,14 @@ impl Pooled {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn new_avx2(
-        base: &ClampedTable<f32>,
-        w: i64,
-        lo: [i64; 2],
-        hi: [i64; 2],
-        stride: i64,
-    ) -> Pooled {
-        Pooled::new_body(base, w, lo, hi, stride)
+    unsafe fn new_avx2(base: &ClampedTable<f32>, layout: TableLayout) -> Pooled {
+        Pooled::new_body(base, layout)
     }
 
     /// The body of [`Pooled::new`].
     #[inline(always)]
-    fn new_body(
-        base: &ClampedTable<f32>,
-        w: i64,
-        lo: [i64; 2],
-        hi: [i64; 2],
-        stride: i64,
-    ) -> Pooled {
+    fn new_body(base: &ClampedTable<f32>, layout: TableLayout) -> Pooled {
+        let TableLayout { w, lo, hi, stride } = layout;
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
@@ -570,8 +569,24 @@ impl<'a> PooledBounds<'a> {
                 let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
                 let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
                 let into1 = [
-                    Pooled::new(&base1, g + s - 1, o_lo, o_hi, s),
-                    Pooled::new(&base1, g + s, o_lo, o_hi, s),
+                    Pooled::new(
+                        &base1,
+                        TableLayout {
+                            w: g + s - 1,
+                            lo: o_lo,
+                            hi: o_hi,
+                            stride: s,
+                        },
+                    ),
+                    Pooled::new(
+                        &base1,
+                        TableLayout {
+                            w: g + s,
+                            lo: o_lo,
+                            hi: o_hi,
+                            stride: s,
+                        },
+                    ),
                 ];
                 // m1 → m2: origins g·E + ⌊o_lo − ε⌋, E from the landing cells at (0, 0)
                 // and o over the lattice's corners, per rotation (their sum is where m1's
@@ -601,7 +616,20 @@ impl<'a> PooledBounds<'a> {
                 widths.dedup();
                 let into2: Vec<(i64, Pooled)> = widths
                     .into_iter()
-                    .map(|w| (w, Pooled::new(&base2, w, o_lo, o_hi, 1)))
+                    .map(|w| {
+                        (
+                            w,
+                            Pooled::new(
+                                &base2,
+                                TableLayout {
+                                    w,
+                                    lo: o_lo,
+                                    hi: o_hi,
+                                    stride: 1,
+                                },
+                            ),
+                        )
+                    })
                     .collect();
                 Some(ClassTables { into1, into2 })
             });
@@ -939,9 +967,15 @@ mod tests {
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
         for w in [1, 2, 5, 9] {
-            let t = Pooled::new(&base, w, [-20, -15], [50, 45], 1);
+            let layout = TableLayout {
+                w,
+                lo: [-20, -15],
+                hi: [50, 45],
+                stride: 1,
+            };
+            let t = Pooled::new(&base, layout);
             // The code compiled for AVX2 (where the CPU has it) and the portable code agree.
-            let portable = Pooled::new_body(&base, w, [-20, -15], [50, 45], 1);
+            let portable = Pooled::new_body(&base, layout);
             assert_eq!(t.values, portable.values, "w {w}");
             assert_eq!(t.step, portable.step);
             for (x, y) in [(-20, -15), (0, 0), (13, 7), (50, 45), (31, -3)] {
@@ -973,7 +1007,15 @@ mod tests {
                     ([tlo + 3, tlo + 2], [thi[0] - 4, thi[1] - 1]),
                     ([thi[0] + 1, tlo - 40], [thi[0] + 30, tlo - 20]),
                 ] {
-                    let t = Pooled::new(&base, w, lo, hi, 1);
+                    let t = Pooled::new(
+                        &base,
+                        TableLayout {
+                            w,
+                            lo,
+                            hi,
+                            stride: 1,
+                        },
+                    );
                     for y in lo[1]..=hi[1] {
                         for x in lo[0]..=hi[0] {
                             let mut m = f32::INFINITY;
@@ -1160,9 +1202,15 @@ mod tests {
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
         let (lo, hi) = ([-20, -15], [61, 45]);
-        let plain = Pooled::new(&base, 5, lo, hi, 1);
+        let layout = |stride| TableLayout {
+            w: 5,
+            lo,
+            hi,
+            stride,
+        };
+        let plain = Pooled::new(&base, layout(1));
         for stride in [2, 8, 16] {
-            let t = Pooled::new(&base, 5, lo, hi, stride);
+            let t = Pooled::new(&base, layout(stride));
             assert!(t.values.len() <= plain.values.len() + (stride as usize) * 61);
             for y in lo[1]..=hi[1] {
                 for x in lo[0]..=hi[0] {
