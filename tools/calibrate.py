@@ -115,7 +115,11 @@ def main():
     print("## Separation of each statistic (all cases)\n")
     separation(rows)
     names = FEATURES + EXTRAS
-    fitted = list(range(len(FEATURES))) + [names.index(x) for x in a.extra.split(",") if x]
+    extra = [x for x in a.extra.split(",") if x]
+    unknown = [x for x in extra if x not in EXTRAS]
+    if unknown:
+        raise SystemExit(f"--with: no statistic {', '.join(unknown)}; the ones to add are {', '.join(EXTRAS)}")
+    fitted = list(range(len(FEATURES))) + [names.index(x) for x in extra]
     rows = [([r[0][k] for k in fitted],) + r[1:] for r in rows]
     cal = [r for r in rows if r[2] != a.holdout]
     model = fit(cal)
