@@ -185,12 +185,13 @@ impl WallView<'_> {
         for e in t.iter().filter(|e| e[0] + e[1] >= min_cells) {
             let n = e[0] + e[1];
             let omega = e[0] as f64 / n as f64;
+            // Only the tile's κ is read: its far disagreements are not counted.
             let w = WallAgreement {
                 walls: e[2],
                 agreeing: e[3],
                 known: e[4],
                 near_walls: e[5],
-                far_disagreeing: 0,
+                ..WallAgreement::default()
             };
             out.tiles += 1;
             out.worst_omega = out.worst_omega.min(omega);
