@@ -34,7 +34,7 @@
 //! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
 //! within `EPS` (10⁻³ cells) of an edge are put in *wide* groups, whose windows are one cell larger,
 //! and the m1 → m2 hulls are widened by `EPS`. The tables hold their minima rounded down to
-//! 16-bit fixed point (a power-of-two step, 2⁻¹³ cells for distances capped at 6), which only
+//! 8-bit fixed point (a power-of-two step, 2⁻⁵ cells for distances capped at 6), which only
 //! lowers the bounds, by at most that step per cell. An f32 sum of `n` non-negative products is
 //! within a relative `(n + 1)·2⁻²⁴` of the exact sum; every bound is lowered by
 //! `(n + 2)·2⁻²³` of itself ([`RotationLevel::bounds`]), so it never exceeds the ψ [`FastPsi`]
@@ -49,6 +49,16 @@ use rayon::prelude::*;
 
 /// Boxes bounded together: the lanes of one gather.
 pub const LANES: usize = 8;
+
+/// A pooled table's entry: 8-bit fixed point, a step of 2⁻⁵ cells for distances capped at 6
+/// (a larger cap, a coarser step: looser bounds, the same optimum). Measured (`MAPS=a.yaml,b.yaml
+/// bnb_profile`, 2026-12-18) against 16-bit entries (step 2⁻¹³): on the development set's E5
+/// building pair at 0.05 m tables of 0.70 against 1.4 GB and 0.03 % more block terms, on the
+/// Carpin robot0–robot1 pair 63 against 126 MB and 0.007 % more terms.
+type Entry = u8;
+
+/// Entries after a table's last one: a 32-bit gather at the last entry reads these.
+const PADDING: usize = 3;
 
 /// Window widths of map 2's tables per level and class (the m1 → m2 windows grow with
 /// `|cos θ| + |sin θ|`; each rotation reads the narrowest table wide enough): the axis-aligned
@@ -69,9 +79,9 @@ pub struct LevelShape {
 
 /// A min-pooled table over a rectangle of window origins: `values[y·width + x]·step` is the
 /// minimum of a [`ClampedTable`] over the `w × w` window with lower-left cell `lo + (x, y)`,
-/// rounded down to a multiple of `step` (a power of two: 16-bit fixed point, half the memory
-/// of f32; rounding down keeps every bound a lower bound). One more entry pads the end, so
-/// that a 32-bit load at any entry stays inside.
+/// rounded down to a multiple of `step` (a power of two: 8-bit fixed point, a quarter of the
+/// memory of f32; rounding down keeps every bound a lower bound). [`PADDING`] entries pad the
+/// end, so that a 32-bit load at any entry stays inside.
 ///
 /// A row is stored *interleaved* by a `stride` (1: plain): origin column `x` (from `lo`) sits
 /// at `(x mod stride)·columns + ⌊x / stride⌋` of its row, so origins `stride` apart are
@@ -80,7 +90,7 @@ pub struct LevelShape {
 /// of a gather (`accumulate_avx2`).
 #[derive(Debug, Clone)]
 struct Pooled {
-    values: Vec<u16>,
+    values: Vec<Entry>,
     step: f32,
     lo: [i64; 2],
     dims: [i64; 2],
@@ -148,23 +158,24 @@ impl Pooled {
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
-        // The finest power-of-two step that holds the largest value in 16 bits.
+        // The finest power-of-two step that holds the largest value in an entry.
         let largest = base.largest() as f32;
+        let top = Entry::MAX as f32;
         let mut scale = 1f32;
-        while largest * scale * 2.0 <= u16::MAX as f32 && scale < 65536.0 {
+        while largest * scale * 2.0 <= top && scale < 65536.0 {
             scale *= 2.0;
         }
-        while largest * scale > u16::MAX as f32 {
+        while largest * scale > top {
             scale *= 0.5;
         }
-        // Rows lo_y .. hi_y + w − 1, each pooled along x; one padding entry at the end.
+        // Rows lo_y .. hi_y + w − 1, each pooled along x; `PADDING` entries at the end.
         let rows = ny + wu - 1;
         // Beyond the base table's ring every cell costs the outside cap `C`, so a window that
         // holds no cell strictly inside the ring pools to `C`: only the core of origins whose
         // windows reach inside is computed (rows `r0 ..= r1` of the x-pass and columns
         // `c0 ..= c1`), the rest is `C` (rounded as every entry is), which is what the full
         // passes give there, bit for bit.
-        let beyond = (base.beyond() * scale).floor() as u16;
+        let beyond = (base.beyond() * scale).floor() as Entry;
         let (tlo, thi) = base.extent();
         // The core's first and last index along an axis of `n` entries, if it has any.
         let within = |first: i64, last: i64, n: usize| {
@@ -173,7 +184,7 @@ impl Pooled {
         };
         let columns = within(tlo - w + 2 - lo[0], thi[0] - 1 - lo[0], nx);
         let core_rows = within(tlo + 1 - lo[1], thi[1] - 1 - lo[1], rows);
-        let mut values = vec![beyond; rows * nx + 1];
+        let mut values = vec![beyond; rows * nx + PADDING];
         if let (Some((c0, c1)), Some((r0, r1))) = (columns, core_rows) {
             let mut line = vec![0f32; c1 - c0 + wu];
             for r in r0..=r1 {
@@ -181,7 +192,7 @@ impl Pooled {
                 sliding_min(&mut line, wu);
                 let out = &mut values[r * nx + c0..=r * nx + c1];
                 for (o, v) in out.iter_mut().zip(&line) {
-                    *o = (v * scale).floor() as u16;
+                    *o = (v * scale).floor() as Entry;
                 }
             }
             // Along y: the same doubling, on whole rows (their core columns), from the first
@@ -189,7 +200,7 @@ impl Pooled {
             // and stay so).
             let y0 = (r0 + 1).saturating_sub(wu);
             // Row y's core columns take the minimum with row y + d's.
-            let min_with_row = |values: &mut [u16], y: usize, d: usize| {
+            let min_with_row = |values: &mut [Entry], y: usize, d: usize| {
                 let (head, tail) = values.split_at_mut((y + d) * nx);
                 for (a, &b) in head[y * nx + c0..=y * nx + c1]
                     .iter_mut()
@@ -213,7 +224,7 @@ impl Pooled {
         }
         values.truncate(ny * nx);
         let (columns, row) = interleave_rows(&mut values, nx, stride as usize);
-        values.push(0);
+        values.resize(values.len() + PADDING, 0);
         values.shrink_to_fit();
         Pooled {
             values,
@@ -260,7 +271,7 @@ impl Pooled {
 /// each row grows to `stride · ⌈nx / stride⌉` entries, whose padding is never read. Rows are
 /// moved from the last, each to a start at or after its own, so no row is overwritten before
 /// it moves. Returns the entries per residue class and per row.
-fn interleave_rows(values: &mut Vec<u16>, nx: usize, stride: usize) -> (usize, usize) {
+fn interleave_rows(values: &mut Vec<Entry>, nx: usize, stride: usize) -> (usize, usize) {
     if stride == 1 {
         return (nx, nx);
     }
@@ -268,7 +279,7 @@ fn interleave_rows(values: &mut Vec<u16>, nx: usize, stride: usize) -> (usize, u
     let columns = nx.div_ceil(stride);
     let row = stride * columns;
     values.resize(ny * row, 0);
-    let mut plain = vec![0u16; nx];
+    let mut plain = vec![0 as Entry; nx];
     for y in (0..ny).rev() {
         plain.copy_from_slice(&values[y * nx..(y + 1) * nx]);
         let out = &mut values[y * row..(y + 1) * row];
@@ -544,6 +555,13 @@ impl<'a> PooledBounds<'a> {
         let t21 = |k: usize| CellTransform::new(m2, m1, &lattice.pose(k, 0, 0));
         let t12 = |k: usize| CellTransform::new(m1, m2, &lattice.pose(k, 0, 0).inverse());
         let (nx, ny) = (lattice.nx as u64, lattice.ny as u64);
+        // Each class's base tables, built once for every level.
+        let bases = [0, 1].map(|c| {
+            let base = |m: &PreparedMap| ClampedTable::<f32>::new(&m.classes[c].distance);
+            (weights[c] != 0.0)
+                .then(|| Some((base(m1)?, base(m2)?)))
+                .flatten()
+        });
         let build = |&shape: &LevelShape| -> Option<Level> {
             let s = 1i64 << shape.level;
             let classes = [0, 1].map(|c| -> Option<ClassTables> {
@@ -551,8 +569,7 @@ impl<'a> PooledBounds<'a> {
                     return None;
                 }
                 let g = 1i64 << shape.group[c];
-                let base1 = ClampedTable::<f32>::new(&m1.classes[c].distance)?;
-                let base2 = ClampedTable::<f32>::new(&m2.classes[c].distance)?;
+                let (base1, base2) = bases[c].as_ref()?;
                 // m2 → m1: group origins g·⌊e/g⌋ ∈ [lo − g, hi], plus s·(i, j) up to the
                 // last box.
                 let (corners2, corners1) = (cell_box(m2, c), cell_box(m1, c));
@@ -570,7 +587,7 @@ impl<'a> PooledBounds<'a> {
                 let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
                 let into1 = [
                     Pooled::new(
-                        &base1,
+                        base1,
                         TableLayout {
                             w: g + s - 1,
                             lo: o_lo,
@@ -579,7 +596,7 @@ impl<'a> PooledBounds<'a> {
                         },
                     ),
                     Pooled::new(
-                        &base1,
+                        base1,
                         TableLayout {
                             w: g + s,
                             lo: o_lo,
@@ -620,7 +637,7 @@ impl<'a> PooledBounds<'a> {
                         (
                             w,
                             Pooled::new(
-                                &base2,
+                                base2,
                                 TableLayout {
                                     w,
                                     lo: o_lo,
@@ -644,6 +661,15 @@ impl<'a> PooledBounds<'a> {
             lattice,
             levels,
         })
+    }
+
+    /// The memory of every level's tables, bytes.
+    pub fn bytes(&self) -> usize {
+        let classes = self.levels.iter().flat_map(|l| l.classes.iter().flatten());
+        classes
+            .flat_map(|c| c.into1.iter().chain(c.into2.iter().map(|(_, t)| t)))
+            .map(|t| t.values.capacity() * std::mem::size_of::<Entry>())
+            .sum()
     }
 
     /// Where the cells of both maps land at rotation `k` (what every level groups).
@@ -869,12 +895,14 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
     }
     let lo = offset.iter().min().expect("lanes") + list.index_range[0];
     let hi = offset.iter().max().expect("lanes") + list.index_range[1];
-    // The last entry is padding: a 32-bit load at `hi` stays inside.
-    assert!(lo >= 0 && hi + 1 < table.len() as i64 && table.len() < i32::MAX as usize);
+    // The last entries are padding: a 32-bit load at `hi` stays inside.
+    assert!(
+        lo >= 0 && hi + (PADDING as i64) < table.len() as i64 && table.len() < i32::MAX as usize
+    );
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA, and every index and the one after it lie in
-        // `table` (checked above from the smallest and largest entry index and offset).
+        // SAFETY: the CPU has AVX2 and FMA, and every index and the `PADDING` after it lie
+        // in `table` (checked above from the smallest and largest entry index and offset).
         unsafe { accumulate_avx2(acc, table, groups, offset) };
         return;
     }
@@ -884,7 +912,7 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
 /// [`accumulate`] without gathers (the same sums up to rounding: no fused multiply-add).
 fn accumulate_portable(
     acc: &mut [f32; LANES],
-    table: &[u16],
+    table: &[Entry],
     groups: &[(i64, f32)],
     offset: &[i64; LANES],
 ) {
@@ -895,43 +923,43 @@ fn accumulate_portable(
     }
 }
 
-/// [`accumulate`] by AVX2 gathers: 32 bits at each 16-bit entry, the upper half masked off.
+/// [`accumulate`] by AVX2 gathers: 32 bits at each 8-bit entry, the upper bytes masked off.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA, and `index + offset[n]` and the entry after it must lie
-/// in `table` for every group and lane.
+/// The CPU must have AVX2 and FMA, and `index + offset[n]` and the [`PADDING`] entries after
+/// it must lie in `table` for every group and lane.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn accumulate_avx2(
     acc: &mut [f32; LANES],
-    table: &[u16],
+    table: &[Entry],
     groups: &[(i64, f32)],
     offset: &[i64; LANES],
 ) {
     use std::arch::x86_64::*;
     let off = offset.map(|o| o as i32);
     // SAFETY (whole body): loads and stores of 8 f32 / i32 from arrays of 8; gathers of 32
-    // bits at 2-byte steps from indices the caller guarantees inside `table` with the entry
-    // after them (x86 is little-endian: the low half is the entry itself).
+    // bits at byte steps from indices the caller guarantees inside `table` with the
+    // `PADDING` entries after them (x86 is little-endian: the low byte is the entry itself).
     unsafe {
         let mut sum = _mm256_loadu_ps(acc.as_ptr());
         if (1..LANES).all(|n| off[n] == off[0] + n as i32) {
             // Eight neighbouring entries (boxes side by side in an interleaved table): one
-            // 128-bit load of `table[index + off[0] ..][..8]`, inside since the last lane's
+            // 64-bit load of `table[index + off[0] ..][..8]`, inside since the last lane's
             // entry is.
             let first = table.as_ptr().offset(off[0] as isize);
             for &(index, weight) in groups {
-                let v = _mm_loadu_si128(first.offset(index as isize).cast());
-                let v = _mm256_cvtepu16_epi32(v);
+                let v = _mm_loadl_epi64(first.offset(index as isize).cast());
+                let v = _mm256_cvtepu8_epi32(v);
                 sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
             }
         } else {
             let lanes = _mm256_loadu_si256(off.as_ptr().cast());
-            let low = _mm256_set1_epi32(0xFFFF);
+            let low = _mm256_set1_epi32(Entry::MAX as i32);
             let base = table.as_ptr().cast::<i32>();
             for &(index, weight) in groups {
                 let at = _mm256_add_epi32(lanes, _mm256_set1_epi32(index as i32));
-                let v = _mm256_and_si256(_mm256_i32gather_epi32::<2>(base, at), low);
+                let v = _mm256_and_si256(_mm256_i32gather_epi32::<1>(base, at), low);
                 sum = _mm256_fmadd_ps(_mm256_set1_ps(weight), _mm256_cvtepi32_ps(v), sum);
             }
         }
@@ -1024,7 +1052,7 @@ mod tests {
                                     m = m.min(base.get(x + dx, y + dy));
                                 }
                             }
-                            let want = (m / t.step).floor() as u16;
+                            let want = (m / t.step).floor() as Entry;
                             let got = t.values[t.flat([x, y]) as usize];
                             assert_eq!(got, want, "class {class}, w {w}, ({x}, {y})");
                         }
@@ -1103,7 +1131,9 @@ mod tests {
     #[test]
     fn gathers_loads_and_portable_sums_agree() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let table: Vec<u16> = (0..5000).map(|_| rng.random_range(0..50000u16)).collect();
+        let table: Vec<Entry> = (0..5000)
+            .map(|_| rng.random_range(1..=Entry::MAX))
+            .collect();
         let groups: Vec<(i64, f32)> = (0..700)
             .map(|_| {
                 (

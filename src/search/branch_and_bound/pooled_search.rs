@@ -344,6 +344,7 @@ pub(super) fn search(
     let t0 = Instant::now();
     let mut stats = Stats::empty(lattice);
     stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
+    stats.table_bytes = pooled.bytes();
     let (ni, nj) = boxes_along(lattice, SHAPES[0]);
     let all: Vec<BoxIndex> = (0..nj).flat_map(|j| (0..ni).map(move |i| (i, j))).collect();
     let top_bounds = |landing: &Landing| {

@@ -37,6 +37,9 @@ pub struct Stats {
     /// Wall time spent evaluating lattice poses (both searches), seconds (the pooled search:
     /// the incumbent's evaluations' wall time plus the descent's summed over threads).
     pub leaf_seconds: f64,
+    /// Memory of the pooled search's tables, bytes (0 node by node).
+    #[serde(default)]
+    pub table_bytes: usize,
     /// Per node level (index = level; level 0 = single poses, whose "bound" is the ψ
     /// evaluation itself): `[nodes bounded, block terms summed, nodes pruned]`.
     pub per_level: Vec<[u64; 3]>,
@@ -62,6 +65,7 @@ impl Stats {
             coarse_scored: 0,
             bound_evaluations: 0,
             bound_terms: 0,
+            table_bytes: 0,
             per_level: Vec::new(),
             bound_seconds: 0.0,
             leaf_seconds: 0.0,
