@@ -47,7 +47,7 @@ impl Default for ModeOptions {
     }
 }
 
-/// ψ of `fast` at every translation of `lattice` at rotation `k`, as `(ψ, k, a, b)`.
+/// ψ of `fast` at every translation `(a, b)` of `lattice` at rotation `k`, at `a·ny + b`.
 ///
 /// The same function as [`FastPsi::psi_only`] at the lattice poses, computed translation by
 /// translation from one walk of the cells: lattice translations are whole cells of map 1, so
@@ -66,7 +66,7 @@ pub fn score_rotation(
     lattice: &Lattice,
     k: usize,
     stride: usize,
-) -> Vec<(f64, usize, usize, usize)> {
+) -> Vec<f64> {
     if let Some((tables, cells)) = clamped {
         let bx = cells.translations();
         let psi = correlate(&Correlation {
@@ -78,7 +78,7 @@ pub fn score_rotation(
         });
         return (0..lattice.nx)
             .flat_map(|a| (0..lattice.ny).map(move |b| (a, b)))
-            .map(|(a, b)| (psi[b * bx.na() + a], k, a, b))
+            .map(|(a, b)| psi[b * bx.na() + a])
             .collect();
     }
     let (m1, m2) = (fast.map1(), fast.map2());
@@ -151,7 +151,7 @@ pub fn score_rotation(
                 }
                 psi += weights[*c] * fast.class_term(sum, into2.len(), m2.classes[*c].count);
             }
-            out.push((psi, k, a, b));
+            out.push(psi);
         }
     }
     out
@@ -164,13 +164,11 @@ type ClassLandings = (usize, Vec<[i64; 2]>, Vec<[f64; 2]>);
 /// Scored poses ordered at a time while looking for candidates (the rest stay unordered).
 const SORTED_AT_ONCE: usize = 4096;
 
-/// Moves the `n` (or all, if fewer) poses of lowest ψ to the front of `scored`, in order of ψ
-/// then lattice order (what a stable sort of the scores by ψ gives); returns how many.
-fn sort_prefix(scored: &mut [(f64, usize, usize, usize)], n: usize) -> usize {
-    let order = |x: &(f64, usize, usize, usize), y: &(f64, usize, usize, usize)| {
-        x.0.total_cmp(&y.0)
-            .then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3)))
-    };
+/// Moves the `n` (or all, if fewer) poses `(ψ, index in scan order)` of lowest ψ to the front
+/// of `scored`, in order of ψ then scan order (what a stable sort of the scores by ψ gives);
+/// returns how many.
+fn sort_prefix(scored: &mut [(f64, u64)], n: usize) -> usize {
+    let order = |x: &(f64, u64), y: &(f64, u64)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
     let n = n.min(scored.len());
     if n > 0 && n < scored.len() {
         scored.select_nth_unstable_by(n - 1, order);
@@ -240,13 +238,21 @@ pub fn coarse_modes(
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
         .collect();
-    let mut scored: Vec<(f64, usize, usize, usize)> = rotations
-        .into_par_iter()
-        .flat_map_iter(|k| {
+    // Every pose as (ψ, index in scan order: rotation, then a, then b), 16 bytes a pose, each
+    // rotation writing its own slice.
+    let per = lattice.nx * lattice.ny;
+    let mut scored: Vec<(f64, u64)> = vec![(0.0, 0); rotations.len() * per];
+    scored
+        .par_chunks_mut(per.max(1))
+        .zip(&rotations)
+        .enumerate()
+        .for_each(|(r, (slice, &k))| {
             let correlated = clamped.as_ref().map(|(t, c)| (t, c));
-            score_rotation(&coarse, correlated, &lattice, k, stride)
-        })
-        .collect();
+            let psi = score_rotation(&coarse, correlated, &lattice, k, stride);
+            for (n, (slot, p)) in slice.iter_mut().zip(psi).enumerate() {
+                *slot = (p, (r * per + n) as u64);
+            }
+        });
     let used = scored.len();
     // Step 3: the best distinct modes.
     let far = |p: &Pose2, q: &Pose2| far_apart(&space, options, p, q);
@@ -256,7 +262,8 @@ pub fn coarse_modes(
         if next == sorted {
             sorted += sort_prefix(&mut scored[sorted..], SORTED_AT_ONCE);
         }
-        let (_, k, i, j) = scored[next];
+        let n = scored[next].1 as usize;
+        let (k, i, j) = (rotations[n / per], (n % per) / lattice.ny, n % lattice.ny);
         let pose = lattice.pose(k, i, j);
         if candidates.iter().all(|c| far(&c.best.pose, &pose)) {
             candidates.push(Candidate {
@@ -301,7 +308,10 @@ mod tests {
                 assert_eq!(clamped.is_some(), unknown.is_some());
                 let cells = CorrelationCells::new(&fast, TranslationBox::all(&lattice), 1);
                 let correlated = clamped.as_ref().map(|t| (t, &cells));
-                for (psi, k, a, b) in score_rotation(&fast, correlated, &lattice, k, 1) {
+                let psi = score_rotation(&fast, correlated, &lattice, k, 1);
+                assert_eq!(psi.len(), lattice.nx * lattice.ny);
+                for (n, psi) in psi.into_iter().enumerate() {
+                    let (a, b) = (n / lattice.ny, n % lattice.ny);
                     let exact = fast.psi_only(&lattice.pose(k, a, b));
                     total += 1;
                     if (psi - exact).abs() <= 1e-5 * exact.max(1.0) {

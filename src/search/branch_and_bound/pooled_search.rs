@@ -236,7 +236,7 @@ fn beam(
     for (l, &width) in (level + 1..SHAPES.len()).zip(&widths[1..]) {
         kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
         let groups = by_rotation(kept.iter().map(|r| (r.k, r.at)));
-        let next = bound_groups(pooled, l, &groups, |boxes| {
+        let next = bound_groups(pooled, l, &groups, width, |boxes| {
             children(lattice, SHAPES[l], boxes)
         });
         kept = best_of(next, width);
@@ -259,11 +259,13 @@ fn by_rotation(boxes: impl Iterator<Item = (usize, BoxIndex)>) -> Vec<(usize, Ve
 }
 
 /// The boxes `expand(boxes)` of level index `l` for every group, with their bounds (in
-/// parallel over the groups, in group order).
+/// parallel over the groups, in group order): of each group's, the `keep` of lowest bound
+/// ([`best_of`]; the best `keep` of all the groups are among them).
 fn bound_groups(
     pooled: &PooledBounds,
     l: usize,
     groups: &[(usize, Vec<BoxIndex>)],
+    keep: usize,
     expand: impl Fn(&[BoxIndex]) -> Vec<BoxIndex> + Sync,
 ) -> Vec<Ranked> {
     groups
@@ -271,11 +273,12 @@ fn bound_groups(
         .flat_map_iter(|(k, boxes)| {
             let boxes = expand(boxes);
             let bounds = bounds_of(&pooled.rotation(&pooled.landing(*k), l), &boxes);
-            boxes
+            let ranked = boxes
                 .into_iter()
                 .zip(bounds)
                 .map(|(at, bound)| Ranked { bound, k: *k, at })
-                .collect::<Vec<_>>()
+                .collect::<Vec<_>>();
+            best_of(ranked, keep)
         })
         .collect()
 }
@@ -369,9 +372,13 @@ pub(super) fn search(
             .collect();
         let levels = coarse.pyramid.len() - 1;
         let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
-        let start = bound_groups(pooled, MODE_LEVEL, &groups, |boxes: &[BoxIndex]| {
-            boxes.to_vec()
-        });
+        let start = bound_groups(
+            pooled,
+            MODE_LEVEL,
+            &groups,
+            usize::MAX,
+            |boxes: &[BoxIndex]| boxes.to_vec(),
+        );
         stats.coarse_scored = coarse.scored;
         beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM)
     } else {
