@@ -7,11 +7,13 @@ use crate::metric::{DistanceMap, FastPsi};
 /// The number type a correlation adds in: `f64` (sums of f32 distances in f64 are exact: the
 /// fast ψ's values) or `f32` (twice the lanes per vector addition, rounded: what a coarse pass
 /// that only ranks poses uses).
-pub trait Sum: Copy + Default + std::ops::AddAssign + Send + Sync + 'static {
+pub trait Sum: Copy + Default + PartialEq + std::ops::AddAssign + Send + Sync + 'static {
     /// A distance in this type.
     fn of(d: f32) -> Self;
     /// The sum as f64.
     fn to_f64(self) -> f64;
+    /// `n` times this value (exact in f64 for an f32 value and `n < 2²⁹`).
+    fn times(self, n: u32) -> Self;
 }
 
 impl Sum for f64 {
@@ -23,6 +25,10 @@ impl Sum for f64 {
     fn to_f64(self) -> f64 {
         self
     }
+    #[inline(always)]
+    fn times(self, n: u32) -> f64 {
+        self * n as f64
+    }
 }
 
 impl Sum for f32 {
@@ -33,6 +39,10 @@ impl Sum for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    #[inline(always)]
+    fn times(self, n: u32) -> f32 {
+        self * n as f32
     }
 }
 
@@ -126,6 +136,29 @@ impl<T: Sum> ClampedTable<T> {
             *s += last;
         }
     }
+
+    /// Adds the distances of the cells `(x0 + n, y)` strictly inside the table's outermost
+    /// ring to `acc[n]` (`n = 0 .. acc.len()`), and returns the range `[first, end)` of those
+    /// `n`: every other cell of the row costs [`ClampedTable::beyond`], which the caller adds
+    /// (what [`ClampedTable::add_row`] adds, without the constant parts).
+    #[inline(always)]
+    pub(crate) fn add_row_inside(&self, acc: &mut [T], x0: i64, y: i64) -> [usize; 2] {
+        if y <= self.lo || y >= self.hi[1] {
+            return [0, 0];
+        }
+        let n = acc.len() as i64;
+        let first = (self.lo + 1 - x0).clamp(0, n);
+        let end = (self.hi[0] - x0).clamp(first, n);
+        if first == end {
+            return [0, 0];
+        }
+        let start = ((y - self.lo) * self.width + x0 + first - self.lo) as usize;
+        let values = &self.values[start..][..(end - first) as usize];
+        for (s, &v) in acc[first as usize..end as usize].iter_mut().zip(values) {
+            *s += v;
+        }
+        [first as usize, end as usize]
+    }
 }
 
 /// Per class, the [`ClampedTable`]s of map 1's and map 2's distance maps.
@@ -157,5 +190,44 @@ mod tests {
         let world = rooms(20, 20, 0.1, 3);
         let fast = FastPsi::truncated(&world, &world, DistanceKind::Euclidean, 4.0).unwrap();
         assert!(clamped_tables::<f64>(&fast).is_none());
+    }
+
+    /// A row's cells inside the outermost ring plus the outside cap for the others are the
+    /// row [`ClampedTable::add_row`] adds, bit for bit in f64, for rows across, beside and
+    /// beyond the table.
+    #[test]
+    fn the_inside_of_a_row_and_the_cap_make_the_whole_row() {
+        let world = rooms(30, 24, 0.1, 3);
+        let fast = FastPsi::build(&world, &world, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let tables = clamped_tables::<f64>(&fast).unwrap();
+        let table = &tables[1][0];
+        let (lo, hi) = table.extent();
+        let (mut partial, mut empty) = (0, 0);
+        for y in lo - 3..=hi[1] + 3 {
+            for x0 in (lo - 45..=hi[0] + 2 * (hi[0] - lo) + 10).step_by(4) {
+                for n in [1, 7, 40] {
+                    let mut whole = vec![0.5f64; n];
+                    table.add_row(&mut whole, x0, y);
+                    let mut parts = vec![0.5f64; n];
+                    let [first, end] = table.add_row_inside(&mut parts, x0, y);
+                    assert!(first <= end && end <= n);
+                    for (k, p) in parts.iter_mut().enumerate() {
+                        if !(first..end).contains(&k) {
+                            *p += table.beyond();
+                        }
+                    }
+                    assert_eq!(parts, whole, "row {y} from {x0}, {n} cells");
+                    if first == end {
+                        empty += 1;
+                    } else if end - first < n {
+                        partial += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            partial > 50 && empty > 50,
+            "{partial} partial, {empty} empty rows"
+        );
     }
 }

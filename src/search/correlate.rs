@@ -14,7 +14,11 @@
 //!   with `z_x` reversed so that the box's `a` are again a contiguous slice.
 //!
 //! Summing slices into per-translation accumulators costs one vector addition per cell and
-//! several translations, instead of one scattered load per cell and translation. Sums of f32
+//! several translations, instead of one scattered load per cell and translation. Where a slice
+//! runs off the other map's table it reads the outside cap: only the part of a slice that can
+//! differ from the cap is added, and per translation the cells that added nothing there are
+//! counted (a difference array per row) and add the cap once, as count times cap. Over a
+//! whole coarse lattice most of each slice is the cap. Sums of f32
 //! distances in f64 are exact, so the order of the additions does not change them (in f32,
 //! [`Sum`], they are rounded: for correlations that only rank poses); landing cells are computed in
 //! f64 (`⌊t(z)⌋`, stepped along rows), which can differ from [`FastPsi`]'s fixed-point walk
@@ -169,35 +173,89 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     let (a0, b0) = (bx.a[0] as i64, bx.b[0] as i64);
     let mut psi = vec![0.0f64; na * nb];
     let mut acc = vec![T::default(); na * nb];
+    // Boxes this wide or wider skip the cap (below, the bookkeeping costs more than it saves:
+    // the windows of the finer levels are 9 translations wide).
+    let skip_cap = na >= SKIP_CAP_FROM;
+    let mut inside = vec![0i32; if skip_cap { (na + 1) * nb } else { 0 }];
     for (c, &w) in fast.class_weights().iter().enumerate() {
         let Some(walk) = &cells.classes[c] else {
             continue;
         };
         let [into_m1, into_m2] = &tables[c];
-        // Map 2 → map 1: a slice of m1's table per cell and row.
+        // Map 2 → map 1: a slice of m1's table per cell and row (skipping the cap: the part
+        // inside its outermost ring; per translation, the cells not added there cost the
+        // outside cap, counted by difference arrays, `inside`, `na + 1` entries a row).
         acc.fill(T::default());
         for &[i, j] in &walk.from2 {
             let u = t21.apply(i as f64, j as f64);
             let (x, y) = (floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0);
-            for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                into_m1.add_row(slot, x, y + row as i64);
+            if skip_cap {
+                let rows = acc
+                    .chunks_exact_mut(na)
+                    .zip(inside.chunks_exact_mut(na + 1));
+                for (row, (slot, counts)) in rows.enumerate() {
+                    let [first, end] = into_m1.add_row_inside(slot, x, y + row as i64);
+                    counts[first] += 1;
+                    counts[end] -= 1;
+                }
+            } else {
+                for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                    into_m1.add_row(slot, x, y + row as i64);
+                }
             }
+        }
+        if skip_cap {
+            add_the_rest(
+                &mut acc,
+                &mut inside,
+                na,
+                walk.from2.len(),
+                into_m1.beyond(),
+            );
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
             *p += w * fast.class_term(s.to_f64(), walk.from2.len(), m1.classes[c].count);
         }
-        // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed.
+        // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed
+        // (skipping the cap: of each slice the part within its row's varying columns, the
+        // rest counted as above).
         acc.fill(T::default());
         if let Some(spans) = &walk.offsets {
-            let f = OffsetTable::new(spans, &t12, into_m2);
+            let f = OffsetTable::new(spans, &t12, into_m2, skip_cap);
             for &[i, j] in &walk.from1 {
-                for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                    let z_y = j - b0 - row as i64;
-                    let start = f.index(i - a0, z_y);
-                    for (s, &v) in slot.iter_mut().zip(&f.values[start..start + na]) {
-                        *s += v;
+                if skip_cap {
+                    let rows = acc
+                        .chunks_exact_mut(na)
+                        .zip(inside.chunks_exact_mut(na + 1));
+                    for (row, (slot, counts)) in rows.enumerate() {
+                        let z_y = j - b0 - row as i64;
+                        let start = f.index(i - a0, z_y);
+                        let [first, end] = f.varying_within(z_y, start, na);
+                        let values = &f.values[start + first..start + end];
+                        for (s, &v) in slot[first..end].iter_mut().zip(values) {
+                            *s += v;
+                        }
+                        counts[first] += 1;
+                        counts[end] -= 1;
+                    }
+                } else {
+                    for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                        let z_y = j - b0 - row as i64;
+                        let start = f.index(i - a0, z_y);
+                        for (s, &v) in slot.iter_mut().zip(&f.values[start..start + na]) {
+                            *s += v;
+                        }
                     }
                 }
+            }
+            if skip_cap {
+                add_the_rest(
+                    &mut acc,
+                    &mut inside,
+                    na,
+                    walk.from1.len(),
+                    into_m2.beyond(),
+                );
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
@@ -205,6 +263,32 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
         }
     }
     psi
+}
+
+/// Boxes of at least this many translations along `a` are correlated skipping the cap.
+/// Measured (`mapmerge merge a.yaml b.yaml --json`, key `stages`, 2026-12-18): skipping it
+/// halves the coarse scan of the development set's Carpin robot0–robot1 pair (a whole coarse
+/// lattice about 140 translations wide), and makes the 9-wide windows of the E5 building pair
+/// 10 % slower.
+const SKIP_CAP_FROM: usize = 32;
+
+/// Adds the outside cap `beyond` to `acc` (rows of `na` translations) once for each of the
+/// `cells` cells that did not add a value there: `added` holds, per row (`na + 1` entries), the
+/// difference array of the cells that did (+1 where a cell's added range starts, −1 past its
+/// end), which are cleared for the next use. In f64 the sums are exact, so the result is the
+/// same as adding every cell's cap in turn.
+fn add_the_rest<T: Sum>(acc: &mut [T], added: &mut [i32], na: usize, cells: usize, beyond: T) {
+    let cells = cells as i32;
+    for (slot, counts) in acc.chunks_exact_mut(na).zip(added.chunks_exact(na + 1)) {
+        let mut n = 0;
+        for (s, &d) in slot.iter_mut().zip(counts) {
+            n += d;
+            if n < cells {
+                *s += beyond.times((cells - n) as u32);
+            }
+        }
+    }
+    added.fill(0);
 }
 
 /// The offsets `z = q − (a, b)` of a class's cells `q` of map 1 and a box's translations:
@@ -279,6 +363,9 @@ impl OffsetSpans {
 /// (the other entries stay 0 and are never read).
 struct OffsetTable<T> {
     values: Vec<T>,
+    /// Per row, the columns `[first, end)` outside which every entry is the outside cap
+    /// (`[0, 0]`: all of them).
+    varying: Vec<[usize; 2]>,
     width: usize,
     /// The largest `z_x` and the smallest `z_y`.
     zx_max: i64,
@@ -286,9 +373,22 @@ struct OffsetTable<T> {
 }
 
 impl<T: Sum> OffsetTable<T> {
-    fn new(spans: &OffsetSpans, t: &CellTransform, table: &ClampedTable<T>) -> OffsetTable<T> {
+    /// The table over `spans` of `table` seen through `t`, with each row's varying columns
+    /// when `varying` (else every row's are all of it).
+    fn new(
+        spans: &OffsetSpans,
+        t: &CellTransform,
+        table: &ClampedTable<T>,
+        varying: bool,
+    ) -> OffsetTable<T> {
         let (width, zx_max, zy_min) = (spans.width, spans.zx_max, spans.zy_min);
         let mut values = vec![T::default(); width * spans.rows.len()];
+        let track = varying;
+        let mut varying = vec![[0, width]; spans.rows.len()];
+        if track {
+            varying.fill([0, 0]);
+        }
+        let beyond = table.beyond();
         for (r, row_spans) in spans.rows.iter().enumerate() {
             // Along a row z_x falls by one per entry, so the landing position moves by
             // −(cos, sin): stepped from the row's start over every entry (the same position,
@@ -304,8 +404,16 @@ impl<T: Sum> OffsetTable<T> {
                     u[1] -= t.sin;
                     n += 1;
                 }
-                for v in &mut row[start..=end] {
+                for (m, v) in row[start..=end].iter_mut().enumerate() {
                     *v = table.get(floor_to_i64(u[0]), floor_to_i64(u[1]));
+                    if track && *v != beyond {
+                        let column = start + m;
+                        let [first, last] = &mut varying[r];
+                        if *first == *last {
+                            *first = column;
+                        }
+                        *last = column + 1;
+                    }
                     u[0] -= t.cos;
                     u[1] -= t.sin;
                 }
@@ -314,10 +422,22 @@ impl<T: Sum> OffsetTable<T> {
         }
         OffsetTable {
             values,
+            varying,
             width,
             zx_max,
             zy_min,
         }
+    }
+
+    /// Of the `na` entries from flat index `start` in offset row `z_y`, the range `[first, end)`
+    /// (from `start`) within the row's varying columns: the others are the outside cap.
+    #[inline(always)]
+    fn varying_within(&self, z_y: i64, start: usize, na: usize) -> [usize; 2] {
+        let r = (z_y - self.zy_min) as usize;
+        let column = start - r * self.width;
+        let [first, end] = self.varying[r];
+        let first = first.saturating_sub(column).min(na);
+        [first, end.saturating_sub(column).clamp(first, na)]
     }
 
     /// Where the slice of cell column `i − a0` in offset row `z_y` starts: `F[i − a0 − n, z_y]`
@@ -365,10 +485,13 @@ mod tests {
             let tables = clamped_tables::<f64>(&fast).expect("overlap-aware and capped");
             let rounded = clamped_tables::<f32>(&fast).expect("overlap-aware and capped");
             let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+            // The whole lattice skips the cap, the inner box adds it.
             let inner = TranslationBox {
-                a: [3, 3 + lattice.nx / 3],
+                a: [3, 3 + (lattice.nx / 3).min(SKIP_CAP_FROM - 2)],
                 b: [5, 5 + lattice.ny / 4],
             };
+            assert!(TranslationBox::all(&lattice).na() >= SKIP_CAP_FROM);
+            assert!(inner.na() < SKIP_CAP_FROM);
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
                 for bx in [TranslationBox::all(&lattice), inner] {
