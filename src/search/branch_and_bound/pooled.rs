@@ -259,12 +259,6 @@ impl Pooled {
         debug_assert_eq!(o[0] & ((1 << self.stride_shift) - 1), 0);
         o[1] * self.row + (o[0] >> self.stride_shift)
     }
-
-    /// Whether origin `p` lies inside the table.
-    #[inline(always)]
-    fn contains(&self, p: [i64; 2]) -> bool {
-        (0..2).all(|a| p[a] >= self.lo[a] && p[a] < self.lo[a] + self.dims[a])
-    }
 }
 
 /// Interleaves the rows of `nx` entries of `values` by `stride` in place (see [`Pooled`]):
@@ -338,8 +332,9 @@ pub struct PooledBounds<'a> {
 struct Groups<'t> {
     table: &'t Pooled,
     entries: Vec<(i64, f32)>,
-    /// The smallest and largest group origin (cells), to check a chunk's offsets.
-    span: [[i64; 2]; 2],
+    /// The lowest and highest offsets (per axis, cells) that keep every group's origin
+    /// inside the table.
+    offsets: [[i64; 2]; 2],
     /// The smallest and largest entry index.
     index_range: [i64; 2],
 }
@@ -792,10 +787,21 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
     let index_range = entries
         .iter()
         .fold([i64::MAX, i64::MIN], |r, e| [r[0].min(e.0), r[1].max(e.0)]);
+    // The first and last origin inside the table from the lowest and highest group origins
+    // (any offset keeps an empty list inside).
+    let offsets = if entries.is_empty() {
+        [[i64::MIN; 2], [i64::MAX; 2]]
+    } else {
+        let last = [0, 1].map(|a| table.lo[a] + table.dims[a] - 1);
+        [
+            [table.lo[0] - span[0][0], table.lo[1] - span[0][1]],
+            [last[0] - span[1][0], last[1] - span[1][1]],
+        ]
+    };
     Groups {
         table,
         entries,
-        span,
+        offsets,
         index_range,
     }
 }
@@ -846,11 +852,8 @@ impl RotationLevel<'_> {
             outside[n] = self.lists.iter().any(|(_, lists)| {
                 lists.iter().enumerate().any(|(d, list)| {
                     let o = o[usize::from(d == 2)];
-                    !list.entries.is_empty()
-                        && !list
-                            .span
-                            .iter()
-                            .all(|corner| list.table.contains([corner[0] + o[0], corner[1] + o[1]]))
+                    let [lo, hi] = list.offsets;
+                    o[0] < lo[0] || o[1] < lo[1] || o[0] > hi[0] || o[1] > hi[1]
                 })
             });
         }
@@ -1153,7 +1156,7 @@ mod tests {
                 row: 5000,
             },
             entries: groups.clone(),
-            span: [[0, 0], [4000, 0]],
+            offsets: [[0, 0], [999, 0]],
             index_range: [0, 4000],
         };
         let mut by_path = Vec::new();
