@@ -681,8 +681,10 @@ impl<'a> PooledBounds<'a> {
             let mut out = ClassLanding::default();
             for_each_landing(&m2.classes[c].runs, &t21, |u| {
                 let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
-                let hi = [floor_to_i64(u[0] + EPS), floor_to_i64(u[1] + EPS)];
-                if lo == hi {
+                // ⌊u + ε⌋ = lo exactly when u + ε lies below lo + 1 (it lies at or above lo,
+                // as u − ε does).
+                let narrow = (0..2).all(|a| u[a] + EPS < lo[a] as f64 + 1.0);
+                if narrow {
                     &mut out.narrow
                 } else {
                     &mut out.wide
