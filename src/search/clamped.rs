@@ -137,6 +137,15 @@ impl<T: Sum> ClampedTable<T> {
         }
     }
 
+    /// The `r` in `0 .. n` whose row `y0 + r` lies strictly inside the table's outermost ring
+    /// (every cell of the other rows costs [`ClampedTable::beyond`]).
+    #[inline(always)]
+    pub(crate) fn inside_rows(&self, y0: i64, n: usize) -> std::ops::Range<usize> {
+        let first = (self.lo + 1 - y0).clamp(0, n as i64);
+        let end = (self.hi[1] - y0).clamp(first, n as i64);
+        first as usize..end as usize
+    }
+
     /// Adds the distances of the cells `(x0 + n, y)` strictly inside the table's outermost
     /// ring to `acc[n]` (`n = 0 .. acc.len()`), and returns the range `[first, end)` of those
     /// `n`: every other cell of the row costs [`ClampedTable::beyond`], which the caller adds
@@ -211,6 +220,9 @@ mod tests {
                     let mut parts = vec![0.5f64; n];
                     let [first, end] = table.add_row_inside(&mut parts, x0, y);
                     assert!(first <= end && end <= n);
+                    if !table.inside_rows(y, 1).contains(&0) {
+                        assert_eq!(first, end, "row {y} is outside");
+                    }
                     for (k, p) in parts.iter_mut().enumerate() {
                         if !(first..end).contains(&k) {
                             *p += table.beyond();

@@ -190,13 +190,12 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
             let u = t21.apply(i as f64, j as f64);
             let (x, y) = (floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0);
             if skip_cap {
-                let rows = acc
-                    .chunks_exact_mut(na)
-                    .zip(inside.chunks_exact_mut(na + 1));
-                for (row, (slot, counts)) in rows.enumerate() {
+                // Rows off the table add nothing (their cap is counted below).
+                for row in into_m1.inside_rows(y, nb) {
+                    let slot = &mut acc[row * na..][..na];
                     let [first, end] = into_m1.add_row_inside(slot, x, y + row as i64);
-                    counts[first] += 1;
-                    counts[end] -= 1;
+                    inside[row * (na + 1) + first] += 1;
+                    inside[row * (na + 1) + end] -= 1;
                 }
             } else {
                 for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
@@ -231,6 +230,9 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
                         let z_y = j - b0 - row as i64;
                         let start = f.index(i - a0, z_y);
                         let [first, end] = f.varying_within(z_y, start, na);
+                        if first == end {
+                            continue;
+                        }
                         let values = &f.values[start + first..start + end];
                         for (s, &v) in slot[first..end].iter_mut().zip(values) {
                             *s += v;
