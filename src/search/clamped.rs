@@ -112,29 +112,13 @@ impl<T: Sum> ClampedTable<T> {
     }
 
     /// Adds the distances of cells `(x0 + n, y)`, `n = 0 .. acc.len()`, to `acc`: the cells
-    /// left and right of the table cost what its first and last columns hold (the cap).
+    /// off the table (and on its outermost ring) cost the cap, [`ClampedTable::beyond`].
     #[inline(always)]
     pub(crate) fn add_row(&self, acc: &mut [T], x0: i64, y: i64) {
-        let n = acc.len() as i64;
-        let yy = y.clamp(self.lo, self.hi[1]) - self.lo;
-        let row = &self.values[(yy * self.width) as usize..][..self.width as usize];
-        let left = (self.lo - x0).clamp(0, n);
-        let right = (self.hi[0] + 1 - x0).clamp(left, n);
-        let (head, rest) = acc.split_at_mut(left as usize);
-        let (middle, tail) = rest.split_at_mut((right - left) as usize);
-        for s in head {
-            *s += row[0];
-        }
-        if !middle.is_empty() {
-            let start = (x0 + left - self.lo) as usize;
-            for (s, &v) in middle.iter_mut().zip(&row[start..]) {
-                *s += v;
-            }
-        }
-        let last = row[row.len() - 1];
-        for s in tail {
-            *s += last;
-        }
+        let [first, end] = self.add_row_inside(acc, x0, y);
+        let beyond = self.beyond();
+        acc[..first].iter_mut().for_each(|s| *s += beyond);
+        acc[end..].iter_mut().for_each(|s| *s += beyond);
     }
 
     /// The `r` in `0 .. n` whose row `y0 + r` lies strictly inside the table's outermost ring
@@ -202,8 +186,8 @@ mod tests {
     }
 
     /// A row's cells inside the outermost ring plus the outside cap for the others are the
-    /// row [`ClampedTable::add_row`] adds, bit for bit in f64, for rows across, beside and
-    /// beyond the table.
+    /// row's distances cell by cell ([`ClampedTable::get`]), which [`ClampedTable::add_row`]
+    /// adds, bit for bit in f64, for rows across, beside and beyond the table.
     #[test]
     fn the_inside_of_a_row_and_the_cap_make_the_whole_row() {
         let world = rooms(30, 24, 0.1, 3);
@@ -215,8 +199,11 @@ mod tests {
         for y in lo - 3..=hi[1] + 3 {
             for x0 in (lo - 45..=hi[0] + 2 * (hi[0] - lo) + 10).step_by(4) {
                 for n in [1, 7, 40] {
-                    let mut whole = vec![0.5f64; n];
-                    table.add_row(&mut whole, x0, y);
+                    let whole: Vec<f64> =
+                        (0..n as i64).map(|k| 0.5 + table.get(x0 + k, y)).collect();
+                    let mut added = vec![0.5f64; n];
+                    table.add_row(&mut added, x0, y);
+                    assert_eq!(added, whole, "row {y} from {x0}, {n} cells");
                     let mut parts = vec![0.5f64; n];
                     let [first, end] = table.add_row_inside(&mut parts, x0, y);
                     assert!(first <= end && end <= n);

@@ -386,10 +386,7 @@ impl<T: Sum> OffsetTable<T> {
         let (width, zx_max, zy_min) = (spans.width, spans.zx_max, spans.zy_min);
         let mut values = vec![T::default(); width * spans.rows.len()];
         let track = varying;
-        let mut varying = vec![[0, width]; spans.rows.len()];
-        if track {
-            varying.fill([0, 0]);
-        }
+        let mut varying = vec![if track { [0, 0] } else { [0, width] }; spans.rows.len()];
         let beyond = table.beyond();
         for (r, row_spans) in spans.rows.iter().enumerate() {
             // Along a row z_x falls by one per entry, so the landing position moves by
