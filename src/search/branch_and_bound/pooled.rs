@@ -553,9 +553,10 @@ impl<'a> PooledBounds<'a> {
         // Each class's base tables, built once for every level.
         let bases = [0, 1].map(|c| {
             let base = |m: &PreparedMap| ClampedTable::<f32>::new(&m.classes[c].distance);
-            (weights[c] != 0.0)
-                .then(|| Some((base(m1)?, base(m2)?)))
-                .flatten()
+            if weights[c] == 0.0 {
+                return None;
+            }
+            Some((base(m1)?, base(m2)?))
         });
         let build = |&shape: &LevelShape| -> Option<Level> {
             let s = 1i64 << shape.level;

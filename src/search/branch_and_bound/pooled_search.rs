@@ -143,6 +143,16 @@ struct Descent {
     seconds: f64,
 }
 
+impl Descent {
+    /// Nothing descended yet: no poses, every level's counts 0.
+    fn new() -> Descent {
+        Descent {
+            per_level: vec![[0; 3]; SHAPES.len()],
+            ..Descent::default()
+        }
+    }
+}
+
 /// Phase 3 at one rotation (its `landing`): the boxes of the top level kept at `threshold`,
 /// split down to level 0.
 fn descend(
@@ -152,10 +162,7 @@ fn descend(
     top: Vec<BoxIndex>,
     threshold: f64,
 ) -> Descent {
-    let mut out = Descent {
-        per_level: vec![[0; 3]; SHAPES.len()],
-        ..Descent::default()
-    };
+    let mut out = Descent::new();
     let mut kept = top;
     for (l, &shape) in SHAPES.iter().enumerate().skip(1) {
         if kept.is_empty() {
@@ -278,7 +285,12 @@ fn bound_groups(
                 .zip(bounds)
                 .map(|(at, bound)| Ranked { bound, k: *k, at })
                 .collect::<Vec<_>>();
-            best_of(ranked, keep)
+            // The caller ranks them all: sorted here only when some are dropped.
+            if ranked.len() > keep {
+                best_of(ranked, keep)
+            } else {
+                ranked
+            }
         })
         .collect()
 }
@@ -452,10 +464,7 @@ pub(super) fn search(
                 .map(|(x, _)| *x)
                 .collect();
             let mut d = if kept.is_empty() {
-                Descent {
-                    per_level: vec![[0; 3]; SHAPES.len()],
-                    ..Descent::default()
-                }
+                Descent::new()
             } else {
                 let landing = landing.get_or_insert_with(|| pooled.landing(k));
                 descend(pooled, lattice, landing, kept, threshold)
