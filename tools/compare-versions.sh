@@ -12,12 +12,18 @@ for fam in ${FAMILIES:-carpin-0.1 carpin-0.2 e5-0.2 e5-0.1 e5-0.05 decline-mirro
   for d in "$devset/$fam"/*/; do
     n=$((n + 1)); [ "$n" -gt "$per" ] && break
     for bin in "$old" "$new"; do
-      "$bin" merge "$d/a.yaml" "$d/b.yaml" "${algo[@]}" --json 2>/dev/null | python3 -c '
+      # A merge that fails stops the comparison, naming the case, the binary and its error.
+      if ! "$bin" merge "$d/a.yaml" "$d/b.yaml" "${algo[@]}" --json > "$out.json" 2> "$out.err"; then
+        echo "compare-versions: $bin failed on $fam/$(basename "$d"):" >&2
+        head -5 "$out.err" >&2
+        exit 1
+      fi
+      python3 -c '
 import json, sys
-j = json.load(sys.stdin); t = j["transforms"][1]
+j = json.load(open(sys.argv[3])); t = j["transforms"][1]
 print("\t".join(map(str, [sys.argv[1], sys.argv[2], "%.6f" % t["x"], "%.6f" % t["y"],
       "%.6f" % t["theta"], j["accepted"][1], "%.4f" % j["confidence"][1], j["seconds"]])))' \
-        "$fam/$(basename "$d")" "$bin" >> "$out"
+        "$fam/$(basename "$d")" "$bin" "$out.json" >> "$out"
     done
   done
 done
