@@ -221,6 +221,9 @@ pub struct MapResult {
     pub source: String,
     /// The map's index in the case.
     pub map: usize,
+    /// The cell size the maps were merged at (map 0's), metres.
+    #[serde(default)]
+    pub resolution: f64,
     /// The pose found (in map 0's frame).
     pub found: Pose2,
     /// The truth, if the map can be merged.
@@ -270,6 +273,7 @@ pub fn evaluate(case: &EvalCase, options: &MergeOptions) -> Result<Vec<MapResult
             family: case.family.clone(),
             source: case.source.clone(),
             map: k,
+            resolution: case.maps[0].resolution(),
             found: m.transform,
             truth,
             error_m: errors.map(|e| e.0),
@@ -410,6 +414,7 @@ mod tests {
         let case = load_case(dir.path(), "x").unwrap();
         let rows = evaluate(&case, &MergeOptions::default()).unwrap();
         assert!(rows[0].right && rows[0].accepted, "{}", rows[0].reason);
+        assert_eq!(rows[0].resolution, case.maps[0].resolution());
         let summary = summarise(&rows);
         assert_eq!(summary[0].right_accepted, 1);
         assert!(markdown(&summary).contains("| 1 | 0 | 0 | 0 |"));

@@ -23,7 +23,8 @@ SAFETY = 0.25
 
 
 # Statistics that were tried but are not features of the model, from the evidence.
-EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "tolerant_omega", "tolerant_omega_gap", "confidence"]
+EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "tolerant_omega", "tolerant_omega_gap", "log_resolution",
+          "confidence"]
 
 
 def kappa(w):
@@ -52,8 +53,11 @@ def load(files):
             if r.get("features") is None:
                 continue
             e = r["evidence"]
+            if "resolution" not in r:
+                raise SystemExit(f"{f}: a result without `resolution`: the eval JSON of an older build")
             extras = [kappa(e["searched"]["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"],
-                      tolerant_omega(e["searched"]["walls"]), tolerant_gap(e), r["confidence"]]
+                      tolerant_omega(e["searched"]["walls"]), tolerant_gap(e), math.log(r["resolution"]),
+                      r["confidence"]]
             rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
     return rows
 
@@ -109,6 +113,9 @@ def main():
     ap.add_argument("--with", dest="extra", default="",
                     help="comma-separated statistics of the separation table fitted beside the six features "
                          "(an experiment: the model printed then has more weights than MODEL)")
+    ap.add_argument("--safety", type=float, default=SAFETY,
+                    help=f"how far above the most confident wrong calibration match 0.5 lies, in the logistic's units "
+                         f"(default {SAFETY})")
     ap.add_argument("files", nargs="+")
     a = ap.parse_args()
     rows = load(a.files)
@@ -123,7 +130,7 @@ def main():
     rows = [([r[0][k] for k in fitted],) + r[1:] for r in rows]
     cal = [r for r in rows if r[2] != a.holdout]
     model = fit(cal)
-    threshold = max(score(model, r[0]) for r in cal if not r[1]) + SAFETY
+    threshold = max(score(model, r[0]) for r in cal if not r[1]) + a.safety
     w, mu, sd = model
     print("\n## Model (src/merge/evidence.rs)\n")
     print("pub const MODEL: ConfidenceModel = ConfidenceModel {")
