@@ -125,8 +125,15 @@ impl<T: Sum> ClampedTable<T> {
     /// (every cell of the other rows costs [`ClampedTable::beyond`]).
     #[inline(always)]
     pub(crate) fn inside_rows(&self, y0: i64, n: usize) -> std::ops::Range<usize> {
-        let first = (self.lo + 1 - y0).clamp(0, n as i64);
-        let end = (self.hi[1] - y0).clamp(first, n as i64);
+        self.inside(1, y0, n)
+    }
+
+    /// The `r` in `0 .. n` whose coordinate `start + r` along `axis` lies strictly inside the
+    /// table's outermost ring.
+    #[inline(always)]
+    fn inside(&self, axis: usize, start: i64, n: usize) -> std::ops::Range<usize> {
+        let first = (self.lo + 1 - start).clamp(0, n as i64);
+        let end = (self.hi[axis] - start).clamp(first, n as i64);
         first as usize..end as usize
     }
 
@@ -136,21 +143,16 @@ impl<T: Sum> ClampedTable<T> {
     /// (what [`ClampedTable::add_row`] adds, without the constant parts).
     #[inline(always)]
     pub(crate) fn add_row_inside(&self, acc: &mut [T], x0: i64, y: i64) -> [usize; 2] {
-        if y <= self.lo || y >= self.hi[1] {
+        let columns = self.inside(0, x0, acc.len());
+        if self.inside_rows(y, 1).is_empty() || columns.is_empty() {
             return [0, 0];
         }
-        let n = acc.len() as i64;
-        let first = (self.lo + 1 - x0).clamp(0, n);
-        let end = (self.hi[0] - x0).clamp(first, n);
-        if first == end {
-            return [0, 0];
-        }
-        let start = ((y - self.lo) * self.width + x0 + first - self.lo) as usize;
-        let values = &self.values[start..][..(end - first) as usize];
-        for (s, &v) in acc[first as usize..end as usize].iter_mut().zip(values) {
+        let start = ((y - self.lo) * self.width + x0 - self.lo) as usize + columns.start;
+        let values = &self.values[start..][..columns.len()];
+        for (s, &v) in acc[columns.clone()].iter_mut().zip(values) {
             *s += v;
         }
-        [first as usize, end as usize]
+        [columns.start, columns.end]
     }
 }
 

@@ -194,8 +194,7 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
                 for row in into_m1.inside_rows(y, nb) {
                     let slot = &mut acc[row * na..][..na];
                     let [first, end] = into_m1.add_row_inside(slot, x, y + row as i64);
-                    inside[row * (na + 1) + first] += 1;
-                    inside[row * (na + 1) + end] -= 1;
+                    mark_added(&mut inside[row * (na + 1)..][..na + 1], first, end);
                 }
             } else {
                 for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
@@ -230,15 +229,11 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
                         let z_y = j - b0 - row as i64;
                         let start = f.index(i - a0, z_y);
                         let [first, end] = f.varying_within(z_y, start, na);
-                        if first == end {
-                            continue;
-                        }
                         let values = &f.values[start + first..start + end];
                         for (s, &v) in slot[first..end].iter_mut().zip(values) {
                             *s += v;
                         }
-                        counts[first] += 1;
-                        counts[end] -= 1;
+                        mark_added(counts, first, end);
                     }
                 } else {
                     for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
@@ -273,6 +268,16 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
 /// lattice about 140 translations wide), and makes the 9-wide windows of the E5 building pair
 /// 10 % slower.
 const SKIP_CAP_FROM: usize = 32;
+
+/// Records in a row's difference array `counts` (`na + 1` entries) that a cell added values
+/// to translations `first .. end` (nothing when the range is empty).
+#[inline(always)]
+fn mark_added(counts: &mut [i32], first: usize, end: usize) {
+    if first < end {
+        counts[first] += 1;
+        counts[end] -= 1;
+    }
+}
 
 /// Adds the outside cap `beyond` to `acc` (rows of `na` translations) once for each of the
 /// `cells` cells that did not add a value there: `added` holds, per row (`na + 1` entries), the
@@ -376,16 +381,15 @@ struct OffsetTable<T> {
 
 impl<T: Sum> OffsetTable<T> {
     /// The table over `spans` of `table` seen through `t`, with each row's varying columns
-    /// when `varying` (else every row's are all of it).
+    /// when `track` (else every row's are all of it).
     fn new(
         spans: &OffsetSpans,
         t: &CellTransform,
         table: &ClampedTable<T>,
-        varying: bool,
+        track: bool,
     ) -> OffsetTable<T> {
         let (width, zx_max, zy_min) = (spans.width, spans.zx_max, spans.zy_min);
         let mut values = vec![T::default(); width * spans.rows.len()];
-        let track = varying;
         let mut varying = vec![if track { [0, 0] } else { [0, width] }; spans.rows.len()];
         let beyond = table.beyond();
         for (r, row_spans) in spans.rows.iter().enumerate() {
