@@ -27,6 +27,11 @@ EXTRAS = ["kappa", "worst_tile_kappa", "overlap_fraction", "tolerant_omega", "to
           "confidence"]
 
 
+# Extras that describe the maps rather than the match: fitted with `--with`, not in the
+# separation table.
+NOT_EVIDENCE = {"log_resolution"}
+
+
 def kappa(w):
     chance = w["near_walls"] / max(w["known"], 1)
     agreement = w["agreeing"] / max(w["walls"], 1)
@@ -53,12 +58,13 @@ def load(files):
             if r.get("features") is None:
                 continue
             e = r["evidence"]
-            if "resolution" not in r:
-                raise SystemExit(f"{f}: a result without `resolution`: the eval JSON of an older build")
+            # Older builds' eval JSON has no `resolution`: only `--with log_resolution` needs it.
+            log_resolution = math.log(r["resolution"]) if r.get("resolution") else math.nan
             extras = [kappa(e["searched"]["walls"]), e["tiles"]["worst_kappa"], e["overlap_fraction"],
-                      tolerant_omega(e["searched"]["walls"]), tolerant_gap(e), math.log(r["resolution"]),
+                      tolerant_omega(e["searched"]["walls"]), tolerant_gap(e), log_resolution,
                       r["confidence"]]
-            rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"]))
+            rows.append((r["features"] + extras, 1 if r["right"] else 0, r["source"], r["family"] + "/" + r["case"],
+                         f))
     return rows
 
 
@@ -66,6 +72,8 @@ def separation(rows):
     print("| statistic | source | right: lowest | wrong: highest | gap |")
     print("| --- | --- | --- | --- | --- |")
     for k, name in enumerate(FEATURES + EXTRAS):
+        if name in NOT_EVIDENCE:
+            continue
         for src in sorted({r[2] for r in rows}) + ["all"]:
             sel = [r for r in rows if src == "all" or r[2] == src]
             right = [r[0][k] for r in sel if r[1]]
@@ -127,6 +135,11 @@ def main():
     if unknown:
         raise SystemExit(f"--with: no statistic {', '.join(unknown)}; the ones to add are {', '.join(EXTRAS)}")
     fitted = list(range(len(FEATURES))) + [names.index(x) for x in extra]
+    for k in fitted:
+        missing = next((r for r in rows if math.isnan(r[0][k])), None)
+        if missing:
+            raise SystemExit(f"--with {names[k]}: {missing[4]} has a result without it ({missing[3]}): "
+                             "the eval JSON of an older build; run `mapmerge eval --json` again")
     rows = [([r[0][k] for k in fitted],) + r[1:] for r in rows]
     cal = [r for r in rows if r[2] != a.holdout]
     model = fit(cal)

@@ -7,6 +7,7 @@ set -euo pipefail
 old=$1 new=$2 devset=$3 per=${4:-7}
 algo=(${ALGO:+--algo "$ALGO"})
 out=$(mktemp)
+trap 'rm -f "$out" "$out.json" "$out.err"' EXIT
 for fam in ${FAMILIES:-carpin-0.1 carpin-0.2 e5-0.2 e5-0.1 e5-0.05 decline-mirror decline-crops}; do
   n=0
   for d in "$devset/$fam"/*/; do

@@ -44,7 +44,13 @@ def main():
             if r.get("features") is None:
                 continue
             e = r["evidence"]
-            rows.append((r, stats(info[(round(e["omega"], 12), e["overlap_cells"])], e["omega"])))
+            key = (round(e["omega"], 12), e["overlap_cells"])
+            if key not in info:
+                raise SystemExit(f"{f}: no PARTS line for {r['family']}/{r['case']} in {folder}/parts-*.txt "
+                                 "(was the eval run by a build with the patch, with MM_PARTS=1?)")
+            rows.append((r, stats(info[key], e["omega"])))
+    if not rows:
+        raise SystemExit(f"{folder}: no eval-*.json with results")
     print("| statistic | source | right: lowest | wrong: highest | gap |")
     print("| --- | --- | --- | --- | --- |")
     for name in rows[0][1]:
