@@ -137,6 +137,21 @@ impl<T: Sum> ClampedTable<T> {
         first as usize..end as usize
     }
 
+    /// The distances of cells `(x0 + n, y)`, `n = 0 .. n`, when all of them lie strictly inside
+    /// the table's outermost ring (what [`ClampedTable::add_row`] adds for them).
+    #[inline(always)]
+    pub(crate) fn row_inside(&self, x0: i64, y: i64, n: usize) -> Option<&[T]> {
+        let inside = self.lo < x0 && x0 + (n as i64) <= self.hi[0] && self.lo < y && y < self.hi[1];
+        inside.then(|| &self.values[((y - self.lo) * self.width + x0 - self.lo) as usize..][..n])
+    }
+
+    /// Whether none of the cells `(x0 + n, y)`, `n = 0 .. n`, lies strictly inside the table's
+    /// outermost ring (each costs [`ClampedTable::beyond`]).
+    #[inline(always)]
+    pub(crate) fn row_beyond(&self, x0: i64, y: i64, n: usize) -> bool {
+        y <= self.lo || y >= self.hi[1] || x0 + n as i64 <= self.lo + 1 || x0 >= self.hi[0]
+    }
+
     /// Adds the distances of the cells `(x0 + n, y)` strictly inside the table's outermost
     /// ring to `acc[n]` (`n = 0 .. acc.len()`), and returns the range `[first, end)` of those
     /// `n`: every other cell of the row costs [`ClampedTable::beyond`], which the caller adds
@@ -189,7 +204,8 @@ mod tests {
 
     /// A row's cells inside the outermost ring plus the outside cap for the others are the
     /// row's distances cell by cell ([`ClampedTable::get`]), which [`ClampedTable::add_row`]
-    /// adds, bit for bit in f64, for rows across, beside and beyond the table.
+    /// adds, bit for bit in f64, for rows across, beside and beyond the table; a row wholly
+    /// inside is [`ClampedTable::row_inside`], one wholly outside [`ClampedTable::row_beyond`].
     #[test]
     fn the_inside_of_a_row_and_the_cap_make_the_whole_row() {
         let world = rooms(30, 24, 0.1, 3);
@@ -218,6 +234,17 @@ mod tests {
                         }
                     }
                     assert_eq!(parts, whole, "row {y} from {x0}, {n} cells");
+                    // The whole row inside, or none of it: what the narrow correlations read
+                    // and add in place of the row.
+                    match table.row_inside(x0, y, n) {
+                        Some(values) => {
+                            assert_eq!([first, end], [0, n]);
+                            let inside: Vec<f64> = values.iter().map(|v| 0.5 + v).collect();
+                            assert_eq!(inside, whole);
+                        }
+                        None => assert!(first > 0 || end < n),
+                    }
+                    assert_eq!(table.row_beyond(x0, y, n), first == end);
                     if first == end {
                         empty += 1;
                     } else if end - first < n {

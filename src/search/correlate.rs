@@ -18,7 +18,8 @@
 //! runs off the other map's table it reads the outside cap: only the part of a slice that can
 //! differ from the cap is added, and per translation the cells that added nothing there are
 //! counted (a difference array per row) and add the cap once, as count times cap. Over a
-//! whole coarse lattice most of each slice is the cap. Sums of f32
+//! whole coarse lattice most of each slice is the cap. A narrow box (a finer level's window) is
+//! summed one row of translations at a time over every cell, its sums held in registers. Sums of f32
 //! distances in f64 are exact, so the order of the additions does not change them (in f32,
 //! [`Sum`], they are rounded: for correlations that only rank poses); landing cells are computed in
 //! f64 (`⌊t(z)⌋`, stepped along rows), which can differ from [`FastPsi`]'s fixed-point walk
@@ -27,6 +28,7 @@
 
 use super::clamped::{ClampedTable, ClampedTables, Sum};
 use super::lattice::Lattice;
+use super::pyramid::COARSE_WINDOW_CELLS;
 use crate::metric::FastPsi;
 use crate::metric::floor_to_i64;
 use crate::metric::psi::CellTransform;
@@ -186,20 +188,39 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
         // inside its outermost ring; per translation, the cells not added there cost the
         // outside cap, counted by difference arrays, `inside`, `na + 1` entries a row).
         acc.fill(T::default());
-        for &[i, j] in &walk.from2 {
+        let landings = walk.from2.iter().map(|&[i, j]| {
             let u = t21.apply(i as f64, j as f64);
-            let (x, y) = (floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0);
-            if skip_cap {
+            [floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0]
+        });
+        if skip_cap {
+            for [x, y] in landings {
                 // Rows off the table add nothing (their cap is counted below).
                 for row in into_m1.inside_rows(y, nb) {
                     let slot = &mut acc[row * na..][..na];
                     let [first, end] = into_m1.add_row_inside(slot, x, y + row as i64);
                     mark_added(&mut inside[row * (na + 1)..][..na + 1], first, end);
                 }
-            } else {
-                for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                    into_m1.add_row(slot, x, y + row as i64);
-                }
+            }
+        } else {
+            // Row by row of translations, each row's sums gathered over every cell in turn.
+            let landings: Vec<[i64; 2]> = landings.collect();
+            let beyond = into_m1.beyond();
+            let mut crossing = vec![T::default(); na];
+            for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                accumulate_row(slot, &landings, |sums, [x, y]| {
+                    let y = y + row as i64;
+                    if let Some(values) = into_m1.row_inside(x, y, sums.len()) {
+                        add_to(sums, values);
+                    } else if into_m1.row_beyond(x, y, sums.len()) {
+                        sums.iter_mut().for_each(|s| *s += beyond);
+                    } else {
+                        // Crossing the table's edge (rare): through a separate row, so that
+                        // `sums` need not leave registers.
+                        let crossing = &mut crossing[..sums.len()];
+                        copy_crossing_row(into_m1, crossing, x, y);
+                        add_to(sums, crossing);
+                    }
+                });
             }
         }
         if skip_cap {
@@ -220,8 +241,8 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
         acc.fill(T::default());
         if let Some(spans) = &walk.offsets {
             let f = OffsetTable::new(spans, &t12, into_m2, skip_cap);
-            for &[i, j] in &walk.from1 {
-                if skip_cap {
+            if skip_cap {
+                for &[i, j] in &walk.from1 {
                     let rows = acc
                         .chunks_exact_mut(na)
                         .zip(inside.chunks_exact_mut(na + 1));
@@ -235,14 +256,18 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
                         }
                         mark_added(counts, first, end);
                     }
-                } else {
-                    for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                        let z_y = j - b0 - row as i64;
-                        let start = f.index(i - a0, z_y);
-                        for (s, &v) in slot.iter_mut().zip(&f.values[start..start + na]) {
-                            *s += v;
-                        }
-                    }
+                }
+            } else {
+                // Row by row as above; a cell's slice for translation row `r` starts `r`
+                // offset rows before its slice for row 0.
+                let starts: Vec<usize> = (walk.from1.iter())
+                    .map(|&[i, j]| f.index(i - a0, j - b0))
+                    .collect();
+                for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                    let back = row * f.width;
+                    accumulate_row(slot, &starts, |sums, start| {
+                        add_to(sums, &f.values[start - back..][..sums.len()]);
+                    });
                 }
             }
             if skip_cap {
@@ -268,6 +293,45 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
 /// lattice about 140 translations wide), and makes the 9-wide windows of the E5 building pair
 /// 10 % slower.
 const SKIP_CAP_FROM: usize = 32;
+
+/// The width of the finer levels' windows, in translations (± [`COARSE_WINDOW_CELLS`] cells of
+/// the coarser level, 9): rows this wide are summed in a local array, which the compiler keeps
+/// in registers.
+const WINDOW_WIDTH: usize = 2 * (2.0 * COARSE_WINDOW_CELLS) as usize + 1;
+
+/// Adds `add(sums, item)` for each of `items` in turn to one row of a correlation's sums,
+/// `slot`. Each sum receives the same additions in the same order whether the row is summed in
+/// place or, when it is [`WINDOW_WIDTH`] wide, in a local copy: the results are identical.
+#[inline(always)]
+fn accumulate_row<T: Sum, I: Copy>(slot: &mut [T], items: &[I], mut add: impl FnMut(&mut [T], I)) {
+    if let Ok(row) = <&mut [T; WINDOW_WIDTH]>::try_from(&mut *slot) {
+        let mut sums = *row;
+        for &item in items {
+            add(&mut sums, item);
+        }
+        *row = sums;
+    } else {
+        for &item in items {
+            add(slot, item);
+        }
+    }
+}
+
+/// [`ClampedTable::copy_row`] out of line, for the rare rows that cross the table's edge: it
+/// keeps [`accumulate_row`]'s loop small enough to be inlined.
+#[cold]
+#[inline(never)]
+fn copy_crossing_row<T: Sum>(table: &ClampedTable<T>, out: &mut [T], x: i64, y: i64) {
+    table.copy_row(out, x, y);
+}
+
+/// Adds `values` to `sums`, element by element.
+#[inline(always)]
+fn add_to<T: Sum>(sums: &mut [T], values: &[T]) {
+    for (s, &v) in sums.iter_mut().zip(values) {
+        *s += v;
+    }
+}
 
 /// Records in a row's difference array `counts` (`na + 1` entries) that a cell added values
 /// to translations `first .. end` (nothing when the range is empty).
