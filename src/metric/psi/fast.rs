@@ -22,9 +22,7 @@ use std::sync::{Arc, OnceLock};
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
     let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
     for run in runs {
-        let u = t.apply(run.i0 as f64, run.j as f64);
-        let mut ux = (u[0] * FIX).floor() as i64;
-        let mut uy = (u[1] * FIX).floor() as i64;
+        let [mut ux, mut uy] = super::walk::run_start(run, t, step);
         for _ in 0..run.len {
             visit(ux >> 32, uy >> 32);
             ux += step[0];
@@ -814,6 +812,21 @@ mod tests {
         for _ in 0..60 {
             let (x, y) = (4.0 * uniform() - 2.0, 4.0 * uniform() - 2.0);
             poses.push(Pose2::new(x, y, 2.0 * PI * uniform() - PI));
+        }
+        // Half turns and quarter turns off by a rounding, at translations of whole and half
+        // cells: cell centres land on cell edges, where a walk's cell depends on the last bit
+        // of its position (which must not depend on where a run starts).
+        for theta in [
+            PI,
+            PI - 4e-16,
+            -PI + 4e-16,
+            PI / 2.0 + 2e-16,
+            -PI / 2.0 - 2e-16,
+        ] {
+            for (k, m) in [(0, 0), (1, 3), (-7, 4), (12, -5), (25, 11)] {
+                let (x, y) = (k as f64 * res / 2.0, m as f64 * res / 2.0);
+                poses.push(Pose2::new(x, y, theta));
+            }
         }
         // A map without occupied cells: infinite distance maps, the empty-class value.
         let mut no_walls = m2.clone();

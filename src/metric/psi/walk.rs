@@ -7,7 +7,9 @@
 //! The cells a walk visits, and the values it adds, are those of the straightforward walk
 //! (a cell at a time, a bounds test each; `psi::fast::walk_runs`): the tests compare the two bit
 //! for bit. Sums of f32 distances in f64 are exact, so the order of the additions and the
-//! split into inside, margin and beyond do not change ψ.
+//! split into inside, margin and beyond do not change ψ. A cell's position is its row's cell 0
+//! moved by the pose, then stepped along the row ([`run_start`]), so known runs and class runs
+//! visit it at the same position, bit for bit.
 
 use super::{CellTransform, Run};
 use crate::metric::distance::DistanceMap;
@@ -15,6 +17,21 @@ use crate::metric::simd::{Lanes, Steps, gather_sum};
 
 /// Fixed-point scale of the raster walk: 32 fractional bits.
 pub(super) const FIX: f64 = 4_294_967_296.0;
+
+/// Where the first cell of `run` lands under `t`, in 32.32 fixed point: its row's cell 0
+/// moved by the float transform, then `i0` fixed-point `step`s along the row (saturating:
+/// far-off poses stay far off). Every cell of a row lands where the row's walk from cell 0
+/// puts it, however the row is split into runs (known runs and class runs visit a cell at
+/// the same position, so ψ does not depend on which runs a walk takes).
+#[inline(always)]
+pub(super) fn run_start(run: &Run, t: &CellTransform, step: [i64; 2]) -> [i64; 2] {
+    let u = t.apply(0.0, run.j as f64);
+    let along = |axis: usize| (run.i0 as i64).saturating_mul(step[axis]);
+    [
+        floor_to_i64(u[0] * FIX).saturating_add(along(0)),
+        floor_to_i64(u[1] * FIX).saturating_add(along(1)),
+    ]
+}
 
 /// The margin of a target whose distances are not capped: cells landing within it are
 /// looked up, cells beyond it computed one by one ([`DistanceMap::get_extended`]).
@@ -290,9 +307,7 @@ pub(super) struct RunWalk {
 impl RunWalk {
     #[inline(always)]
     fn new(run: &Run, t: &CellTransform, step: [i64; 2], target: &Target) -> RunWalk {
-        let u = t.apply(run.i0 as f64, run.j as f64);
-        let ux = floor_to_i64(u[0] * FIX);
-        let uy = floor_to_i64(u[1] * FIX);
+        let [ux, uy] = run_start(run, t, step);
         // Far-off poses saturate, and stay far off.
         let shift = (target.pad as i64) << 32;
         let (px, py) = (ux.saturating_add(shift), uy.saturating_add(shift));
