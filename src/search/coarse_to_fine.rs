@@ -158,8 +158,15 @@ fn correlate_window(
     });
     let keep = if finest { RESCORED } else { 1 };
     scored.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // Unobserved, the trials are ranked by ψ alone (the same ψ), and the winner alone is
+    // evaluated whole; an observer sees every trial's ω and overlap.
+    let psi_only = PsiOnly(fast);
+    let trials: &dyn Objective = match numbered {
+        Some(_) => problem.objective,
+        None => &psi_only,
+    };
     let observer = numbered.as_mut().map(|n| n as &mut dyn SearchObserver);
-    let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
+    let mut evaluator = Evaluator::new(trials, usize::MAX, observer);
     for &(_, k, a, b) in scored.iter().take(keep) {
         evaluator.evaluate(lattice.pose(k, a, b));
     }
@@ -167,8 +174,23 @@ fn correlate_window(
         let win = *evaluator.best().expect("a window has a pose");
         refine(&mut evaluator, &lattice, &win);
     }
-    let r = evaluator.finish(None).expect("a window has a pose");
+    let mut r = evaluator.finish(None).expect("a window has a pose");
+    r.best.evaluation = problem.objective.evaluate(&r.best.pose);
     (r.after(correlated), lattice.dtheta)
+}
+
+/// A fast ψ's ψ alone ([`FastPsi::psi_only`]: the ψ of [`Objective::evaluate`], bit for bit,
+/// without ω and overlap, which read every known cell; reported as 0).
+struct PsiOnly<'a>(&'a FastPsi);
+
+impl Objective for PsiOnly<'_> {
+    fn evaluate(&self, pose: &crate::geometry::Pose2) -> crate::metric::Evaluation {
+        crate::metric::Evaluation {
+            psi: self.0.psi_only(pose),
+            omega: 0.0,
+            overlap: 0,
+        }
+    }
 }
 
 /// Runs coarse-to-fine with `options`. Ignores `request.budget` (the work is set by the map
