@@ -47,7 +47,8 @@ mod placement;
 
 pub use fuse::fuse;
 pub use options::{
-    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MIN_CONFIDENCE, MergeOptions, SearchedMap,
+    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_OMEGA_LEAD,
+    MergeOptions, SearchedMap,
 };
 use pair::pair_agreement;
 pub use pair::{MergeObserver, PairMatch, match_pair};

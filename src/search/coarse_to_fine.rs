@@ -23,7 +23,8 @@
 //!    objective (`RESCORED` of them at the finest level); for any other objective by exact
 //!    branch-and-bound. After each level only the better half (at least
 //!    [`Options::finalists`]) goes on. At the finest level the caller's objective is used and
-//!    the winner is refined below the lattice (`refine`).
+//!    the winner is refined below the lattice (`refine`), the trials ranked by its ψ alone
+//!    ([`FastPsi::psi_only`]: the same ψ without ω, which reads every known cell).
 //!
 //! The result is the optimum within the final windows (up to correlation landing cells within
 //! rounding of a cell edge), not over the whole space (that is [`branch_and_bound`]); the
@@ -111,8 +112,9 @@ const RESCORED: usize = 4;
 
 /// A window searched by [`correlate`]: ψ at every pose of its [`Lattice`]; the best pose
 /// (at the finest level, the [`RESCORED`] best, then the winner refined below the lattice)
-/// evaluated with `problem.objective`, which `fast` (tables `tables`) is. Returns the result
-/// (evaluations: the correlated poses and the objective's) and the lattice's rotation step.
+/// scored with `problem.objective`, which `fast` (tables `tables`) is: by its ψ alone unless
+/// an observer watches, the window's winner evaluated whole. Returns the result (evaluations:
+/// the correlated poses and the objective's) and the lattice's rotation step.
 fn correlate_window(
     problem: &Problem,
     fast: &FastPsi,
