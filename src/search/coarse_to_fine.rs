@@ -113,8 +113,9 @@ const RESCORED: usize = 4;
 /// A window searched by [`correlate`]: ψ at every pose of its [`Lattice`]; the best pose
 /// (at the finest level, the [`RESCORED`] best, then the winner refined below the lattice)
 /// scored with `problem.objective`, which `fast` (tables `tables`) is: by its ψ alone unless
-/// an observer watches, the window's winner evaluated whole. Returns the result (evaluations:
-/// the correlated poses and the objective's) and the lattice's rotation step.
+/// an observer watches, the finest window's winner evaluated whole (a coarser window's best
+/// carries ω and overlap 0). Returns the result (evaluations: the correlated poses and the
+/// objective's) and the lattice's rotation step.
 fn correlate_window(
     problem: &Problem,
     fast: &FastPsi,
@@ -160,12 +161,15 @@ fn correlate_window(
     });
     let keep = if finest { RESCORED } else { 1 };
     scored.sort_by(|x, y| x.0.total_cmp(&y.0));
-    // Unobserved, the trials are ranked by ψ alone (the same ψ), and the winner alone is
-    // evaluated whole; an observer sees every trial's ω and overlap.
+    // Unobserved, the trials are ranked by ψ alone (the same ψ), and at the finest level the
+    // winner alone is evaluated whole (the coarser levels' candidates are ranked by ψ only);
+    // an observer sees every trial's ω and overlap.
     let psi_only = PsiOnly(fast);
-    let trials: &dyn Objective = match numbered {
-        Some(_) => problem.objective,
-        None => &psi_only,
+    let observed = numbered.is_some();
+    let trials: &dyn Objective = if observed {
+        problem.objective
+    } else {
+        &psi_only
     };
     let observer = numbered.as_mut().map(|n| n as &mut dyn SearchObserver);
     let mut evaluator = Evaluator::new(trials, usize::MAX, observer);
@@ -177,7 +181,9 @@ fn correlate_window(
         refine(&mut evaluator, &lattice, &win);
     }
     let mut r = evaluator.finish(None).expect("a window has a pose");
-    r.best.evaluation = problem.objective.evaluate(&r.best.pose);
+    if finest && !observed {
+        r.best.evaluation = problem.objective.evaluate(&r.best.pose);
+    }
     (r.after(correlated), lattice.dtheta)
 }
 
