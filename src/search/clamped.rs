@@ -141,7 +141,7 @@ impl<T: Sum> ClampedTable<T> {
     /// the table's outermost ring (what [`ClampedTable::add_row`] adds for them).
     #[inline(always)]
     pub(crate) fn row_inside(&self, x0: i64, y: i64, n: usize) -> Option<&[T]> {
-        let inside = self.lo < x0 && x0 + (n as i64) <= self.hi[0] && self.lo < y && y < self.hi[1];
+        let inside = !self.inside_rows(y, 1).is_empty() && self.inside(0, x0, n) == (0..n);
         inside.then(|| &self.values[((y - self.lo) * self.width + x0 - self.lo) as usize..][..n])
     }
 
@@ -149,7 +149,7 @@ impl<T: Sum> ClampedTable<T> {
     /// outermost ring (each costs [`ClampedTable::beyond`]).
     #[inline(always)]
     pub(crate) fn row_beyond(&self, x0: i64, y: i64, n: usize) -> bool {
-        y <= self.lo || y >= self.hi[1] || x0 + n as i64 <= self.lo + 1 || x0 >= self.hi[0]
+        self.inside_rows(y, 1).is_empty() || self.inside(0, x0, n).is_empty()
     }
 
     /// Adds the distances of the cells `(x0 + n, y)` strictly inside the table's outermost
