@@ -182,12 +182,12 @@ pub struct SearchedMap {
 
 /// The default strategy of [`MergeOptions`], `mapmerge merge` and `mapmerge run`:
 /// coarse-to-fine ([`crate::search::coarse_to_fine`]). Measured on the scenario library
-/// (`mapmerge run --algo …`, docs/results.md): it is deterministic, takes about
-/// 0.05 s per pair of 200 × 200 maps (about 0.14 s for the real 450 × 300 runs), and recovers the
-/// poses the adaptive walk recovers at the paper's budget of 2000 evaluations and more (the
-/// walk misses the narrow basin of the overlap-aware ψ on most scenario maps); exact
-/// branch-and-bound finds the same optimum on the built-in scenario but takes several times
-/// as long (the README's "How fast", docs/results.md).
+/// (`mapmerge run --algo …`, docs/results.md): it is deterministic, takes about 0.05 s per pair
+/// of 200 × 200 maps (about 0.14 s for the real 450 × 300 runs), and recovers the poses the
+/// adaptive walk recovers at the paper's budget of 2000 evaluations and more (the walk misses
+/// the narrow basin of the overlap-aware ψ on most scenario maps); exact branch-and-bound finds
+/// the same optimum on the built-in scenario but takes several times as long (the README's "How
+/// fast", docs/results.md).
 pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::CoarseToFine;
 
 impl Default for MergeOptions {

@@ -13,18 +13,18 @@
 //!   `F[z] = D2(⌊t(z)⌋)` tabulated once per rotation over the offsets the box reaches, stored
 //!   with `z_x` reversed so that the box's `a` are again a contiguous slice.
 //!
-//! Summing slices into per-translation accumulators costs one vector addition per cell and
-//! several translations, instead of one scattered load per cell and translation. Where a slice
-//! runs off the other map's table it reads the outside cap: only the part of a slice that can
-//! differ from the cap is added, and per translation the cells that added nothing there are
-//! counted (a difference array per row) and add the cap once, as count times cap. Over a
-//! whole coarse lattice most of each slice is the cap. A narrow box (a finer level's window) is
-//! summed one row of translations at a time over every cell, its sums held in registers. Sums of f32
-//! distances in f64 are exact, so the order of the additions does not change them (in f32,
-//! [`Sum`], they are rounded: for correlations that only rank poses); landing cells are computed in
-//! f64 (`⌊t(z)⌋`, stepped along rows), which can differ from [`FastPsi`]'s fixed-point walk
-//! where a position falls within rounding of a cell edge, so a pose chosen from a correlation
-//! is evaluated with the objective before it is reported.
+//! Summing slices into per-translation accumulators costs one vector addition per cell and several
+//! translations, instead of one scattered load per cell and translation. Where a slice runs off the
+//! other map's table it reads the outside cap: only the part of a slice that can differ from the
+//! cap is added, and per translation the cells that added nothing there are counted (a difference
+//! array per row) and add the cap once, as count times cap. Over a whole coarse lattice most of
+//! each slice is the cap. A narrow box (a finer level's window) is summed one row of translations
+//! at a time over every cell, its sums held in registers. Sums of f32 distances in f64 are exact,
+//! so the order of the additions does not change them (in f32, [`Sum`], they are rounded: for
+//! correlations that only rank poses); landing cells are computed in f64 (`⌊t(z)⌋`, stepped along
+//! rows), which can differ from [`FastPsi`]'s fixed-point walk where a position falls within
+//! rounding of a cell edge, so a pose chosen from a correlation is evaluated with the objective
+//! before it is reported.
 
 use super::clamped::{ClampedTable, ClampedTables, Sum};
 use super::lattice::Lattice;
