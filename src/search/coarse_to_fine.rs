@@ -41,8 +41,8 @@ use super::correlate::{Correlation, CorrelationCells, TranslationBox, correlate}
 use super::lattice::Lattice;
 use super::pyramid::{level_objective, window};
 use super::{
-    Evaluator, Numbered, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace,
-    SearchTimes,
+    Evaluator, Numbered, Problem, PsiOnly, Scored, SearchObserver, SearchRequest, SearchResult,
+    SearchSpace, SearchTimes,
 };
 use crate::metric::{DistanceKind, FastPsi, Objective};
 use rayon::prelude::*;
@@ -185,20 +185,6 @@ fn correlate_window(
         r.best.evaluation = problem.objective.evaluate(&r.best.pose);
     }
     (r.after(correlated), lattice.dtheta)
-}
-
-/// A fast ψ's ψ alone ([`FastPsi::psi_only`]: the ψ of [`Objective::evaluate`], bit for bit,
-/// without ω and overlap, which read every known cell; reported as 0).
-struct PsiOnly<'a>(&'a FastPsi);
-
-impl Objective for PsiOnly<'_> {
-    fn evaluate(&self, pose: &crate::geometry::Pose2) -> crate::metric::Evaluation {
-        crate::metric::Evaluation {
-            psi: self.0.psi_only(pose),
-            omega: 0.0,
-            overlap: 0,
-        }
-    }
 }
 
 /// Runs coarse-to-fine with `options`. Ignores `request.budget` (the work is set by the map

@@ -30,7 +30,7 @@
 
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
-use crate::metric::{Evaluation, Objective};
+use crate::metric::{Evaluation, FastPsi, Objective};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -299,6 +299,21 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             alternatives: Vec::new(),
             times: SearchTimes::default(),
         })
+    }
+}
+
+/// A fast ψ's ψ alone ([`FastPsi::psi_only`]: the ψ of [`Objective::evaluate`], bit for bit,
+/// without ω and overlap, which read every known cell; reported as 0): what searches rank
+/// their trials by when no observer wants the whole evaluations.
+pub(crate) struct PsiOnly<'a>(pub(crate) &'a FastPsi);
+
+impl Objective for PsiOnly<'_> {
+    fn evaluate(&self, pose: &Pose2) -> Evaluation {
+        Evaluation {
+            psi: self.0.psi_only(pose),
+            omega: 0.0,
+            overlap: 0,
+        }
     }
 }
 

@@ -30,6 +30,14 @@
 //! Both are `Σ_groups count · table[index(group) + offset(box)]`: for eight boxes the same
 //! group indices with eight offsets (`accumulate`), in f32.
 //!
+//! **Stored origins.** A table stores only the origins its lookups can ask for, or a coarser
+//! grid of them: map 1's tables every `g`-th origin (`g·E + s·(i, j)` is a multiple of `g`:
+//! nothing lost), map 2's every `q`-th (`q = g / 2`, [`SAMPLE12_FINER`]) with the offset
+//! `⌊o_lo − ε⌋` rounded down to a multiple of `q` and `W` widened by `q − 1` (a window that
+//! still holds every landing cell: slightly looser bounds from a table `q²` times smaller).
+//! Where blocks side by side are neighbouring entries (rows interleaved by the block side),
+//! runs of blocks in a row are summed by one load each ([`Groups::rows`]).
+//!
 //! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk, which can differ from
 //! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
 //! within `EPS` (10⁻³ cells) of an edge are put in *wide* groups, whose windows are one cell larger,
@@ -52,13 +60,15 @@ pub const LANES: usize = 8;
 
 /// A pooled table's entry: 8-bit fixed point, a step of 2⁻⁵ cells for distances capped at 6
 /// (a larger cap, a coarser step: looser bounds, the same optimum). Measured (`MAPS=a.yaml,b.yaml
-/// bnb_profile`, 2026-12-18) against 16-bit entries (step 2⁻¹³): on the development set's E5
-/// building pair at 0.05 m tables of 0.70 against 1.4 GB and 0.03 % more block terms, on the
-/// Carpin robot0–robot1 pair 63 against 126 MB and 0.007 % more terms.
+/// bnb_profile`, 2026-12-18, tables storing every origin) against 16-bit entries (step 2⁻¹³):
+/// on the development set's E5 building pair at 0.05 m tables of 0.70 against 1.4 GB and
+/// 0.03 % more block terms, on the Carpin robot0–robot1 pair 63 against 126 MB and 0.007 %
+/// more terms.
 type Entry = u8;
 
-/// Entries after a table's last one: a 32-bit gather at the last entry reads these.
-const PADDING: usize = 3;
+/// Entries after a table's last one: a 32-bit gather at the last entry reads these, and so
+/// does a 64-bit load of a row of blocks ([`Groups::rows`]) that starts at it.
+const PADDING: usize = 7;
 
 /// Window widths of map 2's tables per level and class (the m1 → m2 windows grow with
 /// `|cos θ| + |sin θ|`; each rotation reads the narrowest table wide enough): the axis-aligned
@@ -66,6 +76,15 @@ const PADDING: usize = 3;
 /// built-in pair's evaluations from 452 to 381 at the same time, and cost 30 % more memory
 /// (125 against 96 MB; real pair 374 against 288 MB).
 const WIDTHS12: usize = 2;
+
+/// Map 2's tables of blocks of side `g` store every `g / 2^SAMPLE12_FINER`-th origin
+/// (`q`): the m1 → m2 offsets of a box are rounded down to a multiple of `q` and the windows
+/// widened by `q − 1`, slightly looser bounds for tables `q²` times smaller, which the
+/// lookups of eight boxes at scattered offsets read from cache rather than memory. Measured
+/// (`MAPS=a.yaml,b.yaml bnb_profile` on the E5 building pair, 2026-12-18, one stage per box
+/// side): all tables 364 MB against 704 MB with every origin stored; the search 60.5 s against
+/// 64 s with `q = g` (0: coarser, looser).
+const SAMPLE12_FINER: u32 = 1;
 
 /// One level of the pooled bounds: box side `2^level`, and the block side exponent per class (free,
 /// occupied), at most `level`.
@@ -93,8 +112,11 @@ struct Pooled {
     values: Vec<Entry>,
     step: f32,
     lo: [i64; 2],
+    /// Origins stored along x and y (every `2^sample_shift`-th).
     dims: [i64; 2],
-    /// Columns are interleaved by `2^stride_shift` (0: plain rows).
+    /// Only the origins `lo + 2^sample_shift · (x, y)` are stored (0: every origin).
+    sample_shift: u32,
+    /// Stored columns are interleaved by `2^stride_shift` (0: plain rows).
     stride_shift: u32,
     /// `⌈dims[0] / stride⌉`: entries per residue class of a row.
     columns: i64,
@@ -113,13 +135,16 @@ impl LevelShape {
 }
 
 /// What a [`Pooled`] table covers and how it is stored: windows `w` wide, origins `[lo, hi]`
-/// (inclusive), rows interleaved by `stride`, a power of two (1: plain rows).
+/// (inclusive) of which every `sample`-th along each axis is stored (1: all), rows
+/// interleaved so that stored origins `stride` cells apart are neighbours (`stride` and
+/// `sample` powers of two, `stride` a multiple of `sample`; `stride = sample`: plain rows).
 #[derive(Debug, Clone, Copy)]
 struct TableLayout {
     w: i64,
     lo: [i64; 2],
     hi: [i64; 2],
     stride: i64,
+    sample: i64,
 }
 
 impl Pooled {
@@ -127,10 +152,11 @@ impl Pooled {
     /// in f32, then, rounded down to fixed point, which commutes with the minimum, whole rows
     /// at a time along y).
     fn new(base: &ClampedTable<f32>, layout: TableLayout) -> Pooled {
-        let stride = layout.stride;
+        let (stride, sample) = (layout.stride, layout.sample);
+        let power = |n: i64| n > 0 && (n & (n - 1)) == 0;
         assert!(
-            stride > 0 && (stride & (stride - 1)) == 0,
-            "stride {stride}"
+            power(stride) && power(sample) && stride >= sample,
+            "stride {stride}, sample {sample}"
         );
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -154,7 +180,13 @@ impl Pooled {
     /// The body of [`Pooled::new`].
     #[inline(always)]
     fn new_body(base: &ClampedTable<f32>, layout: TableLayout) -> Pooled {
-        let TableLayout { w, lo, hi, stride } = layout;
+        let TableLayout {
+            w,
+            lo,
+            hi,
+            stride,
+            sample,
+        } = layout;
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let (nx, ny) = (dims[0] as usize, dims[1] as usize);
         let wu = w as usize;
@@ -223,15 +255,28 @@ impl Pooled {
             }
         }
         values.truncate(ny * nx);
-        let (columns, row) = interleave_rows(&mut values, nx, stride as usize);
+        let q = sample as usize;
+        let (nx, ny) = (nx.div_ceil(q), ny.div_ceil(q));
+        if q > 1 {
+            // Every q-th origin of every q-th row, in place (each lands at or before itself).
+            let full = dims[0] as usize;
+            for y in 0..ny {
+                for x in 0..nx {
+                    values[y * nx + x] = values[y * q * full + x * q];
+                }
+            }
+            values.truncate(ny * nx);
+        }
+        let (columns, row) = interleave_rows(&mut values, nx, (stride / sample) as usize);
         values.resize(values.len() + PADDING, 0);
         values.shrink_to_fit();
         Pooled {
             values,
             step: 1.0 / scale,
             lo,
-            dims,
-            stride_shift: stride.trailing_zeros(),
+            dims: [nx as i64, ny as i64],
+            sample_shift: sample.trailing_zeros(),
+            stride_shift: (stride / sample).trailing_zeros(),
             columns: columns as i64,
             row: row as i64,
         }
@@ -243,21 +288,41 @@ impl Pooled {
         self.values[n] as f32 * self.step
     }
 
-    /// The flat index of origin `p` (which must lie inside the table).
+    /// The flat index of origin `p` (which must be a stored origin: inside the table, and
+    /// a multiple of the sample step from `lo`).
     #[inline(always)]
     fn flat(&self, p: [i64; 2]) -> i64 {
+        let q = self.sample_shift;
+        debug_assert_eq!((p[0] - self.lo[0]) & ((1 << q) - 1), 0);
+        debug_assert_eq!((p[1] - self.lo[1]) & ((1 << q) - 1), 0);
         // `x ≥ 0`: the residue and quotient by masks and shifts.
-        let x = p[0] - self.lo[0];
+        let x = (p[0] - self.lo[0]) >> q;
         let residue = x & ((1 << self.stride_shift) - 1);
-        (p[1] - self.lo[1]) * self.row + residue * self.columns + (x >> self.stride_shift)
+        ((p[1] - self.lo[1]) >> q) * self.row + residue * self.columns + (x >> self.stride_shift)
     }
 
-    /// What a move of the origin by `o` adds to a flat index: `o[0]` must be a multiple of
-    /// the stride, and the moved origin inside the table.
+    /// What a move of the origin by `o` adds to a flat index: `o` must be a multiple of the
+    /// sample step, the moved origin inside the table, and either `o[0]` a multiple of the
+    /// stride or the origin moved (its offset from `lo`) one.
     #[inline(always)]
     fn shift(&self, o: [i64; 2]) -> i64 {
-        debug_assert_eq!(o[0] & ((1 << self.stride_shift) - 1), 0);
-        o[1] * self.row + (o[0] >> self.stride_shift)
+        let q = self.sample_shift;
+        debug_assert_eq!(o[0] & ((1 << q) - 1), 0);
+        debug_assert_eq!(o[1] & ((1 << q) - 1), 0);
+        let x = o[0] >> q;
+        let residue = x & ((1 << self.stride_shift) - 1);
+        (o[1] >> q) * self.row + residue * self.columns + (x >> self.stride_shift)
+    }
+
+    /// The last stored origin along each axis.
+    fn last(&self) -> [i64; 2] {
+        [0, 1].map(|a| self.lo[a] + ((self.dims[a] - 1) << self.sample_shift))
+    }
+
+    /// `o` rounded down to a multiple of the sample step along each axis.
+    #[inline(always)]
+    fn align(&self, o: [i64; 2]) -> [i64; 2] {
+        o.map(|v| (v >> self.sample_shift) << self.sample_shift)
     }
 }
 
@@ -332,12 +397,21 @@ pub struct PooledBounds<'a> {
 struct Groups<'t> {
     table: &'t Pooled,
     entries: Vec<(i64, f32)>,
+    /// Runs of [`LANES`] blocks side by side in a row, holding at least [`MIN_IN_ROW`]
+    /// groups (the rest are in `entries`): the first block's flat index, and each block's
+    /// count times the step (0 for an empty block). Only in tables where blocks side by side
+    /// are neighbouring entries ([`groups`]'s `rows`).
+    rows: Vec<(i64, [f32; LANES])>,
     /// The lowest and highest offsets (per axis, cells) that keep every group's origin
     /// inside the table.
     offsets: [[i64; 2]; 2],
-    /// The smallest and largest entry index.
+    /// The smallest and largest entry index (of a row's first block for `rows`).
     index_range: [i64; 2],
 }
+
+/// A run of [`LANES`] blocks in a row is summed by loads when it holds at least this many
+/// groups (fewer go one by one, by gathers).
+const MIN_IN_ROW: usize = 3;
 
 /// One class's cells at one rotation: m2's landing cells in map 1 at translation `(0, 0)`
 /// (the lower of the two candidates, split by whether the position is within `EPS` of a
@@ -579,28 +653,22 @@ impl<'a> PooledBounds<'a> {
                 }
                 let su = s as u64;
                 let reach = [(nx.div_ceil(su) * su) as i64, (ny.div_ceil(su) * su) as i64];
-                let o_lo = [lo[0] - g - 1, lo[1] - g - 1];
+                // Group origins and box offsets are multiples of g: only those origins are
+                // stored, from a multiple of g.
+                let o_lo = [lo[0] - g - 1, lo[1] - g - 1].map(|v| align_down(v, g));
                 let o_hi = [hi[0] + reach[0] + 1, hi[1] + reach[1] + 1];
-                let into1 = [
+                let into1 = [g + s - 1, g + s].map(|w| {
                     Pooled::new(
                         base1,
                         TableLayout {
-                            w: g + s - 1,
+                            w,
                             lo: o_lo,
                             hi: o_hi,
                             stride: s,
+                            sample: g,
                         },
-                    ),
-                    Pooled::new(
-                        base1,
-                        TableLayout {
-                            w: g + s,
-                            lo: o_lo,
-                            hi: o_hi,
-                            stride: s,
-                        },
-                    ),
-                ];
+                    )
+                });
                 // m1 → m2: origins g·E + ⌊o_lo − ε⌋, E from the landing cells at (0, 0)
                 // and o over the lattice's corners, per rotation (their sum is where m1's
                 // cells land at some lattice pose: a much smaller range than either).
@@ -627,6 +695,10 @@ impl<'a> PooledBounds<'a> {
                     .map(|n| (w_min + (n as f64 * step) as i64).min(w_max))
                     .collect();
                 widths.dedup();
+                // Box offsets are rounded down to a multiple of `q` (and the windows widened
+                // by q − 1 to hold what they held): only those origins are stored.
+                let q = g >> SAMPLE12_FINER.min(shape.group[c]);
+                let o_lo = o_lo.map(|v| align_down(v, g));
                 let into2: Vec<(i64, Pooled)> = widths
                     .into_iter()
                     .map(|w| {
@@ -635,10 +707,11 @@ impl<'a> PooledBounds<'a> {
                             Pooled::new(
                                 base2,
                                 TableLayout {
-                                    w,
+                                    w: w + q - 1,
                                     lo: o_lo,
                                     hi: o_hi,
-                                    stride: 1,
+                                    stride: g,
+                                    sample: q,
                                 },
                             ),
                         )
@@ -680,6 +753,8 @@ impl<'a> PooledBounds<'a> {
                 return ClassLanding::default();
             }
             let mut out = ClassLanding::default();
+            out.narrow.cells.reserve(m2.classes[c].count);
+            out.from1.cells.reserve(m1.classes[c].count);
             for_each_landing(&m2.classes[c].runs, &t21, |u| {
                 let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
                 // ⌊u + ε⌋ = lo exactly when u + ε lies below lo + 1 (it lies at or above lo,
@@ -733,7 +808,7 @@ impl<'a> PooledBounds<'a> {
                 groups(&tables.into1[1], &cells.wide, shape.group[c]),
                 groups(into2, &cells.from1, shape.group[c]),
             ];
-            terms += lists_c.iter().map(|g| g.entries.len()).sum::<usize>();
+            terms += lists_c.iter().map(Groups::terms).sum::<usize>();
             lists.push((c, lists_c));
         }
         RotationLevel {
@@ -746,6 +821,11 @@ impl<'a> PooledBounds<'a> {
             terms,
         }
     }
+}
+
+/// `v` rounded down to a multiple of `q` (a power of two).
+fn align_down(v: i64, q: i64) -> i64 {
+    v & !(q - 1)
 }
 
 /// The m1 → m2 window width for blocks of side `g` and a hull of width `span` (module docs;
@@ -763,6 +843,9 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
     let g = 1i64 << shift;
     let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
     let mut entries: Vec<(i64, f32)> = Vec::new();
+    let mut rows: Vec<(i64, [f32; LANES])> = Vec::new();
+    // Blocks side by side are neighbouring entries: runs of them are summed by loads.
+    let by_rows = g > 1 && 1i64 << (table.sample_shift + table.stride_shift) == g;
     if g == 1 || cells.cells.is_empty() {
         entries.reserve(cells.cells.len());
         for c in &cells.cells {
@@ -776,26 +859,44 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
         let blocks = cells.blocks(shift);
         span = blocks.span();
         for (y, row) in blocks.counts.chunks_exact(blocks.dims[0]).enumerate() {
-            for (x, &count) in row.iter().enumerate() {
-                if count > 0 {
-                    let key = [
-                        blocks.origin[0] + x as i64 * g,
-                        blocks.origin[1] + y as i64 * g,
-                    ];
-                    entries.push((table.flat(key), count as f32 * table.step));
+            let key = |x: usize| {
+                table.flat([
+                    blocks.origin[0] + x as i64 * g,
+                    blocks.origin[1] + y as i64 * g,
+                ])
+            };
+            let mut x = 0;
+            while x < row.len() {
+                if row[x] == 0 {
+                    x += 1;
+                    continue;
+                }
+                let run = &row[x..(x + LANES).min(row.len())];
+                if by_rows && run.iter().filter(|&&c| c > 0).count() >= MIN_IN_ROW {
+                    let mut weights = [0f32; LANES];
+                    for (w, &c) in weights.iter_mut().zip(run) {
+                        *w = c as f32 * table.step;
+                    }
+                    rows.push((key(x), weights));
+                    x += LANES;
+                } else {
+                    entries.push((key(x), row[x] as f32 * table.step));
+                    x += 1;
                 }
             }
         }
     }
     let index_range = entries
         .iter()
-        .fold([i64::MAX, i64::MIN], |r, e| [r[0].min(e.0), r[1].max(e.0)]);
+        .map(|e| e.0)
+        .chain(rows.iter().map(|r| r.0))
+        .fold([i64::MAX, i64::MIN], |r, e| [r[0].min(e), r[1].max(e)]);
     // The first and last origin inside the table from the lowest and highest group origins
     // (any offset keeps an empty list inside).
-    let offsets = if entries.is_empty() {
+    let offsets = if entries.is_empty() && rows.is_empty() {
         [[i64::MIN; 2], [i64::MAX; 2]]
     } else {
-        let last = [0, 1].map(|a| table.lo[a] + table.dims[a] - 1);
+        let last = table.last();
         [
             [table.lo[0] - span[0][0], table.lo[1] - span[0][1]],
             [last[0] - span[1][0], last[1] - span[1][1]],
@@ -804,8 +905,16 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
     Groups {
         table,
         entries,
+        rows,
         offsets,
         index_range,
+    }
+}
+
+impl Groups<'_> {
+    /// Terms summed per box: groups one by one and rows of blocks.
+    fn terms(&self) -> usize {
+        self.entries.len() + self.rows.len()
     }
 }
 
@@ -814,7 +923,7 @@ impl RotationLevel<'_> {
     pub fn terms_per_box(&self) -> usize {
         self.lists
             .iter()
-            .map(|(_, l)| l.iter().map(|g| g.entries.len()).sum::<usize>())
+            .map(|(_, l)| l.iter().map(Groups::terms).sum::<usize>())
             .sum()
     }
 
@@ -854,7 +963,7 @@ impl RotationLevel<'_> {
         for (n, o) in offs.iter().enumerate() {
             outside[n] = self.lists.iter().any(|(_, lists)| {
                 lists.iter().enumerate().any(|(d, list)| {
-                    let o = o[usize::from(d == 2)];
+                    let o = list.table.align(o[usize::from(d == 2)]);
                     let [lo, hi] = list.offsets;
                     o[0] < lo[0] || o[1] < lo[1] || o[0] > hi[0] || o[1] > hi[1]
                 })
@@ -874,7 +983,7 @@ impl RotationLevel<'_> {
             let mut sums = [[0f32; LANES]; 2];
             for (d, list) in lists.iter().enumerate() {
                 let side = usize::from(d == 2);
-                let flat = offs.map(|o| list.table.shift(o[side]));
+                let flat = offs.map(|o| list.table.shift(list.table.align(o[side])));
                 accumulate(&mut sums[side], list, &flat);
             }
             let w = self.weights[*c];
@@ -895,8 +1004,8 @@ impl RotationLevel<'_> {
 /// # Panics
 /// If an index leaves the table (the callers check the group spans first).
 fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
-    let (table, groups) = (&list.table.values, &list.entries);
-    if groups.is_empty() {
+    let (table, groups, rows) = (&list.table.values, &list.entries, &list.rows);
+    if groups.is_empty() && rows.is_empty() {
         return;
     }
     let lo = offset.iter().min().expect("lanes") + list.index_range[0];
@@ -909,10 +1018,92 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA, and every index and the `PADDING` after it lie
         // in `table` (checked above from the smallest and largest entry index and offset).
-        unsafe { accumulate_avx2(acc, table, groups, offset) };
+        unsafe {
+            accumulate_avx2(acc, table, groups, offset);
+            accumulate_rows_avx2(acc, table, rows, offset);
+        }
         return;
     }
     accumulate_portable(acc, table, groups, offset);
+    accumulate_rows_portable(acc, table, rows, offset);
+}
+
+/// The sum of eight partial sums in the order of [`accumulate_rows_avx2`]'s horizontal sums.
+#[inline(always)]
+fn sum_of_eight(p: &[f32; LANES]) -> f32 {
+    ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]))
+}
+
+/// `acc[n] += Σ_k weight[k] · table[index + offset[n] + k]` over the rows of blocks
+/// `(index, weight)`: per lane, eight partial sums (one per block of the row) added by
+/// [`sum_of_eight`] at the end (the same sums as [`accumulate_rows_avx2`] up to the rounding
+/// of its fused multiply-adds).
+fn accumulate_rows_portable(
+    acc: &mut [f32; LANES],
+    table: &[Entry],
+    rows: &[(i64, [f32; LANES])],
+    offset: &[i64; LANES],
+) {
+    if rows.is_empty() {
+        return;
+    }
+    for n in 0..LANES {
+        let mut partial = [0f32; LANES];
+        for (index, weights) in rows {
+            let at = (index + offset[n]) as usize;
+            for (k, p) in partial.iter_mut().enumerate() {
+                *p += weights[k] * table[at + k] as f32;
+            }
+        }
+        acc[n] += sum_of_eight(&partial);
+    }
+}
+
+/// [`accumulate_rows_portable`] by AVX2 loads: per row and lane one 64-bit load of the row's
+/// eight entries, multiplied by the row's weights into the lane's eight partial sums.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA, and `index + offset[n]` and the 7 entries after it must
+/// lie in `table` for every row and lane.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accumulate_rows_avx2(
+    acc: &mut [f32; LANES],
+    table: &[Entry],
+    rows: &[(i64, [f32; LANES])],
+    offset: &[i64; LANES],
+) {
+    use std::arch::x86_64::*;
+    if rows.is_empty() {
+        return;
+    }
+    // SAFETY (whole body): loads and stores of 8 f32 from arrays of 8; 64-bit loads at
+    // indices the caller guarantees inside `table` with the 7 entries after them.
+    unsafe {
+        let base = table.as_ptr();
+        let mut s = [_mm256_setzero_ps(); LANES];
+        for (index, weights) in rows {
+            let w = _mm256_loadu_ps(weights.as_ptr());
+            let at = base.offset(*index as isize);
+            for n in 0..LANES {
+                let v = _mm_loadl_epi64(at.offset(offset[n] as isize).cast());
+                let v = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(v));
+                s[n] = _mm256_fmadd_ps(w, v, s[n]);
+            }
+        }
+        // Lane n of the result: ((p0 + p1) + (p2 + p3)) + ((p4 + p5) + (p6 + p7)) of s[n].
+        let t0 = _mm256_hadd_ps(s[0], s[1]);
+        let t1 = _mm256_hadd_ps(s[2], s[3]);
+        let t2 = _mm256_hadd_ps(s[4], s[5]);
+        let t3 = _mm256_hadd_ps(s[6], s[7]);
+        let u0 = _mm256_hadd_ps(t0, t1);
+        let u1 = _mm256_hadd_ps(t2, t3);
+        let low = _mm256_permute2f128_ps::<0x20>(u0, u1);
+        let high = _mm256_permute2f128_ps::<0x31>(u0, u1);
+        let total = _mm256_add_ps(low, high);
+        let sum = _mm256_add_ps(_mm256_loadu_ps(acc.as_ptr()), total);
+        _mm256_storeu_ps(acc.as_mut_ptr(), sum);
+    }
 }
 
 /// [`accumulate`] without gathers (the same sums up to rounding: no fused multiply-add).
@@ -1006,6 +1197,7 @@ mod tests {
                 lo: [-20, -15],
                 hi: [50, 45],
                 stride: 1,
+                sample: 1,
             };
             let t = Pooled::new(&base, layout);
             // The code compiled for AVX2 (where the CPU has it) and the portable code agree.
@@ -1048,6 +1240,7 @@ mod tests {
                             lo,
                             hi,
                             stride: 1,
+                            sample: 1,
                         },
                     );
                     for y in lo[1]..=hi[1] {
@@ -1074,7 +1267,12 @@ mod tests {
     #[test]
     fn bounds_are_below_psi_everywhere_in_the_box() {
         let (m1, m2) = crate::search::testing::views_of_rooms();
+        // Blocks of 2 to 16 cells (map 2's tables subsampled by 1 to 8), blocks as large as
+        // the box, single cells.
         let shapes = [
+            LevelShape::new(5, 4, 4),
+            LevelShape::new(4, 3, 4),
+            LevelShape::new(4, 3, 3),
             LevelShape::new(3, 2, 1),
             LevelShape::new(2, 1, 0),
             LevelShape::new(1, 0, 0),
@@ -1117,18 +1315,36 @@ mod tests {
                             }
                         }
                         assert!(bounds[n] <= least, "level {l}: {} > {least}", bounds[n]);
-                        checked += 1;
-                        tight += bounds[n] / least;
+                        // Tightness from boxes of side 8 and less (larger ones are looser).
+                        if shape.level <= 3 {
+                            checked += 1;
+                            tight += bounds[n] / least;
+                        }
                     }
                 }
             }
         }
-        // Not vacuous: the bounds are close to ψ on average.
+        // Not vacuous: the bounds of small boxes are close to ψ on average.
         assert!(
             tight / checked as f64 > 0.8,
             "mean bound / ψ {}",
             tight / checked as f64
         );
+    }
+
+    /// A table of one plain row holding `values`, step 1.
+    fn one_row(values: &[Entry]) -> Pooled {
+        let n = values.len() as i64;
+        Pooled {
+            values: values.to_vec(),
+            step: 1.0,
+            lo: [0, 0],
+            dims: [n, 1],
+            sample_shift: 0,
+            stride_shift: 0,
+            columns: n,
+            row: n,
+        }
     }
 
     /// The gather path, the one-load path (lanes at neighbouring entries) and the portable
@@ -1149,16 +1365,9 @@ mod tests {
             })
             .collect();
         let list = Groups {
-            table: &Pooled {
-                values: table.clone(),
-                step: 1.0,
-                lo: [0, 0],
-                dims: [5000, 1],
-                stride_shift: 0,
-                columns: 5000,
-                row: 5000,
-            },
+            table: &one_row(&table),
             entries: groups.clone(),
+            rows: Vec::new(),
             offsets: [[0, 0], [999, 0]],
             index_range: [0, 4000],
         };
@@ -1243,6 +1452,7 @@ mod tests {
             lo,
             hi,
             stride,
+            sample: 1,
         };
         let plain = Pooled::new(&base, layout(1));
         for stride in [2, 8, 16] {
@@ -1258,6 +1468,100 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// A subsampled table (every `sample`-th origin, interleaved or not) holds the plain
+    /// table's entries at its stored origins, and [`Pooled::shift`] moves an index by any
+    /// multiple of the sample step (not only of the stride) from an origin a stride from `lo`.
+    #[test]
+    fn subsampled_tables_hold_the_plain_entries_at_their_origins() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let base = ClampedTable::<f32>::new(&fast.map1().classes[1].distance).unwrap();
+        let (lo, hi) = ([-24, -16], [70, 45]);
+        let layout = |stride, sample| TableLayout {
+            w: 7,
+            lo,
+            hi,
+            stride,
+            sample,
+        };
+        let plain = Pooled::new(&base, layout(1, 1));
+        let mut checked = 0;
+        for (stride, sample) in [(2, 2), (4, 4), (8, 4), (16, 8), (8, 8)] {
+            let t = Pooled::new(&base, layout(stride, sample));
+            assert!(t.values.len() * (sample * sample) as usize <= plain.values.len() * 2);
+            let last = t.last();
+            assert!((0..2).all(|a| last[a] <= hi[a] && last[a] + sample > hi[a]));
+            for y in (lo[1]..=hi[1]).step_by(sample as usize) {
+                for x in (lo[0]..=hi[0]).step_by(sample as usize) {
+                    let v = t.values[t.flat([x, y]) as usize];
+                    assert_eq!(v, plain.values[plain.flat([x, y]) as usize], "({x}, {y})");
+                    checked += 1;
+                    if (x - lo[0]) % stride == 0 {
+                        for o in [[sample, 0], [3 * sample, sample], [stride + sample, 0]] {
+                            if x + o[0] <= hi[0] && y + o[1] <= hi[1] {
+                                let moved = t.flat([x + o[0], y + o[1]]);
+                                assert_eq!(moved, t.flat([x, y]) + t.shift(o), "{o:?}");
+                            }
+                        }
+                    }
+                }
+            }
+            // Offsets are rounded down to stored origins.
+            assert_eq!(t.align([sample + 1, -1]), [sample, -sample]);
+        }
+        assert!(checked > 500);
+    }
+
+    /// Rows of blocks summed by loads (AVX2 where the CPU has it) give the sums of their
+    /// blocks one by one, and the portable path the same.
+    #[test]
+    fn rows_of_blocks_sum_as_their_blocks() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let table: Vec<Entry> = (0..3000)
+            .map(|_| rng.random_range(1..=Entry::MAX))
+            .collect();
+        let rows: Vec<(i64, [f32; LANES])> = (0..90)
+            .map(|_| {
+                let weights = std::array::from_fn(|_| {
+                    if rng.random_bool(0.3) {
+                        0.0
+                    } else {
+                        rng.random_range(1..9) as f32 / 64.0
+                    }
+                });
+                (rng.random_range(0..2000i64), weights)
+            })
+            .collect();
+        let one_by_one: Vec<(i64, f32)> = rows
+            .iter()
+            .flat_map(|(index, w)| (0..LANES).map(move |k| (index + k as i64, w[k])))
+            .filter(|e| e.1 > 0.0)
+            .collect();
+        let as_rows = Groups {
+            table: &one_row(&table),
+            entries: Vec::new(),
+            rows: rows.clone(),
+            offsets: [[0, 0], [900, 0]],
+            index_range: [0, 2000],
+        };
+        let offset: [i64; LANES] = std::array::from_fn(|n| (n as i64) * 113 + 5);
+        let (mut by_rows, mut portable, mut by_entries) =
+            ([0f32; LANES], [0f32; LANES], [0f32; LANES]);
+        accumulate(&mut by_rows, &as_rows, &offset);
+        accumulate_rows_portable(&mut portable, &table, &rows, &offset);
+        accumulate_portable(&mut by_entries, &table, &one_by_one, &offset);
+        for n in 0..LANES {
+            let exact: f64 = one_by_one
+                .iter()
+                .map(|&(i, w)| w as f64 * table[(i + offset[n]) as usize] as f64)
+                .sum();
+            for v in [by_rows[n], portable[n], by_entries[n]] {
+                assert!((v as f64 - exact).abs() <= 1e-5 * exact, "{v} vs {exact}");
+            }
+            assert!(exact > 100.0);
         }
     }
 

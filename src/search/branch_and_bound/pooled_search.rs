@@ -6,22 +6,24 @@
 //! cheap, and rotation groups prune little with capped distances). The search runs in
 //! three phases:
 //!
-//! 1. **Top level.** The bound of every box of the coarsest level ([`SHAPES`]`[0]`) at every
+//! 1. **Top level.** The bound of every box of the coarsest stage ([`SHAPES`]`[0]`) at every
 //!    rotation (in parallel over rotations; where the incumbent comes from coarse modes, inside
 //!    phase 3's pass over the rotations, so that each rotation's landing cells are computed
 //!    once).
-//! 2. **Incumbent.** Beams: where the maps are large enough to be halved, from the level-3
-//!    boxes around each distinct coarse mode of coarse-to-fine's first steps (every pose of
-//!    the halved maps scored, [`coarse_modes`]), level after level the [`MODE_BEAM`]`[l]` of
+//! 2. **Incumbent.** Beams: where the maps are large enough to be halved, from the boxes of
+//!    side 16 around each distinct coarse mode of coarse-to-fine's first steps (every pose of
+//!    the halved maps scored, [`coarse_modes`]), stage after stage the [`MODE_BEAM`]`[l]` of
 //!    lowest bound among their children, down to single poses; on maps too small to halve,
 //!    from the [`BEAM`]`[0]` top-level boxes of lowest bound the same way. The poses they end
 //!    on are evaluated; the best is the incumbent `U`, an upper bound of the lattice optimum.
 //!    Only the search's time, not its result, depends on how good `U` is: a threshold near ψ
 //!    of no overlap at all would keep most of the lattice.
 //! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
-//!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split, level
-//!    after level, keeping the children whose bound is at most `T`; the poses left at
-//!    level 0 are evaluated (in parallel over rotations, recorded in rotation order).
+//!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split (or bounded
+//!    again with finer blocks), stage after stage, keeping the children whose bound is at most
+//!    `T`; the poses left at the last stage are evaluated (in parallel over rotations, recorded
+//!    in rotation order), by ψ alone unless an observer watches ([`PsiOnly`]: the same ψ; the
+//!    winner, the runner-up and the refined pose are evaluated whole).
 //!
 //! Every lattice pose of ψ ≤ `T` is evaluated, because a box's bound is at most the ψ of
 //! each of its poses. So the winner (the least ψ evaluated, the first of equal ones in the
@@ -33,26 +35,34 @@ use super::near::Near;
 use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
 use crate::geometry::Pose2;
-use crate::metric::{Evaluation, FastPsi};
+use crate::metric::{Evaluation, FastPsi, Objective};
 use crate::search::coarse::{ModeOptions, coarse_modes};
 use crate::search::compass::refine;
 use crate::search::lattice::Lattice;
-use crate::search::{Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult};
+use crate::search::{
+    Evaluator, Problem, PsiOnly, Scored, SearchObserver, SearchRequest, SearchResult,
+};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// The levels, coarsest first: box side exponent and block side exponents (free, occupied).
-/// Measured (`cargo run --release --example bnb_profile`, per level from 64 × 64 boxes down
-/// to poses, the share of the boxes bounded that are pruned): on the built-in 200 × 200 pair
-/// 56 %, 27 %, 25 %, 83 %, 99.8 %, 93 %, 61 %; on the real pair robot0/robot1 (1.1 × 10⁹
-/// lattice poses) 87 %, 70 %, 99.5 %, 95 %, …. A coarse top level keeps the dense phase 1
-/// cheap on large lattices; single-cell blocks from level 2 (occupied cells) make the bounds
-/// tight where most boxes are decided.
-pub const SHAPES: [LevelShape; 7] = [
+/// The stages of the descent, coarsest first: box side exponent and block side exponents
+/// (free, occupied). A stage halves the box side of the one before it, or keeps it and halves
+/// the blocks: a box is bounded first with coarse blocks (few terms), and only the boxes that
+/// survive with finer ones (tighter bounds). Measured (`MAPS=a.yaml,b.yaml bnb_profile`,
+/// 2026-12-18; block terms summed, with the runner-up): on the development set's
+/// `e5-0.05/E5_01-E5_02` 24.2 × 10⁹ terms, against 45.1 × 10⁹ with one stage per box side
+/// (blocks 16, 8, 4, 2, 1, 1, 1 from boxes of side 64 down); on `carpin-0.1/robot0-robot1`
+/// 0.3 against 0.6 × 10⁹, on `robot1-robot2` 0.6 against 0.8 × 10⁹. A coarse top stage keeps
+/// the dense phase 1 cheap on large lattices; blocks of one or two cells from boxes of side 4
+/// make the bounds tight where the last boxes are decided.
+pub const SHAPES: [LevelShape; 10] = [
+    LevelShape::new(6, 5, 5),
     LevelShape::new(6, 5, 4),
+    LevelShape::new(5, 4, 4),
     LevelShape::new(5, 4, 3),
-    LevelShape::new(4, 3, 2),
-    LevelShape::new(3, 2, 1),
+    LevelShape::new(4, 3, 4),
+    LevelShape::new(4, 3, 3),
+    LevelShape::new(3, 2, 2),
     LevelShape::new(2, 1, 0),
     LevelShape::new(1, 0, 0),
     LevelShape::new(0, 0, 0),
@@ -70,21 +80,32 @@ fn boxes_along(lattice: &Lattice, shape: LevelShape) -> (i64, i64) {
     )
 }
 
-/// The children of `parents` at the next level that lie on the lattice, sorted by row.
-fn children(lattice: &Lattice, next: LevelShape, parents: &[BoxIndex]) -> Vec<BoxIndex> {
-    let (ni, nj) = boxes_along(lattice, next);
-    let mut out: Vec<BoxIndex> = parents
-        .iter()
-        .flat_map(|&(i, j)| {
-            [
-                (2 * i, 2 * j),
-                (2 * i + 1, 2 * j),
-                (2 * i, 2 * j + 1),
-                (2 * i + 1, 2 * j + 1),
-            ]
-        })
-        .filter(|&(i, j)| i < ni && j < nj)
-        .collect();
+/// The boxes of level `next` that `parents` (boxes of level `parent`) split into, those on
+/// the lattice, sorted by row: four children each where `next` halves the box side, the
+/// parents themselves where it only refines the blocks (the same box side).
+fn children(
+    lattice: &Lattice,
+    parent: LevelShape,
+    next: LevelShape,
+    parents: &[BoxIndex],
+) -> Vec<BoxIndex> {
+    let mut out: Vec<BoxIndex> = if next.level == parent.level {
+        parents.to_vec()
+    } else {
+        let (ni, nj) = boxes_along(lattice, next);
+        parents
+            .iter()
+            .flat_map(|&(i, j)| {
+                [
+                    (2 * i, 2 * j),
+                    (2 * i + 1, 2 * j),
+                    (2 * i, 2 * j + 1),
+                    (2 * i + 1, 2 * j + 1),
+                ]
+            })
+            .filter(|&(i, j)| i < ni && j < nj)
+            .collect()
+    };
     out.sort_unstable_by_key(|&(i, j)| (j, i));
     out
 }
@@ -168,7 +189,7 @@ fn descend(
         if kept.is_empty() {
             break;
         }
-        let boxes = children(lattice, shape, &kept);
+        let boxes = children(lattice, SHAPES[l - 1], shape, &kept);
         let rotation = pooled.rotation(landing, l);
         let bounds = bounds_of(&rotation, &boxes);
         kept = boxes
@@ -195,15 +216,21 @@ fn descend(
 /// On the built-in pair the optimum's box ranks 27 000th of 462 000 at the top level, 2 300th
 /// at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
 /// 4 096 top boxes the incumbent is 5.2 against the optimum's 4.18, and the descent at that
-/// threshold takes minutes).
-pub const BEAM: [usize; 7] = [65536, 32768, 32768, 4096, 64, 16, 16];
+/// threshold takes minutes). A stage that only refines the blocks keeps as many boxes as the
+/// stage before it.
+pub const BEAM: [usize; SHAPES.len()] =
+    [65536, 65536, 32768, 32768, 32768, 32768, 4096, 64, 16, 16];
 
-/// The level (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from …
-const MODE_LEVEL: usize = 3;
+/// The stage (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from (boxes
+/// of side 16) …
+const MODE_LEVEL: usize = 4;
 /// … with the boxes within this many coarse cells of a mode …
 const MODE_CELLS: f64 = 2.0;
-/// … and these widths from there down (every box of the start level kept).
-const MODE_BEAM: [usize; 4] = [usize::MAX, 256, 64, 16];
+/// … and these widths from there down, the first the start stage's. Measured
+/// (`MAPS=a.yaml,b.yaml bnb_profile` on the development set's `e5-0.05/E5_01-E5_02`,
+/// 2026-12-18): every start box kept (575 000 boxes of side 8) took 44 of the search's 56 s
+/// and found the incumbent these find in 1.2 s (ψ 4.4178 against the optimum's 4.4152).
+const MODE_BEAM: [usize; SHAPES.len() - MODE_LEVEL] = [4096, 1024, 256, 64, 16, 16];
 
 /// A box of some level at rotation `k`, with its bound.
 #[derive(Debug, Clone, Copy)]
@@ -244,7 +271,7 @@ fn beam(
         kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
         let groups = by_rotation(kept.iter().map(|r| (r.k, r.at)));
         let next = bound_groups(pooled, l, &groups, width, |boxes| {
-            children(lattice, SHAPES[l], boxes)
+            children(lattice, SHAPES[l - 1], SHAPES[l], boxes)
         });
         kept = best_of(next, width);
     }
@@ -414,13 +441,37 @@ pub(super) fn search(
     dive_poses.sort_unstable();
     dive_poses.dedup();
     stats.bound_seconds = t0.elapsed().as_secs_f64();
-    let mut evaluator = Evaluator::new(problem.objective, usize::MAX, observer);
+    // Unobserved, the poses are ranked by ψ alone (the same ψ, [`PsiOnly`]), and the winner,
+    // the runner-up and the refined pose are evaluated whole at the end; an observer sees
+    // every pose's ω and overlap.
+    let fast = problem
+        .objective
+        .as_fast_psi()
+        .expect("pooled tables come from a fast ψ");
+    let psi_only = PsiOnly(fast);
+    let observed = observer.is_some();
+    let trials: &dyn Objective = if observed {
+        problem.objective
+    } else {
+        &psi_only
+    };
+    let whole = |s: Scored| {
+        if observed {
+            s
+        } else {
+            Scored {
+                pose: s.pose,
+                evaluation: problem.objective.evaluate(&s.pose),
+            }
+        }
+    };
+    let mut evaluator = Evaluator::new(trials, usize::MAX, observer);
     let t_leaf = Instant::now();
     let mut evaluated: Vec<(Pose2, Evaluation)> = dive_poses
         .par_iter()
         .map(|&(k, a, b)| {
             let pose = lattice.pose(k, a, b);
-            (pose, problem.objective.evaluate(&pose))
+            (pose, trials.evaluate(&pose))
         })
         .collect();
     for &(pose, e) in &evaluated {
@@ -480,7 +531,7 @@ pub(super) fn search(
                 .filter(|&&(a, b)| !already.contains(&(k, a, b)))
                 .map(|&(a, b)| {
                     let pose = lattice.pose(k, a, b);
-                    (pose, problem.objective.evaluate(&pose))
+                    (pose, trials.evaluate(&pose))
                 })
                 .collect();
             d.seconds = t.elapsed().as_secs_f64();
@@ -506,7 +557,7 @@ pub(super) fn search(
     stats.bound_terms = stats.per_level.iter().map(|l| l[1]).sum();
     stats.bound_seconds += t_descent.elapsed().as_secs_f64();
     let win = *evaluator.best().expect("the incumbent was evaluated");
-    stats.lattice_best = Some(win);
+    stats.lattice_best = Some(whole(win));
     // The runner-up: the best evaluated pose far from the winner.
     let mut margin = None;
     if options.runner_up {
@@ -516,7 +567,7 @@ pub(super) fn search(
             .iter()
             .filter(|(pose, e)| e.psi <= cap && !near.pose_near(lattice, pose))
             .min_by(|x, y| x.1.psi.total_cmp(&y.1.psi))
-            .map(|&(pose, evaluation)| Scored { pose, evaluation });
+            .map(|&(pose, evaluation)| whole(Scored { pose, evaluation }));
         margin = Some(stats.runner_up.map_or(options.margin_cap, |r| {
             (r.evaluation.psi - win.evaluation.psi).min(options.margin_cap)
         }));
@@ -526,7 +577,8 @@ pub(super) fn search(
         refine(&mut evaluator, lattice, &win);
         stats.refine_evaluations = evaluator.used() - before;
     }
-    let result = evaluator.finish(margin).expect("poses were evaluated");
+    let mut result = evaluator.finish(margin).expect("poses were evaluated");
+    result.best = whole(result.best);
     (result, stats)
 }
 

@@ -40,8 +40,9 @@ pub struct Stats {
     /// Memory of the pooled search's tables, bytes (0 node by node).
     #[serde(default)]
     pub table_bytes: usize,
-    /// Per node level (index = level; level 0 = single poses, whose "bound" is the ψ
-    /// evaluation itself): `[nodes bounded, block terms summed, nodes pruned]`.
+    /// Per node level (index = level, the box side exponent; level 0 = single poses, whose
+    /// "bound" is the ψ evaluation itself; the pooled search's stages of one box side summed):
+    /// `[nodes bounded, block terms summed, nodes pruned]`.
     pub per_level: Vec<[u64; 3]>,
     /// The lattice winner and its ψ (before refinement).
     pub lattice_best: Option<Scored>,
