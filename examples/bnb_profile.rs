@@ -5,7 +5,8 @@
 //! `branch_and_bound::Options`, `POOLED=0` bounds node by node instead of by pooled tables,
 //! `PAPER=1` searches the paper's ψ (untruncated, both classes) instead; `MAPS=a.yaml,b.yaml`
 //! searches that pair as `mapmerge merge a.yaml b.yaml --algo branch-and-bound` does (cropped,
-//! prepared, the merge's ψ).
+//! prepared, the merge's ψ); `SYNTHETIC=side` the scale benchmark's synthetic pair of that side
+//! (`mapmerge::scale::synthetic_pair`), prepared the same way.
 use mapmerge::bench::{BenchOptions, cases_of_simulation};
 use mapmerge::geometry::Pose2;
 use mapmerge::grid::BeliefGrid;
@@ -28,6 +29,18 @@ fn main() {
         options.rotation_shift = r as u8;
     }
     options.pooled_bounds = env("POOLED") != Some(0.0);
+    if let Some(side) = env("SYNTHETIC") {
+        // The scale benchmark's synthetic pair, prepared as the merge prepares it.
+        let pair = mapmerge::scale::synthetic_pair(side as usize);
+        let merge = mapmerge::merge::MergeOptions::default();
+        let case = PairCase {
+            m1: merge.prepared(&pair.m1.crop_to_known(0).expect("known cells")),
+            m2: merge.prepared(&pair.m2.crop_to_known(0).expect("known cells")),
+            truth: pair.truth,
+        };
+        let objective = merge.objective(&case.m1, &case.m2).expect("a valid pair");
+        return profile(&case, &objective, &options);
+    }
     if let Ok(maps) = std::env::var("MAPS") {
         let load = |p: &str| -> BeliefGrid {
             let grid = mapmerge::grid::ros::load_map(std::path::Path::new(p)).expect("a ROS map");
