@@ -10,11 +10,11 @@
 //!    rotation (in parallel over rotations; where the incumbent comes from coarse modes, inside
 //!    phase 3's pass over the rotations, so that each rotation's landing cells are computed
 //!    once).
-//! 2. **Incumbent.** Beams: where the maps are large enough to be halved, one per distinct
-//!    coarse mode of coarse-to-fine's first steps (every pose of the halved maps scored,
-//!    [`coarse_modes`]), from the boxes of side 16 around it, stage after stage the boxes of
-//!    lowest bound among their children, down to single poses ([`mode_beam`]); on maps too
-//!    small to halve, from the [`BEAM`]`[0]` top-level boxes of lowest bound. The poses they end
+//! 2. **Incumbent.** Beams: where the maps are large enough to be halved, from the boxes of
+//!    side 8 around each distinct coarse mode of coarse-to-fine's first steps (every pose of
+//!    the halved maps scored, [`coarse_modes`]), stage after stage the [`MODE_BEAM`]`[l]` of
+//!    lowest bound among their children, down to single poses; on maps too small to halve,
+//!    from the [`BEAM`]`[0]` top-level boxes of lowest bound the same way. The poses they end
 //!    on are evaluated; the best is the incumbent `U`, an upper bound of the lattice optimum.
 //!    Only the search's time, not its result, depends on how good `U` is: a threshold near ψ
 //!    of no overlap at all would keep most of the lattice.
@@ -222,28 +222,19 @@ pub const BEAM: [usize; SHAPES.len()] =
     [65536, 65536, 32768, 32768, 32768, 32768, 4096, 64, 16, 16];
 
 /// The stage (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from (boxes
-/// of side 16) …
-const MODE_LEVEL: usize = 4;
+/// of side 8, blocks of 4 cells) …
+const MODE_LEVEL: usize = 6;
 /// … with the boxes within this many coarse cells of a mode …
 const MODE_CELLS: f64 = 2.0;
-/// … and these widths per rotation from there down to boxes of side 8, the first the start
-/// stage's. Measured (`bnb_profile`, 2026-12-18): on the development set's
-/// `e5-0.05/E5_01-E5_02` (`MAPS=a.yaml,b.yaml`) the incumbent of ψ 4.4178 (the optimum 4.4152)
-/// in 2.8 s, where keeping every box of side 8 around the modes took 44 of the search's 56 s
-/// for the same; on the scale benchmark's 200-cell pair (`SYNTHETIC=200`) 2.843 (the optimum
-/// 2.794), where one beam for all modes (4 096 boxes of side 16, then 1 024, 256, …) lost the
-/// right mode to boxes of repeated rooms and ended on 4.29, and the search took 9.7 s
-/// instead of 1.5 s.
-const MODE_BEAM: [usize; 3] = [64, 32, 16];
-
-/// Boxes of each mode kept from its rotations' [`MODE_BEAM`]s …
-const MODE_BOXES: usize = 16;
-
-/// … the widths of the beams from their children down to poses …
-const MODE_FINE_BEAM: [usize; SHAPES.len() - MODE_LEVEL - MODE_BEAM.len()] = [16, 8, 4];
-
-/// … and the poses evaluated per mode: the best by their last stage's bound.
-const MODE_POSES: usize = 4;
+/// … and these widths from there down, the first the start stage's. Measured (`bnb_profile`,
+/// 2026-12-18): on the development set's `e5-0.05/E5_01-E5_02` (`MAPS=a.yaml,b.yaml`) the
+/// incumbent of ψ 4.4178 (the optimum 4.4152), where keeping every box of side 8 took 44 of the
+/// search's 56 s for the same; on the scale benchmark's 200-cell pair (`SYNTHETIC=200`) 2.843
+/// (the optimum 2.794), where a beam from 4 096 boxes of side 16 (then 1 024, 256, …) lost
+/// the right mode to boxes of repeated rooms and ended on 4.29, and the search took 9.7 s
+/// instead of 2 s. A beam per mode found the same incumbents but took 1.0 s against 0.8 s on
+/// the Carpin robot0–robot1 pair (its landing cells computed per mode and stage).
+const MODE_BEAM: [usize; SHAPES.len() - MODE_LEVEL] = [4096, 64, 16, 16];
 
 /// A box of some level at rotation `k`, with its bound.
 #[derive(Debug, Clone, Copy)]
@@ -289,71 +280,6 @@ fn beam(
         kept = best_of(next, width);
     }
     kept.iter()
-        .map(|r| (r.k, r.at.0 as usize, r.at.1 as usize))
-        .collect()
-}
-
-/// Phase 2's beam at rotation `k` (its landing cells computed once): from the boxes `start` of
-/// stage `first`, stage after stage the `widths[n]` of lowest bound (at `first` among `start`,
-/// after it among the children of the boxes kept); the boxes of the last stage it reaches,
-/// with their bounds.
-fn rotation_beam(
-    pooled: &PooledBounds,
-    lattice: &Lattice,
-    k: usize,
-    first: usize,
-    start: Vec<BoxIndex>,
-    widths: &[usize],
-) -> Vec<Ranked> {
-    let landing = pooled.landing(k);
-    let ranked = |l: usize, boxes: Vec<BoxIndex>, width: usize| {
-        let bounds = bounds_of(&pooled.rotation(&landing, l), &boxes);
-        let all = boxes
-            .into_iter()
-            .zip(bounds)
-            .map(|(at, bound)| Ranked { bound, k, at })
-            .collect();
-        best_of(all, width)
-    };
-    let mut kept = ranked(first, start, widths[0]);
-    for (l, &width) in (first + 1..SHAPES.len()).zip(&widths[1..]) {
-        let parents: Vec<BoxIndex> = kept.iter().map(|r| r.at).collect();
-        kept = ranked(
-            l,
-            children(lattice, SHAPES[l - 1], SHAPES[l], &parents),
-            width,
-        );
-    }
-    kept
-}
-
-/// Phase 2 around one mode (its start boxes by rotation): a [`rotation_beam`] at every
-/// rotation through the stages of blocks of 4 cells and more ([`MODE_BEAM`]), the best
-/// [`MODE_BOXES`] of all its rotations kept, and from those a [`rotation_beam`] per rotation
-/// down to poses ([`MODE_FINE_BEAM`]): the best [`MODE_POSES`] poses by their last bound.
-fn mode_beam(
-    pooled: &PooledBounds,
-    lattice: &Lattice,
-    groups: &[(usize, Vec<BoxIndex>)],
-) -> Vec<(usize, usize, usize)> {
-    let split = MODE_LEVEL + MODE_BEAM.len();
-    let coarse: Vec<Ranked> = groups
-        .par_iter()
-        .flat_map_iter(|(k, boxes)| {
-            rotation_beam(pooled, lattice, *k, MODE_LEVEL, boxes.clone(), &MODE_BEAM)
-        })
-        .collect();
-    let mut kept = best_of(coarse, MODE_BOXES);
-    kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
-    let fine: Vec<Ranked> = by_rotation(kept.iter().map(|r| (r.k, r.at)))
-        .par_iter()
-        .flat_map_iter(|(k, boxes)| {
-            let start = children(lattice, SHAPES[split - 1], SHAPES[split], boxes);
-            rotation_beam(pooled, lattice, *k, split, start, &MODE_FINE_BEAM)
-        })
-        .collect();
-    best_of(fine, MODE_POSES)
-        .into_iter()
         .map(|r| (r.k, r.at.0 as usize, r.at.1 as usize))
         .collect()
 }
@@ -488,19 +414,16 @@ pub(super) fn search(
             .map(|c| (c.best.pose, c.step))
             .collect();
         let levels = coarse.pyramid.len() - 1;
+        let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
+        let start = bound_groups(
+            pooled,
+            MODE_LEVEL,
+            &groups,
+            usize::MAX,
+            |boxes: &[BoxIndex]| boxes.to_vec(),
+        );
         stats.coarse_scored = coarse.scored;
-        // A beam per mode and rotation, each rotation's landing cells computed once: the modes
-        // do not compete for the beam's width (a mode whose boxes bound loosely at the coarse
-        // stages, as repeated rooms do, still ends on poses), and the best [`MODE_POSES`]
-        // poses of each mode by their last stage's bound are evaluated.
-        modes
-            .iter()
-            .flat_map(|mode| {
-                let groups =
-                    around_modes(lattice, std::slice::from_ref(mode), (1u64 << levels) as f64);
-                mode_beam(pooled, lattice, &groups)
-            })
-            .collect()
+        beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM)
     } else {
         // Phase 1: every top-level box at every rotation.
         top = (0..lattice.ntheta)
