@@ -30,32 +30,21 @@ fn main() {
     }
     options.pooled_bounds = env("POOLED") != Some(0.0);
     if let Some(side) = env("SYNTHETIC") {
-        // The scale benchmark's synthetic pair, prepared as the merge prepares it.
+        // The scale benchmark's synthetic pair.
         let pair = mapmerge::scale::synthetic_pair(side as usize);
-        let merge = mapmerge::merge::MergeOptions::default();
-        let case = PairCase {
-            m1: merge.prepared(&pair.m1.crop_to_known(0).expect("known cells")),
-            m2: merge.prepared(&pair.m2.crop_to_known(0).expect("known cells")),
-            truth: pair.truth,
-        };
-        let objective = merge.objective(&case.m1, &case.m2).expect("a valid pair");
-        return profile(&case, &objective, &options);
+        return profile_merged(&pair.m1, &pair.m2, pair.truth, &options);
     }
     if let Ok(maps) = std::env::var("MAPS") {
-        let load = |p: &str| -> BeliefGrid {
-            let grid = mapmerge::grid::ros::load_map(std::path::Path::new(p)).expect("a ROS map");
-            grid.crop_to_known(0).expect("known cells")
-        };
         let paths: Vec<&str> = maps.split(',').collect();
-        let merge = mapmerge::merge::MergeOptions::default();
-        let case = PairCase {
-            m1: merge.prepared(&load(paths[0])),
-            m2: merge.prepared(&load(paths[1])),
-            // Unknown: printed, not used.
-            truth: Pose2::IDENTITY,
+        let [a, b] = paths[..] else {
+            fail(&format!("MAPS: expected two map paths a.yaml,b.yaml, got {maps:?}"));
         };
-        let objective = merge.objective(&case.m1, &case.m2).expect("a valid pair");
-        return profile(&case, &objective, &options);
+        let load = |p: &str| -> BeliefGrid {
+            mapmerge::grid::ros::load_map(std::path::Path::new(p))
+                .unwrap_or_else(|e| fail(&format!("{p}: {e}")))
+        };
+        // The truth is unknown: printed, not used.
+        return profile_merged(&load(a), &load(b), Pose2::IDENTITY, &options);
     }
     let cases = cases_of_simulation(&Scenario::builtin_default(), "default").expect("simulates");
     let case = PairCase {
@@ -75,6 +64,31 @@ fn main() {
 
 /// Searches `case` with `objective` and `options`; time, ψ and evaluations on stderr, the
 /// statistics as JSON on stdout.
+/// Prints `message` and exits with status 1.
+fn fail(message: &str) -> ! {
+    eprintln!("bnb_profile: {message}");
+    std::process::exit(1)
+}
+
+/// Profiles `m1` against `m2` as `mapmerge merge --algo branch-and-bound` searches them:
+/// cropped to their known cells, prepared, the merge's ψ.
+fn profile_merged(m1: &BeliefGrid, m2: &BeliefGrid, truth: Pose2, options: &Options) {
+    let merge = mapmerge::merge::MergeOptions::default();
+    let prepared = |m: &BeliefGrid| match m.crop_to_known(0) {
+        Some(known) => merge.prepared(&known),
+        None => fail("a map has no known cell"),
+    };
+    let case = PairCase {
+        m1: prepared(m1),
+        m2: prepared(m2),
+        truth,
+    };
+    let objective = merge
+        .objective(&case.m1, &case.m2)
+        .unwrap_or_else(|e| fail(&format!("the maps cannot be compared: {e}")));
+    profile(&case, &objective, options);
+}
+
 fn profile(case: &PairCase, objective: &FastPsi, options: &Options) {
     let t = std::time::Instant::now();
     let (result, stats) = run_with_stats(

@@ -41,8 +41,8 @@ use super::correlate::{Correlation, CorrelationCells, TranslationBox, correlate}
 use super::lattice::Lattice;
 use super::pyramid::{level_objective, window};
 use super::{
-    Evaluator, Numbered, Problem, PsiOnly, Scored, SearchObserver, SearchRequest, SearchResult,
-    SearchSpace, SearchTimes,
+    Evaluator, Numbered, Problem, Scored, SearchObserver, SearchRequest, SearchResult, SearchSpace,
+    SearchTimes, Trials,
 };
 use crate::metric::{DistanceKind, FastPsi, Objective};
 use rayon::prelude::*;
@@ -164,15 +164,9 @@ fn correlate_window(
     // Unobserved, the trials are ranked by ψ alone (the same ψ), and at the finest level the
     // winner alone is evaluated whole (the coarser levels' candidates are ranked by ψ only);
     // an observer sees every trial's ω and overlap.
-    let psi_only = PsiOnly(fast);
-    let observed = numbered.is_some();
-    let trials: &dyn Objective = if observed {
-        problem.objective
-    } else {
-        &psi_only
-    };
+    let trials = Trials::new(problem.objective, fast, numbered.is_some());
     let observer = numbered.as_mut().map(|n| n as &mut dyn SearchObserver);
-    let mut evaluator = Evaluator::new(trials, usize::MAX, observer);
+    let mut evaluator = Evaluator::new(trials.objective(), usize::MAX, observer);
     for &(_, k, a, b) in scored.iter().take(keep) {
         evaluator.evaluate(lattice.pose(k, a, b));
     }
@@ -181,8 +175,8 @@ fn correlate_window(
         refine(&mut evaluator, &lattice, &win);
     }
     let mut r = evaluator.finish(None).expect("a window has a pose");
-    if finest && !observed {
-        r.best.evaluation = problem.objective.evaluate(&r.best.pose);
+    if finest {
+        r.best = trials.whole(r.best);
     }
     (r.after(correlated), lattice.dtheta)
 }

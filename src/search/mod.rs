@@ -303,9 +303,8 @@ impl<'a, 'o> Evaluator<'a, 'o> {
 }
 
 /// A fast ψ's ψ alone ([`FastPsi::psi_only`]: the ψ of [`Objective::evaluate`], bit for bit,
-/// without ω and overlap, which read every known cell; reported as 0): what searches rank
-/// their trials by when no observer wants the whole evaluations.
-pub(crate) struct PsiOnly<'a>(pub(crate) &'a FastPsi);
+/// without ω and overlap, which read every known cell; reported as 0).
+struct PsiOnly<'a>(&'a FastPsi);
 
 impl Objective for PsiOnly<'_> {
     fn evaluate(&self, pose: &Pose2) -> Evaluation {
@@ -313,6 +312,44 @@ impl Objective for PsiOnly<'_> {
             psi: self.0.psi_only(pose),
             omega: 0.0,
             overlap: 0,
+        }
+    }
+}
+
+/// What a search ranks its trials by: ψ alone ([`PsiOnly`]) unless an observer watches (an
+/// observer sees every trial's ω and overlap, so it gets the whole objective); the trials the
+/// search reports are made whole by [`Trials::whole`].
+pub(crate) struct Trials<'a> {
+    objective: &'a dyn Objective,
+    psi_only: Option<PsiOnly<'a>>,
+}
+
+impl<'a> Trials<'a> {
+    /// The trials of `objective` (whose fast ψ is `fast`), `observed` or not.
+    pub(crate) fn new(objective: &'a dyn Objective, fast: &'a FastPsi, observed: bool) -> Self {
+        Trials {
+            objective,
+            psi_only: (!observed).then_some(PsiOnly(fast)),
+        }
+    }
+
+    /// The objective to evaluate trials with.
+    pub(crate) fn objective(&self) -> &dyn Objective {
+        match &self.psi_only {
+            Some(p) => p,
+            None => self.objective,
+        }
+    }
+
+    /// `s` with its whole evaluation (ω and overlap), evaluated again where trials carry ψ alone.
+    pub(crate) fn whole(&self, s: Scored) -> Scored {
+        if self.psi_only.is_some() {
+            Scored {
+                pose: s.pose,
+                evaluation: self.objective.evaluate(&s.pose),
+            }
+        } else {
+            s
         }
     }
 }

@@ -22,7 +22,7 @@
 //!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split (or bounded
 //!    again with finer blocks), stage after stage, keeping the children whose bound is at most
 //!    `T`; the poses left at the last stage are evaluated (in parallel over rotations, recorded
-//!    in rotation order), by ψ alone unless an observer watches ([`PsiOnly`]: the same ψ; the
+//!    in rotation order), by ψ alone unless an observer watches ([`Trials`]: the same ψ; the
 //!    winner, the runner-up and the refined pose are evaluated whole).
 //!
 //! Every lattice pose of ψ ≤ `T` is evaluated, because a box's bound is at most the ψ of
@@ -35,12 +35,12 @@ use super::near::Near;
 use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
 use crate::geometry::Pose2;
-use crate::metric::{Evaluation, FastPsi, Objective};
+use crate::metric::{Evaluation, FastPsi};
 use crate::search::coarse::{ModeOptions, coarse_modes};
 use crate::search::compass::refine;
 use crate::search::lattice::Lattice;
 use crate::search::{
-    Evaluator, Problem, PsiOnly, Scored, SearchObserver, SearchRequest, SearchResult,
+    Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, Trials,
 };
 use rayon::prelude::*;
 use std::time::Instant;
@@ -445,37 +445,21 @@ pub(super) fn search(
     dive_poses.sort_unstable();
     dive_poses.dedup();
     stats.bound_seconds = t0.elapsed().as_secs_f64();
-    // Unobserved, the poses are ranked by ψ alone (the same ψ, [`PsiOnly`]), and the winner,
+    // Unobserved, the poses are ranked by ψ alone (the same ψ, [`Trials`]), and the winner,
     // the runner-up and the refined pose are evaluated whole at the end; an observer sees
     // every pose's ω and overlap.
     let fast = problem
         .objective
         .as_fast_psi()
         .expect("pooled tables come from a fast ψ");
-    let psi_only = PsiOnly(fast);
-    let observed = observer.is_some();
-    let trials: &dyn Objective = if observed {
-        problem.objective
-    } else {
-        &psi_only
-    };
-    let whole = |s: Scored| {
-        if observed {
-            s
-        } else {
-            Scored {
-                pose: s.pose,
-                evaluation: problem.objective.evaluate(&s.pose),
-            }
-        }
-    };
-    let mut evaluator = Evaluator::new(trials, usize::MAX, observer);
+    let trials = Trials::new(problem.objective, fast, observer.is_some());
+    let mut evaluator = Evaluator::new(trials.objective(), usize::MAX, observer);
     let t_leaf = Instant::now();
     let mut evaluated: Vec<(Pose2, Evaluation)> = dive_poses
         .par_iter()
         .map(|&(k, a, b)| {
             let pose = lattice.pose(k, a, b);
-            (pose, trials.evaluate(&pose))
+            (pose, trials.objective().evaluate(&pose))
         })
         .collect();
     for &(pose, e) in &evaluated {
@@ -535,7 +519,7 @@ pub(super) fn search(
                 .filter(|&&(a, b)| !already.contains(&(k, a, b)))
                 .map(|&(a, b)| {
                     let pose = lattice.pose(k, a, b);
-                    (pose, trials.evaluate(&pose))
+                    (pose, trials.objective().evaluate(&pose))
                 })
                 .collect();
             d.seconds = t.elapsed().as_secs_f64();
@@ -561,7 +545,7 @@ pub(super) fn search(
     stats.bound_terms = stats.per_level.iter().map(|l| l[1]).sum();
     stats.bound_seconds += t_descent.elapsed().as_secs_f64();
     let win = *evaluator.best().expect("the incumbent was evaluated");
-    stats.lattice_best = Some(whole(win));
+    stats.lattice_best = Some(trials.whole(win));
     // The runner-up: the best evaluated pose far from the winner.
     let mut margin = None;
     if options.runner_up {
@@ -571,7 +555,7 @@ pub(super) fn search(
             .iter()
             .filter(|(pose, e)| e.psi <= cap && !near.pose_near(lattice, pose))
             .min_by(|x, y| x.1.psi.total_cmp(&y.1.psi))
-            .map(|&(pose, evaluation)| whole(Scored { pose, evaluation }));
+            .map(|&(pose, evaluation)| trials.whole(Scored { pose, evaluation }));
         margin = Some(stats.runner_up.map_or(options.margin_cap, |r| {
             (r.evaluation.psi - win.evaluation.psi).min(options.margin_cap)
         }));
@@ -582,7 +566,7 @@ pub(super) fn search(
         stats.refine_evaluations = evaluator.used() - before;
     }
     let mut result = evaluator.finish(margin).expect("poses were evaluated");
-    result.best = whole(result.best);
+    result.best = trials.whole(result.best);
     (result, stats)
 }
 
