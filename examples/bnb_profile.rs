@@ -37,7 +37,9 @@ fn main() {
     if let Ok(maps) = std::env::var("MAPS") {
         let paths: Vec<&str> = maps.split(',').collect();
         let [a, b] = paths[..] else {
-            fail(&format!("MAPS: expected two map paths a.yaml,b.yaml, got {maps:?}"));
+            fail(&format!(
+                "MAPS: expected two map paths a.yaml,b.yaml, got {maps:?}"
+            ));
         };
         let load = |p: &str| -> BeliefGrid {
             mapmerge::grid::ros::load_map(std::path::Path::new(p))
