@@ -415,25 +415,33 @@ const MIN_IN_ROW: usize = 3;
 
 /// One class's cells at one rotation: m2's landing cells in map 1 at translation `(0, 0)`
 /// (the lower of the two candidates, split by whether the position is within `EPS` of a
-/// cell edge) and m1's landing cells in map 2.
+/// cell edge: *narrow* and *wide*) and m1's landing cells in map 2 (*from1*), in that order.
+/// Landing counts them in blocks of side `2^COUNTED_SHIFT` at once; the cells themselves
+/// are landed again only where a level needs them ([`ClassLanding::cells`]).
 #[derive(Debug, Default)]
 struct ClassLanding {
-    narrow: Cells,
-    wide: Cells,
-    from1: Cells,
+    lists: [Cells; 3],
+    cells: std::sync::OnceLock<[Vec<[i64; 2]>; 3]>,
 }
 
-/// Landing cells, and their block counts per block side as levels ask for them.
+/// One list of landing cells: how many, and their block counts per block side as levels ask
+/// for them.
 #[derive(Debug, Default)]
 struct Cells {
-    cells: Vec<[i64; 2]>,
+    count: usize,
     /// Index: the block side exponent.
     blocks: [std::sync::OnceLock<BlockCounts>; MAX_SHIFT + 1],
 }
 
-/// Block side exponents up to this are counted from the cells; larger ones from the counts
-/// of blocks half their side (four blocks a block: the cells are walked once for those).
-const FROM_CELLS_UP_TO: u32 = 2;
+/// Landing counts the cells in blocks of this side exponent ([`BlockCounts::counter`]);
+/// finer blocks are counted from the cells (landed again), coarser ones from the counts of
+/// blocks half their side (four blocks a block). Measured (`bnb_profile`, 2026-12-18): on the
+/// development set's building pair (`e5-0.05/E5_01-E5_02`) the cells of 3 % of the classes
+/// landed are needed again (15 % with blocks of side 8 counted, where the search took as long),
+/// on the Carpin and E5 0.1 m pairs 7–15 % (40 % with blocks of 8, and the search 10–20 %
+/// slower); storing every landing cell, as a count from the cells needs, took 8 % longer on
+/// the building pair.
+const COUNTED_SHIFT: u32 = 2;
 
 /// The largest block side exponent.
 const MAX_SHIFT: usize = 8;
@@ -451,7 +459,75 @@ struct BlockCounts {
     counts: Vec<u32>,
 }
 
+/// Cells counted one by one in blocks of side `2^shift` over a grid known to hold them all
+/// ([`BlockCounts::counter`]).
+struct Counter {
+    shift: u32,
+    origin: [i64; 2],
+    dims: [usize; 2],
+    counts: Vec<u32>,
+    count: usize,
+}
+
+impl Counter {
+    /// Counts `cell` (inside the grid).
+    #[inline]
+    fn add(&mut self, cell: [i64; 2]) {
+        let x = ((cell[0] - self.origin[0]) >> self.shift) as usize;
+        let y = ((cell[1] - self.origin[1]) >> self.shift) as usize;
+        self.counts[y * self.dims[0] + x] += 1;
+        self.count += 1;
+    }
+
+    /// The counts over the blocks' bounding box (as [`BlockCounts::of_cells`] counts them),
+    /// and how many cells were counted.
+    fn finish(self) -> (BlockCounts, usize) {
+        // The bounding box of the counted blocks: the rows holding one, and the first and last
+        // column holding one in any of them.
+        let mut lo = [usize::MAX; 2];
+        let mut hi = [0usize; 2];
+        for (y, row) in self.counts.chunks_exact(self.dims[0]).enumerate() {
+            let Some(first) = row.iter().position(|&c| c > 0) else {
+                continue;
+            };
+            let last = row.iter().rposition(|&c| c > 0).expect("a counted block");
+            lo = [lo[0].min(first), lo[1].min(y)];
+            hi = [hi[0].max(last), y];
+        }
+        if self.count == 0 {
+            return (BlockCounts::of_cells(&[], self.shift), 0);
+        }
+        let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+        let mut counts = Vec::with_capacity(dims[0] * dims[1]);
+        for y in lo[1]..=hi[1] {
+            counts.extend_from_slice(&self.counts[y * self.dims[0] + lo[0]..][..dims[0]]);
+        }
+        let origin = [0, 1].map(|a| self.origin[a] + ((lo[a] as i64) << self.shift));
+        let blocks = BlockCounts {
+            shift: self.shift,
+            origin,
+            dims,
+            counts,
+        };
+        (blocks, self.count)
+    }
+}
+
 impl BlockCounts {
+    /// A counter of cells in blocks of side `2^shift` over a grid holding every cell of
+    /// `[lo, hi]` (inclusive).
+    fn counter(shift: u32, lo: [i64; 2], hi: [i64; 2]) -> Counter {
+        let origin = [(lo[0] >> shift) << shift, (lo[1] >> shift) << shift];
+        let dims = [0, 1].map(|a| (((hi[a] - origin[a]) >> shift) + 1).max(1) as usize);
+        Counter {
+            shift,
+            origin,
+            dims,
+            counts: vec![0; dims[0] * dims[1]],
+            count: 0,
+        }
+    }
+
     /// `cells` counted in blocks of side `2^shift` (a block's origin is `g·⌊cell / g⌋`).
     fn of_cells(cells: &[[i64; 2]], shift: u32) -> BlockCounts {
         // ⌊c / g⌋·g by arithmetic shifts (which round towards −∞).
@@ -515,13 +591,14 @@ impl BlockCounts {
 }
 
 impl Cells {
-    /// The cells' counts in blocks of side `2^shift` (`shift ≥ 1`), computed once.
-    fn blocks(&self, shift: u32) -> &BlockCounts {
+    /// The cells' counts in blocks of side `2^shift` (`shift ≥ 1`), computed once: below
+    /// [`COUNTED_SHIFT`] from the cells `cells()` gives.
+    fn blocks<'c>(&self, shift: u32, cells: &dyn Fn() -> &'c [[i64; 2]]) -> &BlockCounts {
         self.blocks[shift as usize].get_or_init(|| {
-            if shift <= FROM_CELLS_UP_TO {
-                BlockCounts::of_cells(&self.cells, shift)
+            if shift < COUNTED_SHIFT {
+                BlockCounts::of_cells(cells(), shift)
             } else {
-                self.blocks(shift - 1).coarser()
+                self.blocks(shift - 1, cells).coarser()
             }
         })
     }
@@ -530,9 +607,10 @@ impl Cells {
 /// Where both maps' cells land at one rotation ([`PooledBounds::landing`]).
 pub struct Landing {
     classes: [ClassLanding; 2],
-    /// The inverse pose's linear part.
-    cos: f64,
-    sin: f64,
+    /// Map 2's cells to map 1's, and map 1's to map 2's (the inverse pose, whose linear part
+    /// `o(a, b)` needs).
+    t21: CellTransform,
+    t12: CellTransform,
 }
 
 /// One rotation at one level: the group lists of every class and direction, and what the
@@ -565,6 +643,30 @@ fn for_each_landing(
             u[1] += t.sin;
         }
     }
+}
+
+/// Where the cells of class `c` land at one rotation (`t21`: m2 → m1, `t12`: m1 → m2):
+/// `visit(list, cell)` per cell, `list` 0 for m2's narrow landing cells, 1 for its wide ones
+/// (within `EPS` of a cell edge), 2 for m1's. The one place that decides a cell's list, for
+/// the counts and for the cells landed again alike.
+fn land_class(
+    m1: &PreparedMap,
+    m2: &PreparedMap,
+    c: usize,
+    t21: &CellTransform,
+    t12: &CellTransform,
+    mut visit: impl FnMut(usize, [i64; 2]),
+) {
+    for_each_landing(&m2.classes[c].runs, t21, |u| {
+        let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
+        // ⌊u + ε⌋ = lo exactly when u + ε lies below lo + 1 (it lies at or above lo,
+        // as u − ε does).
+        let narrow = (0..2).all(|a| u[a] + EPS < lo[a] as f64 + 1.0);
+        visit(if narrow { 0 } else { 1 }, lo);
+    });
+    for_each_landing(&m1.classes[c].runs, t12, |u| {
+        visit(2, [floor_to_i64(u[0]), floor_to_i64(u[1])]);
+    });
 }
 
 /// The corners `[i0, i1] × [j0, j1]` of the box holding the centres of the cells of class
@@ -741,7 +843,8 @@ impl<'a> PooledBounds<'a> {
             .sum()
     }
 
-    /// Where the cells of both maps land at rotation `k` (what every level groups).
+    /// Where the cells of both maps land at rotation `k` (what every level groups): counted
+    /// in blocks of side `2^COUNTED_SHIFT`, the cells themselves landed again on demand.
     pub fn landing(&self, k: usize) -> Landing {
         let (m1, m2) = (self.fast.map1(), self.fast.map2());
         let pose = self.lattice.pose(k, 0, 0);
@@ -752,34 +855,50 @@ impl<'a> PooledBounds<'a> {
             if weights[c] == 0.0 {
                 return ClassLanding::default();
             }
-            let mut out = ClassLanding::default();
-            out.narrow.cells.reserve(m2.classes[c].count);
-            out.from1.cells.reserve(m1.classes[c].count);
-            for_each_landing(&m2.classes[c].runs, &t21, |u| {
-                let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
-                // ⌊u + ε⌋ = lo exactly when u + ε lies below lo + 1 (it lies at or above lo,
-                // as u − ε does).
-                let narrow = (0..2).all(|a| u[a] + EPS < lo[a] as f64 + 1.0);
-                if narrow {
-                    &mut out.narrow
-                } else {
-                    &mut out.wide
-                }
-                .cells
-                .push(lo);
+            // Grids holding every landing cell: the landing cells of the boxes holding the
+            // cell centres, a block wider on every side.
+            let grid = |map: &PreparedMap, t: &CellTransform| {
+                let (lo, hi) = landing_range(cell_box(map, c), t);
+                let pad = 1i64 << COUNTED_SHIFT;
+                BlockCounts::counter(COUNTED_SHIFT, lo.map(|v| v - pad), hi.map(|v| v + pad))
+            };
+            let (mut narrow, mut wide) = (grid(m2, &t21), grid(m2, &t21));
+            let mut from1 = grid(m1, &t12);
+            land_class(m1, m2, c, &t21, &t12, |list, cell| match list {
+                0 => narrow.add(cell),
+                1 => wide.add(cell),
+                _ => from1.add(cell),
             });
-            for_each_landing(&m1.classes[c].runs, &t12, |u| {
-                out.from1
-                    .cells
-                    .push([floor_to_i64(u[0]), floor_to_i64(u[1])]);
+            let lists = [narrow, wide, from1].map(|counter| {
+                let (blocks, count) = counter.finish();
+                let cells = Cells {
+                    count,
+                    ..Cells::default()
+                };
+                cells.blocks[COUNTED_SHIFT as usize]
+                    .set(blocks)
+                    .expect("a new list has no counts");
+                cells
+            });
+            ClassLanding {
+                lists,
+                cells: std::sync::OnceLock::new(),
+            }
+        });
+        Landing { classes, t21, t12 }
+    }
+
+    /// The landing cells of class `c` at `landing` (narrow, wide, from1), landed on first use.
+    fn cells<'l>(&self, landing: &'l Landing, c: usize) -> &'l [Vec<[i64; 2]>; 3] {
+        let (m1, m2) = (self.fast.map1(), self.fast.map2());
+        landing.classes[c].cells.get_or_init(|| {
+            let lists = &landing.classes[c].lists;
+            let mut out = [0, 1, 2].map(|n| Vec::with_capacity(lists[n].count));
+            land_class(m1, m2, c, &landing.t21, &landing.t12, |list, cell| {
+                out[list].push(cell)
             });
             out
-        });
-        Landing {
-            classes,
-            cos: t12.cos,
-            sin: t12.sin,
-        }
+        })
     }
 
     /// Rotation `landing` at level index `l`: the cells of both maps grouped in blocks.
@@ -794,8 +913,10 @@ impl<'a> PooledBounds<'a> {
         for (c, tables) in level.classes.iter().enumerate() {
             let Some(tables) = tables else { continue };
             let g = 1i64 << shape.group[c];
-            let cells = &landing.classes[c];
-            let span = (s - 1) as f64 * (landing.cos.abs() + landing.sin.abs());
+            let class = &landing.classes[c];
+            let cells = |n: usize| -> &[[i64; 2]] { &self.cells(landing, c)[n] };
+            let (cos, sin) = (landing.t12.cos, landing.t12.sin);
+            let span = (s - 1) as f64 * (cos.abs() + sin.abs());
             let w2 = window12(g, span);
             let into2 = tables
                 .into2
@@ -804,9 +925,19 @@ impl<'a> PooledBounds<'a> {
                 .map(|(_, t)| t)
                 .expect("the widest table covers 45°");
             let lists_c = [
-                groups(&tables.into1[0], &cells.narrow, shape.group[c]),
-                groups(&tables.into1[1], &cells.wide, shape.group[c]),
-                groups(into2, &cells.from1, shape.group[c]),
+                groups(
+                    &tables.into1[0],
+                    &class.lists[0],
+                    &|| cells(0),
+                    shape.group[c],
+                ),
+                groups(
+                    &tables.into1[1],
+                    &class.lists[1],
+                    &|| cells(1),
+                    shape.group[c],
+                ),
+                groups(into2, &class.lists[2], &|| cells(2), shape.group[c]),
             ];
             terms += lists_c.iter().map(Groups::terms).sum::<usize>();
             lists.push((c, lists_c));
@@ -816,8 +947,8 @@ impl<'a> PooledBounds<'a> {
             lists,
             weights,
             counts: [0, 1].map(|c| [m1.classes[c].count, m2.classes[c].count]),
-            cos: landing.cos,
-            sin: landing.sin,
+            cos: landing.t12.cos,
+            sin: landing.t12.sin,
             terms,
         }
     }
@@ -835,20 +966,28 @@ fn window12(g: i64, span: f64) -> i64 {
     g + 1 + -floor_to_i64(-(span + 2.0 * EPS + 1e-9))
 }
 
-/// The group list of the blocks of side `g = 2^shift` holding `cells` in `table`: a block's
-/// origin is `g·⌊cell / g⌋`. Single cells (`g = 1`) are one entry each, in the order given;
-/// larger blocks are counted in a grid over their bounding box ([`Cells::blocks`]), in
-/// row-major order.
-fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
+/// The group list of the blocks of side `g = 2^shift` holding the cells of `list` (which
+/// `cells()` gives) in `table`: a block's origin is `g·⌊cell / g⌋`. Single cells (`g = 1`)
+/// are one entry each, in the order given; larger blocks are counted in a grid over their
+/// bounding box ([`Cells::blocks`]), in row-major order.
+fn groups<'t, 'c>(
+    table: &'t Pooled,
+    list: &Cells,
+    cells: &dyn Fn() -> &'c [[i64; 2]],
+    shift: u32,
+) -> Groups<'t> {
     let g = 1i64 << shift;
     let mut span = [[i64::MAX; 2], [i64::MIN; 2]];
     let mut entries: Vec<(i64, f32)> = Vec::new();
     let mut rows: Vec<(i64, [f32; LANES])> = Vec::new();
     // Blocks side by side are neighbouring entries: runs of them are summed by loads.
     let by_rows = g > 1 && 1i64 << (table.sample_shift + table.stride_shift) == g;
-    if g == 1 || cells.cells.is_empty() {
-        entries.reserve(cells.cells.len());
-        for c in &cells.cells {
+    if list.count == 0 {
+        // No group: the empty list's span and offsets below.
+    } else if g == 1 {
+        let cells = cells();
+        entries.reserve(cells.len());
+        for c in cells {
             for a in 0..2 {
                 span[0][a] = span[0][a].min(c[a]);
                 span[1][a] = span[1][a].max(c[a]);
@@ -856,7 +995,7 @@ fn groups<'t>(table: &'t Pooled, cells: &Cells, shift: u32) -> Groups<'t> {
             entries.push((table.flat(*c), table.step));
         }
     } else {
-        let blocks = cells.blocks(shift);
+        let blocks = list.blocks(shift, cells);
         span = blocks.span();
         for (y, row) in blocks.counts.chunks_exact(blocks.dims[0]).enumerate() {
             let key = |x: usize| {
@@ -1428,15 +1567,40 @@ mod tests {
             assert_eq!(direct.span()[1][0], last[0]);
             assert_eq!(summed.counts.iter().sum::<u32>(), 3000);
         }
-        // Through the cache, the same.
-        let list = Cells {
-            cells: cells.clone(),
-            ..Cells::default()
-        };
-        assert_eq!(
-            blocks(list.blocks(5)),
-            blocks(&BlockCounts::of_cells(&cells, 5))
-        );
+    }
+
+    /// The counts taken while landing, and every block side derived from them or from the
+    /// cells landed again, are the counts of the landing cells themselves, for every class
+    /// and list at several rotations.
+    #[test]
+    fn landing_counts_are_the_landing_cells_counts() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
+        let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+        let shapes = [LevelShape::new(3, 3, 3)];
+        let pooled = PooledBounds::new(&fast, &lattice, &shapes).expect("overlap-aware");
+        let key = |b: &BlockCounts| (b.shift, b.origin, b.dims, b.counts.clone());
+        let mut lists = 0;
+        for k in [0, 7, lattice.ntheta / 3, lattice.ntheta - 1] {
+            let landing = pooled.landing(k);
+            for c in 0..2 {
+                let cells = pooled.cells(&landing, c);
+                for (n, list) in landing.classes[c].lists.iter().enumerate() {
+                    assert_eq!(
+                        list.count,
+                        cells[n].len(),
+                        "rotation {k} class {c} list {n}"
+                    );
+                    for shift in [1, 2, COUNTED_SHIFT, 4, 6] {
+                        let derived = list.blocks(shift, &|| &cells[n]);
+                        let direct = BlockCounts::of_cells(&cells[n], shift);
+                        assert_eq!(key(derived), key(&direct), "rotation {k} shift {shift}");
+                    }
+                    lists += usize::from(list.count > 0);
+                }
+            }
+        }
+        assert!(lists >= 12, "{lists} lists held cells");
     }
 
     /// An interleaved table holds the plain table's entries, and moving an origin by a
