@@ -262,13 +262,13 @@ mod tests {
                 assert!((ma - mb).abs() < 1e-12, "margins {ma} vs {mb}");
                 // Far fewer evaluations than the lattice has poses.
                 assert!((sa.leaf_evaluations as u64) * 100 < sa.lattice_size);
-                // The top level prunes, and so do the levels below it.
-                let top = sa.per_level.last().unwrap();
-                let below: u64 = sa.per_level[..sa.per_level.len() - 1]
-                    .iter()
-                    .map(|l| l[2])
-                    .sum();
-                assert!(top[2] > 0 && below > 0, "{:?}", sa.per_level);
+                // The boxes of side 64 and more prune, and so do the levels below them (on
+                // these small maps a box of side 128 holds a rotation's whole lattice, and
+                // its bound alone may prune nothing).
+                let n = sa.per_level.len();
+                let top: u64 = sa.per_level[n - 2..].iter().map(|l| l[2]).sum();
+                let below: u64 = sa.per_level[..n - 2].iter().map(|l| l[2]).sum();
+                assert!(top > 0 && below > 0, "{:?}", sa.per_level);
                 let one = rayon::ThreadPoolBuilder::new()
                     .num_threads(1)
                     .build()

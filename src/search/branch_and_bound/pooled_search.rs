@@ -18,19 +18,26 @@
 //!    on are evaluated; the best is the incumbent `U`, an upper bound of the lattice optimum.
 //!    Only the search's time, not its result, depends on how good `U` is: a threshold near ψ
 //!    of no overlap at all would keep most of the lattice.
-//! 3. **Descent.** Every top-level box whose bound is at most the threshold `T = U` (plus
-//!    [`super::Options::margin_cap`] when the runner-up margin is wanted) is split (or bounded
-//!    again with finer blocks), stage after stage, keeping the children whose bound is at most
-//!    `T`; the poses left at the last stage are evaluated (in parallel over rotations, recorded
-//!    in rotation order), by ψ alone unless an observer watches ([`Trials`]: the same ψ; the
-//!    winner, the runner-up and the refined pose are evaluated whole).
+//! 3. **Descent.** Every top-level box whose bound is at most the threshold `T` is split (or
+//!    bounded again with finer blocks), stage after stage, keeping the children whose bound is
+//!    at most `T`; the poses left at the last stage are evaluated (in parallel over rotations,
+//!    recorded in rotation order), by ψ alone unless an observer watches ([`Trials`]: the same
+//!    ψ; the winner, the runner-up and the refined pose are evaluated whole). `T = U`, and
+//!    when the runner-up margin is wanted the lesser of `U +`
+//!    [`super::Options::margin_cap`] and `R`, the least ψ of the poses a second, narrower
+//!    beam ends on when it keeps out of the incumbent's neighbourhood ([`far_beam`]; `R ≥ U`,
+//!    else `T = U + margin_cap`).
 //!
 //! Every lattice pose of ψ ≤ `T` is evaluated, because a box's bound is at most the ψ of
 //! each of its poses. So the winner (the least ψ evaluated, the first of equal ones in the
-//! order of recording) is the lattice optimum, and the best pose far from it with ψ within
-//! `margin_cap` of it, if any, is the runner-up the two-search path would find. The
-//! threshold is fixed before the descent, so the result and every count are the same on any
-//! number of threads.
+//! order of recording) is the lattice optimum. Where the winner is the incumbent, every pose
+//! far from it with ψ up to `R` or `U + margin_cap` is evaluated, so the best of them, if
+//! within `margin_cap`, is the runner-up the two-search path would find; where the descent
+//! finds a better pose, the far poses were counted from the wrong pose and the descent runs
+//! again at the winner's ψ plus `margin_cap` (the poses evaluated once not again). On the
+//! development set's building pair `R` is the runner-up's ψ itself (4.534 against `U +
+//! margin_cap` = 4.918) and the descent sums half the block terms. The thresholds are fixed
+//! before each descent, so the result and every count are the same on any number of threads.
 use super::near::Near;
 use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
@@ -43,6 +50,7 @@ use crate::search::{
     Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, Trials,
 };
 use rayon::prelude::*;
+use std::collections::HashSet;
 use std::time::Instant;
 
 /// The stages of the descent, coarsest first: box side exponent and block side exponents
@@ -53,9 +61,13 @@ use std::time::Instant;
 /// `e5-0.05/E5_01-E5_02` 24.2 × 10⁹ terms, against 45.1 × 10⁹ with one stage per box side
 /// (blocks 16, 8, 4, 2, 1, 1, 1 from boxes of side 64 down); on `carpin-0.1/robot0-robot1`
 /// 0.3 against 0.6 × 10⁹, on `robot1-robot2` 0.6 against 0.8 × 10⁹. A coarse top stage keeps
-/// the dense phase 1 cheap on large lattices; blocks of one or two cells from boxes of side 4
-/// make the bounds tight where the last boxes are decided.
-pub const SHAPES: [LevelShape; 10] = [
+/// the dense phase 1 cheap on large lattices: the stage of boxes of side 128 (blocks of 64)
+/// before those of side 64 cut the building pair's terms from 12.5 to 9.4 × 10⁹ and its
+/// search from 10.4 to 9.65 s (medians of 3, interleaved), with the E5 0.1 m pair 2.19 against
+/// 2.05 s and the Carpin pair unchanged (0.58 s). Blocks of one or two cells from boxes of
+/// side 4 make the bounds tight where the last boxes are decided.
+pub const SHAPES: [LevelShape; 11] = [
+    LevelShape::new(7, 6, 6),
     LevelShape::new(6, 5, 5),
     LevelShape::new(6, 5, 4),
     LevelShape::new(5, 4, 4),
@@ -165,7 +177,7 @@ struct Descent {
 }
 
 impl Descent {
-    /// Nothing descended yet: no poses, every level's counts 0.
+    /// Nothing descended yet: no poses, every stage's counts 0.
     fn new() -> Descent {
         Descent {
             per_level: vec![[0; 3]; SHAPES.len()],
@@ -213,17 +225,18 @@ fn descend(
 /// Boxes kept per level of [`SHAPES`] by phase 2's beam from the top level (the top level's
 /// bounds from phase 1), on maps too small to halve (larger maps seed the incumbent from
 /// coarse-to-fine's modes instead, [`MODE_BEAM`]).
-/// On the built-in pair the optimum's box ranks 27 000th of 462 000 at the top level, 2 300th
-/// at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
+/// On the built-in pair (measured with one stage per box side) the optimum's box ranks
+/// 27 000th of 462 000 at the top level, 2 300th at level 3 and 5th at level 2: the beam finds it only with wide upper levels (with
 /// 4 096 top boxes the incumbent is 5.2 against the optimum's 4.18, and the descent at that
 /// threshold takes minutes). A stage that only refines the blocks keeps as many boxes as the
 /// stage before it.
-pub const BEAM: [usize; SHAPES.len()] =
-    [65536, 65536, 32768, 32768, 32768, 32768, 4096, 64, 16, 16];
+pub const BEAM: [usize; SHAPES.len()] = [
+    65536, 65536, 65536, 32768, 32768, 32768, 32768, 4096, 64, 16, 16,
+];
 
 /// The stage (index into [`SHAPES`]) the beams around coarse-to-fine's modes start from (boxes
 /// of side 8, blocks of 4 cells) …
-const MODE_LEVEL: usize = 6;
+const MODE_LEVEL: usize = 7;
 /// … with the boxes within this many coarse cells of a mode …
 const MODE_CELLS: f64 = 2.0;
 /// … and these widths from there down, the first the start stage's. Measured (`bnb_profile`,
@@ -262,20 +275,28 @@ fn best_of(mut boxes: Vec<Ranked>, n: usize) -> Vec<Ranked> {
 
 /// Phase 2's beam: from the boxes `start` of level index `level` (with their bounds), the
 /// `widths[0]` of lowest bound, then level after level the `widths[n]` of lowest bound among
-/// their children; the lattice poses `(k, a, b)` it ends on.
+/// their children, at every level only boxes `at` of rotation `k` with
+/// `allowed(k, at, level index)`; the lattice poses `(k, a, b)` it ends on.
 fn beam(
     pooled: &PooledBounds,
     lattice: &Lattice,
     level: usize,
     start: Vec<Ranked>,
     widths: &[usize],
+    allowed: &(dyn Fn(usize, BoxIndex, usize) -> bool + Sync),
 ) -> Vec<(usize, usize, usize)> {
+    let start = start
+        .into_iter()
+        .filter(|r| allowed(r.k, r.at, level))
+        .collect();
     let mut kept = best_of(start, widths[0]);
     for (l, &width) in (level + 1..SHAPES.len()).zip(&widths[1..]) {
         kept.sort_unstable_by_key(|r| (r.k, r.at.1, r.at.0));
         let groups = by_rotation(kept.iter().map(|r| (r.k, r.at)));
-        let next = bound_groups(pooled, l, &groups, width, |boxes| {
-            children(lattice, SHAPES[l - 1], SHAPES[l], boxes)
+        let next = bound_groups(pooled, l, &groups, width, |k, boxes| {
+            let mut boxes = children(lattice, SHAPES[l - 1], SHAPES[l], boxes);
+            boxes.retain(|&at| allowed(k, at, l));
+            boxes
         });
         kept = best_of(next, width);
     }
@@ -296,7 +317,7 @@ fn by_rotation(boxes: impl Iterator<Item = (usize, BoxIndex)>) -> Vec<(usize, Ve
     groups
 }
 
-/// The boxes `expand(boxes)` of level index `l` for every group, with their bounds (in
+/// The boxes `expand(k, boxes)` (group `k`'s) of level index `l` for every group, with their bounds (in
 /// parallel over the groups, in group order): of each group's, the `keep` of lowest bound
 /// ([`best_of`]; the best `keep` of all the groups are among them).
 fn bound_groups(
@@ -304,12 +325,12 @@ fn bound_groups(
     l: usize,
     groups: &[(usize, Vec<BoxIndex>)],
     keep: usize,
-    expand: impl Fn(&[BoxIndex]) -> Vec<BoxIndex> + Sync,
+    expand: impl Fn(usize, &[BoxIndex]) -> Vec<BoxIndex> + Sync,
 ) -> Vec<Ranked> {
     groups
         .par_iter()
         .flat_map_iter(|(k, boxes)| {
-            let boxes = expand(boxes);
+            let boxes = expand(*k, boxes);
             let bounds = bounds_of(&pooled.rotation(&pooled.landing(*k), l), &boxes);
             let ranked = boxes
                 .into_iter()
@@ -372,117 +393,26 @@ fn around_modes(
     by_rotation(pairs.into_iter())
 }
 
-/// The tables of the pooled search for `fast` on `lattice`, or `None` when it has none
-/// (not overlap-aware, or a class of positive weight missing from a map).
-pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<PooledBounds<'a>> {
-    PooledBounds::new(fast, lattice, &SHAPES)
+/// The bounds of the top-level boxes `all` at one rotation (its `landing`), and the terms
+/// summed per box.
+fn top_bounds(pooled: &PooledBounds, all: &[BoxIndex], landing: &Landing) -> (Vec<f64>, usize) {
+    let rotation = pooled.rotation(landing, 0);
+    (bounds_of(&rotation, all), rotation.terms_per_box())
 }
 
-/// The pooled search (see the module docs) with the tables of [`tables`].
-pub(super) fn search(
-    problem: &Problem,
-    request: &SearchRequest,
+/// Phase 3 at every rotation (in parallel, in rotation order): the top-level boxes `all` of
+/// bound at most `threshold` (phase 1's bounds `top` where it ran, else computed here) split
+/// down to level 0, and the poses left there evaluated unless `already` evaluated.
+fn descend_all(
     pooled: &PooledBounds,
     lattice: &Lattice,
-    options: &Options,
-    observer: Option<&mut dyn SearchObserver>,
-) -> (SearchResult, Stats) {
-    let t0 = Instant::now();
-    let mut stats = Stats::empty(lattice);
-    stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
-    stats.table_bytes = pooled.bytes();
-    let (ni, nj) = boxes_along(lattice, SHAPES[0]);
-    let all: Vec<BoxIndex> = (0..nj).flat_map(|j| (0..ni).map(move |i| (i, j))).collect();
-    let top_bounds = |landing: &Landing| {
-        let rotation = pooled.rotation(landing, 0);
-        (bounds_of(&rotation, &all), rotation.terms_per_box())
-    };
-    // Phase 2: the incumbent. Where the maps are large enough to be halved, from beams around
-    // coarse-to-fine's distinct coarse modes: the top-level bounds rank boxes too loosely to
-    // find the optimum alone (on the spurious scenario's pair the best pose of a beam from the
-    // top level had ψ 5.51, the optimum 4.86), and a beam from the top level beside the modes'
-    // gave the same incumbent on the development set's Carpin and E5 0.2 m pairs while taking
-    // a fifth of the search's time. Phase 1 then runs inside the descent, rotation by rotation,
-    // so that each rotation's landing cells are computed once. On maps too small to halve,
-    // phase 1 runs first and the beam starts from its best boxes.
-    let coarse = coarse_modes(problem, request, &ModeOptions::default());
-    let mut top: Vec<(Vec<f64>, usize)> = Vec::new();
-    let mut dive_poses = if let Some(coarse) = coarse {
-        let modes: Vec<(Pose2, f64)> = coarse
-            .candidates
-            .iter()
-            .map(|c| (c.best.pose, c.step))
-            .collect();
-        let levels = coarse.pyramid.len() - 1;
-        let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
-        let start = bound_groups(
-            pooled,
-            MODE_LEVEL,
-            &groups,
-            usize::MAX,
-            |boxes: &[BoxIndex]| boxes.to_vec(),
-        );
-        stats.coarse_scored = coarse.scored;
-        beam(pooled, lattice, MODE_LEVEL, start, &MODE_BEAM)
-    } else {
-        // Phase 1: every top-level box at every rotation.
-        top = (0..lattice.ntheta)
-            .into_par_iter()
-            .map(|k| top_bounds(&pooled.landing(k)))
-            .collect();
-        let ranked: Vec<Ranked> = top
-            .iter()
-            .enumerate()
-            .flat_map(|(k, (bounds, _))| {
-                all.iter()
-                    .zip(bounds)
-                    .map(move |(&at, &bound)| Ranked { bound, k, at })
-            })
-            .collect();
-        beam(pooled, lattice, 0, ranked, &BEAM)
-    };
-    // Each pose once (a beam's boxes may meet), in lattice order.
-    dive_poses.sort_unstable();
-    dive_poses.dedup();
-    stats.bound_seconds = t0.elapsed().as_secs_f64();
-    // Unobserved, the poses are ranked by ψ alone (the same ψ, [`Trials`]), and the winner,
-    // the runner-up and the refined pose are evaluated whole at the end; an observer sees
-    // every pose's ω and overlap.
-    let fast = problem
-        .objective
-        .as_fast_psi()
-        .expect("pooled tables come from a fast ψ");
-    let trials = Trials::new(problem.objective, fast, observer.is_some());
-    let mut evaluator = Evaluator::new(trials.objective(), usize::MAX, observer);
-    let t_leaf = Instant::now();
-    let mut evaluated: Vec<(Pose2, Evaluation)> = dive_poses
-        .par_iter()
-        .map(|&(k, a, b)| {
-            let pose = lattice.pose(k, a, b);
-            (pose, trials.objective().evaluate(&pose))
-        })
-        .collect();
-    for &(pose, e) in &evaluated {
-        evaluator.record(pose, e);
-    }
-    let incumbent = evaluator
-        .best()
-        .expect("a dive evaluates a pose")
-        .evaluation
-        .psi;
-    stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
-    // Phase 3: every box within the threshold, down to level 0 (with phase 1's bounds of the
-    // rotation where phase 1 has not run).
-    let threshold = incumbent
-        + if options.runner_up {
-            options.margin_cap
-        } else {
-            0.0
-        };
-    let t_descent = Instant::now();
-    let already: std::collections::HashSet<(usize, usize, usize)> =
-        dive_poses.iter().copied().collect();
-    let descents: Vec<Descent> = (0..lattice.ntheta)
+    top: &[(Vec<f64>, usize)],
+    all: &[BoxIndex],
+    threshold: f64,
+    already: &HashSet<(usize, usize, usize)>,
+    trials: &Trials,
+) -> Vec<Descent> {
+    (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
             // The rotation's landing cells: for phase 1's bounds where they are not known yet,
@@ -492,7 +422,7 @@ pub(super) fn search(
             let (bounds, terms) = match top.get(k) {
                 Some((b, t)) => (b, *t),
                 None => {
-                    own = top_bounds(landing.insert(pooled.landing(k)));
+                    own = top_bounds(pooled, all, landing.insert(pooled.landing(k)));
                     (&own.0, own.1)
                 }
             };
@@ -525,7 +455,206 @@ pub(super) fn search(
             d.seconds = t.elapsed().as_secs_f64();
             d
         })
+        .collect()
+}
+
+/// The beam bounding the runner-up's ψ ([`far_beam`]) is phase 2's with its widths divided
+/// by this (at least 4, or phase 2's width where that is less).
+const FAR_BEAM_DIVISOR: usize = 16;
+
+/// ψ of the poses a beam like phase 2's ends on when it keeps out of `near` (the incumbent's
+/// neighbourhood: rotations near it and boxes wholly near it): `start` is the first beam's
+/// start (boxes, level index, widths). The least of them bounds the runner-up's ψ from
+/// above, as long as the incumbent is the winner.
+fn far_beam(
+    pooled: &PooledBounds,
+    lattice: &Lattice,
+    near: &Near,
+    (start, level, widths): (Vec<Ranked>, usize, &[usize]),
+    trials: &Trials,
+) -> Vec<f64> {
+    let allowed = |k: usize, (i, j): BoxIndex, l: usize| {
+        if !near.rotation_near(lattice.theta(k)) {
+            return true;
+        }
+        let side = 1usize << SHAPES[l].level;
+        let (a0, b0) = (i as usize * side, j as usize * side);
+        let a1 = (a0 + side).min(lattice.nx) - 1;
+        let b1 = (b0 + side).min(lattice.ny) - 1;
+        !near.box_near(lattice, a0, a1, b0, b1)
+    };
+    beam(pooled, lattice, level, start, widths, &allowed)
+        .par_iter()
+        .map(|&(k, a, b)| lattice.pose(k, a, b))
+        .filter(|pose| !near.pose_near(lattice, pose))
+        .map(|pose| trials.objective().evaluate(&pose).psi)
+        .collect()
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Tests set this to narrow phase 2's beam on small maps to at most this many boxes per
+    /// stage: incumbents worse than the optimum, to exercise the second descent.
+    static DIVE_WIDTH_CAP: std::cell::Cell<usize> = const { std::cell::Cell::new(usize::MAX) };
+}
+
+/// The widest beam a test allows ([`DIVE_WIDTH_CAP`]); no limit outside tests.
+fn dive_width_cap() -> usize {
+    #[cfg(test)]
+    return DIVE_WIDTH_CAP.with(|f| f.get());
+    #[cfg(not(test))]
+    usize::MAX
+}
+
+/// The tables of the pooled search for `fast` on `lattice`, or `None` when it has none
+/// (not overlap-aware, or a class of positive weight missing from a map).
+pub(super) fn tables<'a>(fast: &'a FastPsi, lattice: &'a Lattice) -> Option<PooledBounds<'a>> {
+    PooledBounds::new(fast, lattice, &SHAPES)
+}
+
+/// The pooled search (see the module docs) with the tables of [`tables`].
+pub(super) fn search(
+    problem: &Problem,
+    request: &SearchRequest,
+    pooled: &PooledBounds,
+    lattice: &Lattice,
+    options: &Options,
+    observer: Option<&mut dyn SearchObserver>,
+) -> (SearchResult, Stats) {
+    let t0 = Instant::now();
+    let mut stats = Stats::empty(lattice);
+    stats.per_level = vec![[0; 3]; SHAPES[0].level as usize + 1];
+    stats.table_bytes = pooled.bytes();
+    let (ni, nj) = boxes_along(lattice, SHAPES[0]);
+    let all: Vec<BoxIndex> = (0..nj).flat_map(|j| (0..ni).map(move |i| (i, j))).collect();
+    // Phase 2: the incumbent. Where the maps are large enough to be halved, from beams around
+    // coarse-to-fine's distinct coarse modes: the top-level bounds rank boxes too loosely to
+    // find the optimum alone (on the spurious scenario's pair the best pose of a beam from the
+    // top level had ψ 5.51, the optimum 4.86), and a beam from the top level beside the modes'
+    // gave the same incumbent on the development set's Carpin and E5 0.2 m pairs while taking
+    // a fifth of the search's time. Phase 1 then runs inside the descent, rotation by rotation,
+    // so that each rotation's landing cells are computed once. On maps too small to halve,
+    // phase 1 runs first and the beam starts from its best boxes.
+    let coarse = coarse_modes(problem, request, &ModeOptions::default());
+    let mut top: Vec<(Vec<f64>, usize)> = Vec::new();
+    let (mut dive_poses, start, start_level, widths) = if let Some(coarse) = coarse {
+        let modes: Vec<(Pose2, f64)> = coarse
+            .candidates
+            .iter()
+            .map(|c| (c.best.pose, c.step))
+            .collect();
+        let levels = coarse.pyramid.len() - 1;
+        let groups = around_modes(lattice, &modes, (1u64 << levels) as f64);
+        let start = bound_groups(
+            pooled,
+            MODE_LEVEL,
+            &groups,
+            usize::MAX,
+            |_, boxes: &[BoxIndex]| boxes.to_vec(),
+        );
+        stats.coarse_scored = coarse.scored;
+        let poses = beam(
+            pooled,
+            lattice,
+            MODE_LEVEL,
+            start.clone(),
+            &MODE_BEAM,
+            &|_, _, _| true,
+        );
+        (poses, start, MODE_LEVEL, MODE_BEAM.to_vec())
+    } else {
+        // Phase 1: every top-level box at every rotation.
+        top = (0..lattice.ntheta)
+            .into_par_iter()
+            .map(|k| top_bounds(pooled, &all, &pooled.landing(k)))
+            .collect();
+        let ranked: Vec<Ranked> = top
+            .iter()
+            .enumerate()
+            .flat_map(|(k, (bounds, _))| {
+                all.iter()
+                    .zip(bounds)
+                    .map(move |(&at, &bound)| Ranked { bound, k, at })
+            })
+            .collect();
+        let widths: Vec<usize> = BEAM.iter().map(|&w| w.min(dive_width_cap())).collect();
+        let poses = beam(pooled, lattice, 0, ranked.clone(), &widths, &|_, _, _| true);
+        (poses, ranked, 0, widths)
+    };
+    // Each pose once (a beam's boxes may meet), in lattice order.
+    dive_poses.sort_unstable();
+    dive_poses.dedup();
+    stats.bound_seconds = t0.elapsed().as_secs_f64();
+    // Unobserved, the poses are ranked by ψ alone (the same ψ, [`Trials`]), and the winner,
+    // the runner-up and the refined pose are evaluated whole at the end; an observer sees
+    // every pose's ω and overlap.
+    let fast = problem
+        .objective
+        .as_fast_psi()
+        .expect("pooled tables come from a fast ψ");
+    let trials = Trials::new(problem.objective, fast, observer.is_some());
+    let mut evaluator = Evaluator::new(trials.objective(), usize::MAX, observer);
+    let t_leaf = Instant::now();
+    let mut evaluated: Vec<(Pose2, Evaluation)> = dive_poses
+        .par_iter()
+        .map(|&(k, a, b)| {
+            let pose = lattice.pose(k, a, b);
+            (pose, trials.objective().evaluate(&pose))
+        })
         .collect();
+    for &(pose, e) in &evaluated {
+        evaluator.record(pose, e);
+    }
+    let incumbent = *evaluator.best().expect("a dive evaluates a pose");
+    // The threshold of phase 3: the incumbent's ψ, and with the runner-up wanted the lesser of
+    // its ψ plus the margin cap and the ψ of a pose far from it ([`far_beam`]). Every pose far
+    // from the winner with ψ up to the runner-up's is then evaluated, as long as the winner is
+    // the incumbent; where phase 3 finds a better pose it runs again at that ψ plus the cap.
+    let capped = incumbent.evaluation.psi + options.margin_cap;
+    let threshold = if options.runner_up {
+        let near = Near::new(lattice, &incumbent.pose, options);
+        let narrow: Vec<usize> = widths
+            .iter()
+            .map(|&w| (w / FAR_BEAM_DIVISOR).max(w.min(4)))
+            .collect();
+        let far = far_beam(
+            pooled,
+            lattice,
+            &near,
+            (start, start_level, &narrow),
+            &trials,
+        );
+        stats.runner_up_evaluations = far.len();
+        match far.into_iter().min_by(f64::total_cmp) {
+            Some(psi) if psi >= incumbent.evaluation.psi => psi.min(capped),
+            _ => capped,
+        }
+    } else {
+        incumbent.evaluation.psi
+    };
+    stats.threshold = threshold;
+    stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
+    // Phase 3: every box within the threshold, down to level 0 (with phase 1's bounds of the
+    // rotation where phase 1 has not run).
+    let t_descent = Instant::now();
+    let mut already: HashSet<(usize, usize, usize)> = dive_poses.iter().copied().collect();
+    let mut descents = descend_all(pooled, lattice, &top, &all, threshold, &already, &trials);
+    let better = descents
+        .iter()
+        .flat_map(|d| &d.evaluations)
+        .map(|(_, e)| e.psi)
+        .filter(|&psi| psi < incumbent.evaluation.psi)
+        .min_by(f64::total_cmp);
+    if let Some(psi) = better.filter(|_| threshold < capped) {
+        for (k, d) in descents.iter().enumerate() {
+            already.extend(d.poses.iter().map(|&(a, b)| (k, a, b)));
+        }
+        let again = psi + options.margin_cap;
+        stats.second_descent = true;
+        descents.extend(descend_all(
+            pooled, lattice, &top, &all, again, &already, &trials,
+        ));
+    }
     stats.leaf_evaluations = evaluated.len();
     for d in descents {
         stats.leaf_seconds += d.seconds;
@@ -577,6 +706,53 @@ mod tests {
     use crate::search::SearchSpace;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The runner-up margin is the node search's whether the descent's threshold came from
+    /// a pose far from the incumbent or the incumbent was not the winner (a second descent),
+    /// and both paths are taken.
+    #[test]
+    fn far_threshold_and_second_descent_keep_the_margin() {
+        use crate::search::branch_and_bound::{Options, run_with_stats};
+        let (mut lowered, mut again) = (0, 0);
+        for (seed, shift, theta) in [
+            (31, [0.2, -0.1], 0.7),
+            (32, [-0.4, 0.3], -2.2),
+            (33, [0.1, 0.5], 2.9),
+            (34, [0.0, 0.0], 0.0),
+        ] {
+            let (m1, m2, truth) = crate::search::testing::rotated_views(30, seed, shift, theta);
+            let case = crate::search::cases::PairCase { m1, m2, truth };
+            let fast = FastPsi::build(&case.m1, &case.m2, DistanceKind::Euclidean, 6.0, Some(3.0))
+                .unwrap();
+            let (problem, request) = (case.problem(&fast), case.request(2000, 0));
+            for margin_cap in [0.5, 2.0] {
+                let pooled = Options {
+                    margin_cap,
+                    ..Options::default()
+                };
+                let node = Options {
+                    pooled_bounds: false,
+                    ..pooled
+                };
+                let (b, _) = run_with_stats(&problem, &request, &node, None);
+                for cap in [usize::MAX, 64, 16, 4, 2, 1] {
+                    DIVE_WIDTH_CAP.with(|f| f.set(cap));
+                    let (a, sa) = run_with_stats(&problem, &request, &pooled, None);
+                    DIVE_WIDTH_CAP.with(|f| f.set(usize::MAX));
+                    let best = sa.lattice_best.unwrap().evaluation.psi;
+                    lowered += usize::from(sa.threshold < best + margin_cap - 1e-9);
+                    again += usize::from(sa.second_descent);
+                    let (ma, mb) = (a.runner_up_margin.unwrap(), b.runner_up_margin.unwrap());
+                    assert!(
+                        (ma - mb).abs() < 1e-12,
+                        "seed {seed} cap {margin_cap} dive cap {cap}: {ma} vs {mb}"
+                    );
+                    assert_eq!(a.best.evaluation.psi, b.best.evaluation.psi, "seed {seed}");
+                }
+            }
+        }
+        assert!(lowered > 0 && again > 0, "lowered {lowered}, again {again}");
+    }
 
     /// Bounding boxes together (runs as neighbouring lanes, the rest in chunks) gives each box
     /// the bound it has alone.

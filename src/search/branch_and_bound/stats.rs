@@ -14,10 +14,11 @@ pub struct Stats {
     pub lattice_dims: [usize; 3],
     /// The rotation step, radians.
     pub rotation_step: f64,
-    /// ψ evaluations of lattice poses in the main search (the pooled search's one pass:
+    /// ψ evaluations of lattice poses in the main search (the pooled search's descents:
     /// main search and runner-up together).
     pub leaf_evaluations: usize,
-    /// ψ evaluations of the runner-up search (0 for the pooled search).
+    /// ψ evaluations of the runner-up search (the pooled search: of the beam that bounds the
+    /// runner-up's ψ from above).
     pub runner_up_evaluations: usize,
     /// ψ evaluations of the refinement below the lattice.
     pub refine_evaluations: usize,
@@ -37,6 +38,13 @@ pub struct Stats {
     /// Wall time spent evaluating lattice poses (both searches), seconds (the pooled search:
     /// the incumbent's evaluations' wall time plus the descent's summed over threads).
     pub leaf_seconds: f64,
+    /// The pooled search's descent threshold (ψ; 0 node by node).
+    #[serde(default)]
+    pub threshold: f64,
+    /// Whether the pooled search descended a second time (its descent found a pose better
+    /// than the incumbent the threshold was set from).
+    #[serde(default)]
+    pub second_descent: bool,
     /// Memory of the pooled search's tables, bytes (0 node by node).
     #[serde(default)]
     pub table_bytes: usize,
@@ -66,6 +74,8 @@ impl Stats {
             coarse_scored: 0,
             bound_evaluations: 0,
             bound_terms: 0,
+            threshold: 0.0,
+            second_descent: false,
             table_bytes: 0,
             per_level: Vec::new(),
             bound_seconds: 0.0,
