@@ -38,10 +38,12 @@
 //! Where blocks side by side are neighbouring entries (rows interleaved by the block side),
 //! runs of blocks in a row are summed by one load each ([`Groups::rows`]).
 //!
-//! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk, which can differ from
-//! the `f64` landing cell where a position falls within rounding of a cell edge: m2 cells
-//! within `EPS` (10⁻³ cells) of an edge are put in *wide* groups, whose windows are one cell larger,
-//! and the m1 → m2 hulls are widened by `EPS`. The tables hold their minima rounded down to
+//! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk from each pose, whose
+//! positions can differ from the landing positions here (a fixed-point walk of their own, at
+//! translation `(0, 0)`, within 10⁻⁶ cells of the float positions) where a position falls
+//! within rounding of a cell edge: m2 cells within `EPS` (10⁻³ cells) of an edge are put in
+//! *wide* groups, whose windows are one cell larger, and the m1 → m2 hulls are widened by
+//! `EPS`. The tables hold their minima rounded down to
 //! 8-bit fixed point (a power-of-two step, 2⁻⁵ cells for distances capped at 6), which only
 //! lowers the bounds, by at most that step per cell. An f32 sum of `n` non-negative products is
 //! within a relative `(n + 1)·2⁻²⁴` of the exact sum; every bound is lowered by
@@ -629,18 +631,29 @@ pub struct RotationLevel<'t> {
     terms: usize,
 }
 
-/// Where the cells of `runs` land under `t`: `visit(position)` per cell, stepped along runs.
+/// Fixed-point scale of the landing walk: 32 fractional bits.
+const FIX: f64 = 4_294_967_296.0;
+
+/// [`EPS`] in the landing walk's fixed point (rounded up).
+const EPS_FIX: i64 = (EPS * FIX) as i64 + 1;
+
+/// Where the cells of `runs` land under `t`: `visit(position)` per cell, in 32.32 fixed point
+/// (a run's first cell moved by the float transform, then stepped along the run by the fixed
+/// point `(cos θ, sin θ)`: within `len · 2⁻³²` cells of the float positions, far inside
+/// [`EPS`], and integer steps that cost a fraction of float ones).
 fn for_each_landing(
     runs: &[crate::metric::psi::Run],
     t: &CellTransform,
-    mut visit: impl FnMut([f64; 2]),
+    mut visit: impl FnMut([i64; 2]),
 ) {
+    let step = [floor_to_i64(t.cos * FIX), floor_to_i64(t.sin * FIX)];
     for r in runs {
-        let mut u = t.apply(r.i0 as f64, r.j as f64);
+        let u = t.apply(r.i0 as f64, r.j as f64);
+        let mut u = [floor_to_i64(u[0] * FIX), floor_to_i64(u[1] * FIX)];
         for _ in 0..r.len {
             visit(u);
-            u[0] += t.cos;
-            u[1] += t.sin;
+            u[0] += step[0];
+            u[1] += step[1];
         }
     }
 }
@@ -658,14 +671,13 @@ fn land_class(
     mut visit: impl FnMut(usize, [i64; 2]),
 ) {
     for_each_landing(&m2.classes[c].runs, t21, |u| {
-        let lo = [floor_to_i64(u[0] - EPS), floor_to_i64(u[1] - EPS)];
-        // ⌊u + ε⌋ = lo exactly when u + ε lies below lo + 1 (it lies at or above lo,
-        // as u − ε does).
-        let narrow = (0..2).all(|a| u[a] + EPS < lo[a] as f64 + 1.0);
-        visit(if narrow { 0 } else { 1 }, lo);
+        // The landing cell ⌊u − ε⌋; narrow when ⌊u + ε⌋ is the same cell on both axes.
+        let lo = [(u[0] - EPS_FIX) >> 32, (u[1] - EPS_FIX) >> 32];
+        let hi = [(u[0] + EPS_FIX) >> 32, (u[1] + EPS_FIX) >> 32];
+        visit(usize::from(lo != hi), lo);
     });
     for_each_landing(&m1.classes[c].runs, t12, |u| {
-        visit(2, [floor_to_i64(u[0]), floor_to_i64(u[1])]);
+        visit(2, [u[0] >> 32, u[1] >> 32]);
     });
 }
 
