@@ -465,7 +465,9 @@ const FAR_BEAM_DIVISOR: usize = 16;
 /// ψ of the poses a beam like phase 2's ends on when it keeps out of `near` (the incumbent's
 /// neighbourhood: rotations near it and boxes wholly near it): `start` is the first beam's
 /// start (boxes, level index, widths). The least of them bounds the runner-up's ψ from
-/// above, as long as the incumbent is the winner.
+/// above, as long as the incumbent is the winner. They only set the threshold: not recorded
+/// (an observer does not see them, the result's evaluations do not count them;
+/// [`Stats::runner_up_evaluations`] does), the descent evaluates again those within it.
 fn far_beam(
     pooled: &PooledBounds,
     lattice: &Lattice,
