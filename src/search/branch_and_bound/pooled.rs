@@ -439,10 +439,10 @@ struct Cells {
 /// finer blocks are counted from the cells (landed again), coarser ones from the counts of
 /// blocks half their side (four blocks a block). Measured (`bnb_profile`, 2026-12-18): on the
 /// development set's building pair (`e5-0.05/E5_01-E5_02`) the cells of 3 % of the classes
-/// landed are needed again (15 % with blocks of side 8 counted, where the search took as long),
+/// landed are needed again (15 % with blocks of side 8 counted, and the search 8 % slower),
 /// on the Carpin and E5 0.1 m pairs 7–15 % (40 % with blocks of 8, and the search 10–20 %
-/// slower); storing every landing cell, as a count from the cells needs, took 8 % longer on
-/// the building pair.
+/// slower); storing every landing cell, as a count from the cells needs, took 9 % longer on
+/// the building pair (medians of 3, interleaved).
 const COUNTED_SHIFT: u32 = 2;
 
 /// The largest block side exponent.
