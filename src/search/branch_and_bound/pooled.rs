@@ -484,6 +484,9 @@ impl Counter {
     /// The counts over the blocks' bounding box (as [`BlockCounts::of_cells`] counts them),
     /// and how many cells were counted.
     fn finish(self) -> (BlockCounts, usize) {
+        if self.count == 0 {
+            return (BlockCounts::of_cells(&[], self.shift), 0);
+        }
         // The bounding box of the counted blocks: the rows holding one, and the first and last
         // column holding one in any of them.
         let mut lo = [usize::MAX; 2];
@@ -495,9 +498,6 @@ impl Counter {
             let last = row.iter().rposition(|&c| c > 0).expect("a counted block");
             lo = [lo[0].min(first), lo[1].min(y)];
             hi = [hi[0].max(last), y];
-        }
-        if self.count == 0 {
-            return (BlockCounts::of_cells(&[], self.shift), 0);
         }
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let mut counts = Vec::with_capacity(dims[0] * dims[1]);
