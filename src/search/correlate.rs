@@ -21,10 +21,11 @@
 //! each slice is the cap. A narrow box (a finer level's window) is summed one row of translations
 //! at a time over every cell, its sums held in registers. Sums of f32 distances in f64 are exact,
 //! so the order of the additions does not change them (in f32, [`Sum`], they are rounded: for
-//! correlations that only rank poses); landing cells are computed in f64 (`⌊t(z)⌋`, stepped along
-//! rows), which can differ from [`FastPsi`]'s fixed-point walk where a position falls within
-//! rounding of a cell edge, so a pose chosen from a correlation is evaluated with the objective
-//! before it is reported.
+//! correlations that only rank poses); landing cells are computed from the float transform (map 2's
+//! cell by cell, the offset tables' `⌊t(z)⌋` stepped along rows in 32.32 fixed point), which can
+//! differ from [`FastPsi`]'s fixed-point walk where a position falls within rounding of a cell
+//! edge, so a pose chosen from a correlation is evaluated with the objective before it is
+//! reported.
 
 use super::clamped::{ClampedTable, ClampedTables, Sum};
 use super::lattice::Lattice;
@@ -32,6 +33,9 @@ use super::pyramid::COARSE_WINDOW_CELLS;
 use crate::metric::FastPsi;
 use crate::metric::floor_to_i64;
 use crate::metric::psi::CellTransform;
+
+/// Fixed-point scale of the offset tables' walk: 32 fractional bits.
+const FIX: f64 = 4_294_967_296.0;
 
 /// A box of lattice translations: `a` in `a0 ..= a1`, `b` in `b0 ..= b1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -458,21 +462,24 @@ impl<T: Sum> OffsetTable<T> {
         let beyond = table.beyond();
         for (r, row_spans) in spans.rows.iter().enumerate() {
             // Along a row z_x falls by one per entry, so the landing position moves by
-            // −(cos, sin): stepped from the row's start over every entry (the same position,
-            // bit for bit, wherever a span starts), looked up only inside the spans.
+            // −(cos, sin): stepped in fixed point from the row's start over every entry (the
+            // same position, bit for bit, wherever a span starts; integer steps cost a fraction
+            // of float ones and a floor), looked up only inside the spans.
             let zy = zy_min + r as i64;
             let row = &mut values[r * width..][..width];
-            let mut u = t.apply(zx_max as f64, zy as f64);
+            let u0 = t.apply(zx_max as f64, zy as f64);
+            let mut u = [floor_to_i64(u0[0] * FIX), floor_to_i64(u0[1] * FIX)];
+            let step = [floor_to_i64(t.cos * FIX), floor_to_i64(t.sin * FIX)];
             let mut n = 0;
             for span in row_spans.iter().rev() {
                 let (start, end) = ((zx_max - span[1]) as usize, (zx_max - span[0]) as usize);
                 while n < start {
-                    u[0] -= t.cos;
-                    u[1] -= t.sin;
+                    u[0] -= step[0];
+                    u[1] -= step[1];
                     n += 1;
                 }
                 for (m, v) in row[start..=end].iter_mut().enumerate() {
-                    *v = table.get(floor_to_i64(u[0]), floor_to_i64(u[1]));
+                    *v = table.get(u[0] >> 32, u[1] >> 32);
                     if track && *v != beyond {
                         let column = start + m;
                         let [first, last] = &mut varying[r];
@@ -481,8 +488,8 @@ impl<T: Sum> OffsetTable<T> {
                         }
                         *last = column + 1;
                     }
-                    u[0] -= t.cos;
-                    u[1] -= t.sin;
+                    u[0] -= step[0];
+                    u[1] -= step[1];
                 }
                 n = end + 1;
             }
