@@ -7,7 +7,7 @@ pub mod settings;
 mod simd;
 
 pub use distance::{DistanceKind, DistanceMap};
-pub(crate) use psi::walk::floor_to_i64;
+pub(crate) use psi::walk::{FIX, floor_to_i64};
 pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, PsiSide, ReferencePsi, psi_reference};
 pub use settings::PsiSettings;
 

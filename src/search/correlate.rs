@@ -31,11 +31,8 @@ use super::clamped::{ClampedTable, ClampedTables, Sum};
 use super::lattice::Lattice;
 use super::pyramid::COARSE_WINDOW_CELLS;
 use crate::metric::FastPsi;
-use crate::metric::floor_to_i64;
 use crate::metric::psi::CellTransform;
-
-/// Fixed-point scale of the offset tables' walk: 32 fractional bits.
-const FIX: f64 = 4_294_967_296.0;
+use crate::metric::{FIX, floor_to_i64};
 
 /// A box of lattice translations: `a` in `a0 ..= a1`, `b` in `b0 ..= b1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

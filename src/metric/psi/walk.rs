@@ -15,8 +15,9 @@ use super::{CellTransform, Run};
 use crate::metric::distance::DistanceMap;
 use crate::metric::simd::{Lanes, Steps, gather_sum};
 
-/// Fixed-point scale of the raster walk: 32 fractional bits.
-pub(super) const FIX: f64 = 4_294_967_296.0;
+/// Fixed-point scale of the raster walk (and of the landing walks of the pooled bounds and of
+/// the correlations' offset tables): 32 fractional bits.
+pub(crate) const FIX: f64 = 4_294_967_296.0;
 
 /// Where the first cell of `run` lands under `t`, in 32.32 fixed point: its row's cell 0
 /// moved by the float transform, then `i0` fixed-point `step`s along the row (saturating:

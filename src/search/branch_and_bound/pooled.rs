@@ -50,7 +50,7 @@
 //! `(n + 2)·2⁻²³` of itself ([`RotationLevel::bounds`]), so it never exceeds the ψ [`FastPsi`]
 //! computes at any pose of its box.
 use crate::metric::psi::{CellTransform, PreparedMap};
-use crate::metric::{FastPsi, floor_to_i64};
+use crate::metric::{FIX, FastPsi, floor_to_i64};
 
 use super::EPS;
 use crate::search::clamped::ClampedTable;
@@ -630,9 +630,6 @@ pub struct RotationLevel<'t> {
     /// Terms summed per box (the largest over classes and directions), for the rounding.
     terms: usize,
 }
-
-/// Fixed-point scale of the landing walk: 32 fractional bits.
-const FIX: f64 = 4_294_967_296.0;
 
 /// [`EPS`] in the landing walk's fixed point (rounded up).
 const EPS_FIX: i64 = (EPS * FIX) as i64 + 1;
