@@ -5,7 +5,7 @@
 #[cfg(test)]
 use super::prepared::Run;
 use super::prepared::{CellTransform, PreparedMap};
-use super::walk::{FIX, Sum4, Target, sum_inside, sum_inside_known};
+use super::walk::{Sum4, Target, sum_inside, sum_inside_known};
 use super::{Evaluation, Objective, empty_class_penalty, ratio};
 use crate::geometry::Pose2;
 use crate::grid::BeliefGrid;
@@ -20,15 +20,7 @@ use std::sync::{Arc, OnceLock};
 #[cfg(test)]
 #[inline]
 fn walk_runs(runs: &[Run], t: &CellTransform, mut visit: impl FnMut(i64, i64)) {
-    let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
-    for run in runs {
-        let [mut ux, mut uy] = super::walk::run_start(run, t, step);
-        for _ in 0..run.len {
-            visit(ux >> 32, uy >> 32);
-            ux += step[0];
-            uy += step[1];
-        }
-    }
+    super::walk::for_each_position(runs, t, |u| visit(u[0] >> 32, u[1] >> 32));
 }
 
 /// What one direction of an evaluation sums: per class, the distances and the number of
@@ -389,7 +381,7 @@ impl FastPsi {
         with_omega: bool,
         known_runs: bool,
     ) -> DirectionSums {
-        let step = [(t.cos * FIX) as i64, (t.sin * FIX) as i64];
+        let step = super::walk::row_step(t);
         let into = self.target(target);
         let stride = into.stride();
         let mut out = DirectionSums::default();

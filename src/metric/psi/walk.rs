@@ -19,6 +19,28 @@ use crate::metric::simd::{Lanes, Steps, gather_sum};
 /// the correlations' offset tables): 32 fractional bits.
 pub(crate) const FIX: f64 = 4_294_967_296.0;
 
+/// The fixed-point step along a row under `t`: `(cos θ, sin θ)` in 32.32.
+#[inline(always)]
+pub(crate) fn row_step(t: &CellTransform) -> [i64; 2] {
+    [(t.cos * FIX) as i64, (t.sin * FIX) as i64]
+}
+
+/// Where each cell of `runs` lands under `t`, in 32.32 fixed point, as the raster walk puts it
+/// ([`run_start`], then [`row_step`]s): `visit(position)` per cell, in run order. The
+/// straightforward walk: no clipping, no lookups.
+#[inline]
+pub(crate) fn for_each_position(runs: &[Run], t: &CellTransform, mut visit: impl FnMut([i64; 2])) {
+    let step = row_step(t);
+    for run in runs {
+        let mut u = run_start(run, t, step);
+        for _ in 0..run.len {
+            visit(u);
+            u[0] += step[0];
+            u[1] += step[1];
+        }
+    }
+}
+
 /// Where the first cell of `run` lands under `t`, in 32.32 fixed point: its row's cell 0
 /// moved by the float transform, then `i0` fixed-point `step`s along the row (saturating:
 /// far-off poses stay far off). Every cell of a row lands where the row's walk from cell 0

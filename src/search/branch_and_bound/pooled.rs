@@ -39,9 +39,8 @@
 //! runs of blocks in a row are summed by one load each ([`Groups::rows`]).
 //!
 //! **Rounding.** [`FastPsi`] finds landing cells by a fixed-point walk from each pose, whose
-//! positions can differ from the landing positions here (a fixed-point walk of their own, at
-//! translation `(0, 0)`, within 10⁻⁶ cells of the float positions) where a position falls
-//! within rounding of a cell edge: m2 cells within `EPS` (10⁻³ cells) of an edge are put in
+//! positions can differ from the landing positions here (the same walk at translation
+//! `(0, 0)`, [`for_each_position`]) where a position falls within rounding of a cell edge: m2 cells within `EPS` (10⁻³ cells) of an edge are put in
 //! *wide* groups, whose windows are one cell larger, and the m1 → m2 hulls are widened by
 //! `EPS`. The tables hold their minima rounded down to
 //! 8-bit fixed point (a power-of-two step, 2⁻⁵ cells for distances capped at 6), which only
@@ -49,6 +48,7 @@
 //! within a relative `(n + 1)·2⁻²⁴` of the exact sum; every bound is lowered by
 //! `(n + 2)·2⁻²³` of itself ([`RotationLevel::bounds`]), so it never exceeds the ψ [`FastPsi`]
 //! computes at any pose of its box.
+use crate::metric::psi::walk::for_each_position;
 use crate::metric::psi::{CellTransform, PreparedMap};
 use crate::metric::{FIX, FastPsi, floor_to_i64};
 
@@ -634,28 +634,8 @@ pub struct RotationLevel<'t> {
 /// [`EPS`] in the landing walk's fixed point (rounded up).
 const EPS_FIX: i64 = (EPS * FIX) as i64 + 1;
 
-/// Where the cells of `runs` land under `t`: `visit(position)` per cell, in 32.32 fixed point
-/// (a run's first cell moved by the float transform, then stepped along the run by the fixed
-/// point `(cos θ, sin θ)`: within `len · 2⁻³²` cells of the float positions, far inside
-/// [`EPS`], and integer steps that cost a fraction of float ones).
-fn for_each_landing(
-    runs: &[crate::metric::psi::Run],
-    t: &CellTransform,
-    mut visit: impl FnMut([i64; 2]),
-) {
-    let step = [floor_to_i64(t.cos * FIX), floor_to_i64(t.sin * FIX)];
-    for r in runs {
-        let u = t.apply(r.i0 as f64, r.j as f64);
-        let mut u = [floor_to_i64(u[0] * FIX), floor_to_i64(u[1] * FIX)];
-        for _ in 0..r.len {
-            visit(u);
-            u[0] += step[0];
-            u[1] += step[1];
-        }
-    }
-}
-
-/// Where the cells of class `c` land at one rotation (`t21`: m2 → m1, `t12`: m1 → m2):
+/// Where the cells of class `c` land at one rotation (`t21`: m2 → m1, `t12`: m1 → m2; the
+/// fast ψ's fixed-point positions, integer steps that cost a fraction of float ones):
 /// `visit(list, cell)` per cell, `list` 0 for m2's narrow landing cells, 1 for its wide ones
 /// (within `EPS` of a cell edge), 2 for m1's. The one place that decides a cell's list, for
 /// the counts and for the cells landed again alike.
@@ -667,13 +647,13 @@ fn land_class(
     t12: &CellTransform,
     mut visit: impl FnMut(usize, [i64; 2]),
 ) {
-    for_each_landing(&m2.classes[c].runs, t21, |u| {
+    for_each_position(&m2.classes[c].runs, t21, |u| {
         // The landing cell ⌊u − ε⌋; narrow when ⌊u + ε⌋ is the same cell on both axes.
         let lo = [(u[0] - EPS_FIX) >> 32, (u[1] - EPS_FIX) >> 32];
         let hi = [(u[0] + EPS_FIX) >> 32, (u[1] + EPS_FIX) >> 32];
         visit(usize::from(lo != hi), lo);
     });
-    for_each_landing(&m1.classes[c].runs, t12, |u| {
+    for_each_position(&m1.classes[c].runs, t12, |u| {
         visit(2, [u[0] >> 32, u[1] >> 32]);
     });
 }
