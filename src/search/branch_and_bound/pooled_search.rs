@@ -281,13 +281,14 @@ fn beam(
     pooled: &PooledBounds,
     lattice: &Lattice,
     level: usize,
-    start: Vec<Ranked>,
+    start: &[Ranked],
     widths: &[usize],
     allowed: &(dyn Fn(usize, BoxIndex, usize) -> bool + Sync),
 ) -> Vec<(usize, usize, usize)> {
     let start = start
-        .into_iter()
+        .iter()
         .filter(|r| allowed(r.k, r.at, level))
+        .copied()
         .collect();
     let mut kept = best_of(start, widths[0]);
     for (l, &width) in (level + 1..SHAPES.len()).zip(&widths[1..]) {
@@ -472,7 +473,7 @@ fn far_beam(
     pooled: &PooledBounds,
     lattice: &Lattice,
     near: &Near,
-    (start, level, widths): (Vec<Ranked>, usize, &[usize]),
+    (start, level, widths): (&[Ranked], usize, &[usize]),
     trials: &Trials,
 ) -> Vec<f64> {
     let allowed = |k: usize, (i, j): BoxIndex, l: usize| {
@@ -559,7 +560,7 @@ pub(super) fn search(
             pooled,
             lattice,
             MODE_LEVEL,
-            start.clone(),
+            &start,
             &MODE_BEAM,
             &|_, _, _| true,
         );
@@ -580,7 +581,7 @@ pub(super) fn search(
             })
             .collect();
         let widths: Vec<usize> = BEAM.iter().map(|&w| w.min(dive_width_cap())).collect();
-        let poses = beam(pooled, lattice, 0, ranked.clone(), &widths, &|_, _, _| true);
+        let poses = beam(pooled, lattice, 0, &ranked, &widths, &|_, _, _| true);
         (poses, ranked, 0, widths)
     };
     // Each pose once (a beam's boxes may meet), in lattice order.
@@ -608,6 +609,9 @@ pub(super) fn search(
         evaluator.record(pose, e);
     }
     let incumbent = *evaluator.best().expect("a dive evaluates a pose");
+    stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
+    // The far beam is bounding work: timed with the descent.
+    let t_descent = Instant::now();
     // The threshold of phase 3: the incumbent's ψ, and with the runner-up wanted the lesser of
     // its ψ plus the margin cap and the ψ of a pose far from it ([`far_beam`]). Every pose far
     // from the winner with ψ up to the runner-up's is then evaluated, as long as the winner is
@@ -623,7 +627,7 @@ pub(super) fn search(
             pooled,
             lattice,
             &near,
-            (start, start_level, &narrow),
+            (&start, start_level, &narrow),
             &trials,
         );
         stats.runner_up_evaluations = far.len();
@@ -635,10 +639,8 @@ pub(super) fn search(
         incumbent.evaluation.psi
     };
     stats.threshold = threshold;
-    stats.leaf_seconds = t_leaf.elapsed().as_secs_f64();
     // Phase 3: every box within the threshold, down to level 0 (with phase 1's bounds of the
     // rotation where phase 1 has not run).
-    let t_descent = Instant::now();
     let mut already: HashSet<(usize, usize, usize)> = dive_poses.iter().copied().collect();
     let mut descents = descend_all(pooled, lattice, &top, &all, threshold, &already, &trials);
     let better = descents
