@@ -5,22 +5,25 @@
 use crate::metric::{DistanceMap, FastPsi};
 
 /// The number type a correlation adds in: `f64` (sums of f32 distances in f64 are exact: the
-/// fast ψ's values) or `f32` (twice the lanes per vector addition, rounded: what a coarse pass
-/// that only ranks poses uses).
+/// fast ψ's values), `f32` (twice the lanes per vector addition, rounded: what a coarse pass
+/// that only ranks poses uses) or [`Quanta`] (whole multiples of a table's quantum in 16-bit
+/// lanes: four times f64's lanes, exact, for tables of few distinct values).
 pub trait Sum: Copy + Default + PartialEq + std::ops::AddAssign + Send + Sync + 'static {
-    /// A distance in this type.
-    fn of(d: f32) -> Self;
-    /// The sum as f64.
+    /// The value as f64, in the units of its table ([`ClampedTable::distance`] converts to
+    /// cells).
     fn to_f64(self) -> f64;
-    /// `n` times this value (exact in f64 for an f32 value and `n < 2²⁹`).
+    /// `n` times this value (exact in f64 for an f32 value and `n < 2²⁹`; for [`Quanta`]
+    /// within the range its tables are made for).
     fn times(self, n: u32) -> Self;
 }
 
+/// A float [`Sum`]: holds a distance itself.
+pub trait FloatSum: Sum {
+    /// A distance in this type.
+    fn of(d: f32) -> Self;
+}
+
 impl Sum for f64 {
-    #[inline(always)]
-    fn of(d: f32) -> f64 {
-        d as f64
-    }
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self
@@ -31,11 +34,14 @@ impl Sum for f64 {
     }
 }
 
-impl Sum for f32 {
+impl FloatSum for f64 {
     #[inline(always)]
-    fn of(d: f32) -> f32 {
-        d
+    fn of(d: f32) -> f64 {
+        d as f64
     }
+}
+
+impl Sum for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
@@ -46,11 +52,47 @@ impl Sum for f32 {
     }
 }
 
+impl FloatSum for f32 {
+    #[inline(always)]
+    fn of(d: f32) -> f32 {
+        d
+    }
+}
+
+/// A whole number of a table's quantum, in 16 bits: a [`Sum`] for tables whose every value is
+/// a small multiple of one quantum (the coarsest levels of the merge's ψ, whose distances
+/// beyond 0 are all capped: 0, the unknown cap and the cap). Its sums are exact (whole numbers)
+/// and take a quarter of f64's bits, so a vector addition adds 16 of them. Additions wrap: the
+/// tables are made only where no sum can exceed `u16::MAX` ([`quantized_tables`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct Quanta(u16);
+
+impl std::ops::AddAssign for Quanta {
+    #[inline(always)]
+    fn add_assign(&mut self, other: Quanta) {
+        self.0 = self.0.wrapping_add(other.0);
+    }
+}
+
+impl Sum for Quanta {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self.0 as f64
+    }
+    #[inline(always)]
+    fn times(self, n: u32) -> Quanta {
+        Quanta(self.0.wrapping_mul(n as u16))
+    }
+}
+
 /// A distance map looked up anywhere: [`DistanceMap::get_extended`] over the grid grown by
 /// `cap + 1` cells on every side, so that the outermost ring holds the outside cap, which is
 /// what every cell beyond it costs; a lookup clamps its cell into the table.
 pub struct ClampedTable<T> {
     values: Vec<T>,
+    /// The distance, in cells, of one unit of a value (1 for float values).
+    unit: f64,
     /// Width of the table.
     width: i64,
     /// The lowest column (and row) of the table, in the grid's cells.
@@ -59,7 +101,7 @@ pub struct ClampedTable<T> {
     hi: [i64; 2],
 }
 
-impl<T: Sum> ClampedTable<T> {
+impl<T: FloatSum> ClampedTable<T> {
     /// The table of `map`, or `None` if its outside cap is not finite (then a cell far off
     /// the grid costs its distance, which no ring holds).
     pub fn new(map: &DistanceMap) -> Option<ClampedTable<T>> {
@@ -74,10 +116,83 @@ impl<T: Sum> ClampedTable<T> {
             .collect();
         Some(ClampedTable {
             values,
+            unit: 1.0,
             width: w + 2 * ring,
             lo: -ring,
             hi: [w + ring - 1, h + ring - 1],
         })
+    }
+}
+
+/// Distinct values a table may hold to be quantized (more: it stays in floats).
+const QUANTIZED_VALUES: usize = 8;
+
+impl ClampedTable<f32> {
+    /// The table in [`Quanta`] of the largest quantum `q` (its smallest nonzero value divided
+    /// by 1, 2, 3 or 4) of which every value is a whole multiple, exactly, if the table holds at
+    /// most [`QUANTIZED_VALUES`] distinct values and the sum of `cells` of its largest value
+    /// fits in 16 bits; else `None`. A sum of its values times `q` is then the same sum of the
+    /// f32 table's values, exactly (what an f64 sum of them gives).
+    pub fn quantized(&self, cells: usize) -> Option<ClampedTable<Quanta>> {
+        let mut distinct: Vec<f32> = Vec::with_capacity(QUANTIZED_VALUES);
+        for &v in &self.values {
+            if !distinct.contains(&v) {
+                if distinct.len() == QUANTIZED_VALUES {
+                    return None;
+                }
+                distinct.push(v);
+            }
+        }
+        let smallest = distinct
+            .iter()
+            .copied()
+            .filter(|&v| v > 0.0)
+            .reduce(f32::min);
+        let Some(smallest) = smallest else {
+            // Every value 0 (one quantum of a cell: the sums are 0 whatever it is).
+            return Some(self.in_quanta(1.0, |_| Some(0)));
+        };
+        let largest = distinct.iter().copied().fold(0.0f32, f32::max);
+        (1..=4u16).find_map(|m| {
+            let q = smallest / m as f32;
+            let quanta = |v: f32| {
+                // Exact in f64: a 16-bit whole number times a 24-bit mantissa.
+                let k = (v / q).round();
+                let exact = k as f64 * q as f64 == v as f64;
+                (exact && k >= 0.0 && k <= u16::MAX as f32).then_some(k as u16)
+            };
+            let most = quanta(largest)? as usize;
+            if most.checked_mul(cells)? > u16::MAX as usize {
+                return None;
+            }
+            distinct
+                .iter()
+                .all(|&v| quanta(v).is_some())
+                .then(|| self.in_quanta(q, quanta))
+        })
+    }
+
+    /// The table with each value `v` as `quanta(v)` units of `q`; `quanta` is `Some` for
+    /// every value.
+    fn in_quanta(&self, q: f32, quanta: impl Fn(f32) -> Option<u16>) -> ClampedTable<Quanta> {
+        ClampedTable {
+            values: (self.values.iter())
+                .map(|&v| Quanta(quanta(v).expect("checked for every distinct value")))
+                .collect(),
+            unit: q as f64,
+            width: self.width,
+            lo: self.lo,
+            hi: self.hi,
+        }
+    }
+}
+
+impl<T: Sum> ClampedTable<T> {
+    /// A sum of this table's values in cells: the sum itself for a float table, its whole
+    /// number of quanta times the quantum for a [`Quanta`] table.
+    #[inline(always)]
+    pub fn distance(&self, sum: T) -> f64 {
+        sum.to_f64() * self.unit
     }
 
     /// What every cell on the table's outermost ring and beyond it costs: the outside cap.
@@ -93,7 +208,9 @@ impl<T: Sum> ClampedTable<T> {
 
     /// The largest distance in the table (every lookup is at most this).
     pub fn largest(&self) -> f64 {
-        self.values.iter().map(|v| v.to_f64()).fold(0.0, f64::max)
+        (self.values.iter())
+            .map(|&v| self.distance(v))
+            .fold(0.0, f64::max)
     }
 
     /// The extended distance of cell `(i, j)`.
@@ -176,7 +293,7 @@ pub type ClampedTables<T> = [[ClampedTable<T>; 2]; 2];
 
 /// The tables a correlation looks up, made once per fast ψ: `None` unless `fast` is an
 /// overlap-aware ψ with capped distances (every cell counts, off the grid at most the cap).
-pub fn clamped_tables<T: Sum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
+pub fn clamped_tables<T: FloatSum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
     fast.unknown_cap()?;
     let (m1, m2) = (fast.map1(), fast.map2());
     let class = |c: usize| -> Option<[ClampedTable<T>; 2]> {
@@ -188,11 +305,57 @@ pub fn clamped_tables<T: Sum>(fast: &FastPsi) -> Option<ClampedTables<T>> {
     Some([class(0)?, class(1)?])
 }
 
+/// The tables of [`clamped_tables`] in [`Quanta`] ([`ClampedTable::quantized`]), when all
+/// four tables can be, each for the cells of its class in the other map (a correlation sums
+/// at most that many of its values at a translation); else `None`.
+pub fn quantized_tables(fast: &FastPsi) -> Option<ClampedTables<Quanta>> {
+    let [free, occupied] = clamped_tables::<f32>(fast)?;
+    let (m1, m2) = (fast.map1(), fast.map2());
+    let class = |c: usize, [t1, t2]: [ClampedTable<f32>; 2]| {
+        Some([
+            t1.quantized(m2.classes[c].count)?,
+            t2.quantized(m1.classes[c].count)?,
+        ])
+    };
+    Some([class(0, free)?, class(1, occupied)?])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::metric::DistanceKind;
     use crate::synthetic::rooms;
+
+    /// A table of a few multiples of one quantum is quantized, each value its quanta times the
+    /// quantum; not when a sum of its largest value over the cells would pass 16 bits, nor
+    /// when its values share no quantum (√2 beside 1 at the default caps).
+    #[test]
+    fn tables_of_a_few_multiples_of_a_quantum_are_quantized_exactly() {
+        let world = rooms(40, 30, 0.1, 3);
+        let coarse = FastPsi::build(&world, &world, DistanceKind::Euclidean, 0.75, Some(0.375));
+        let tables = clamped_tables::<f32>(&coarse.unwrap()).unwrap();
+        let table = &tables[1][0];
+        let quanta = table.quantized(1000).expect("0, 0.375 and 0.75");
+        let (lo, hi) = table.extent();
+        let mut seen = Vec::new();
+        for y in lo - 2..=hi[1] + 2 {
+            for x in lo - 2..=hi[0] + 2 {
+                let (v, q) = (table.get(x, y), quanta.get(x, y));
+                assert_eq!(quanta.distance(q), v as f64, "cell ({x}, {y})");
+                if !seen.contains(&v) {
+                    seen.push(v);
+                }
+            }
+        }
+        seen.sort_by(f32::total_cmp);
+        assert_eq!(seen, [0.0, 0.375, 0.75]);
+        // The largest value, 2 quanta, over 32 768 cells passes 16 bits.
+        assert!(table.quantized(32_767).is_some());
+        assert!(table.quantized(32_768).is_none());
+        let fine = FastPsi::build(&world, &world, DistanceKind::Euclidean, 6.0, Some(3.0));
+        let fine = clamped_tables::<f32>(&fine.unwrap()).unwrap();
+        assert!(fine[1][0].quantized(10).is_none());
+    }
 
     /// Without an unknown cap there is no table (off-grid cells are not all at the cap).
     #[test]

@@ -3,7 +3,7 @@
 //! apart: steps 1–3 of the coarse-to-fine strategy, whose windows refine them; the pooled
 //! search of branch-and-bound seeds its incumbent around them.
 
-use super::clamped::{ClampedTables, clamped_tables};
+use super::clamped::{ClampedTables, Sum, clamped_tables, quantized_tables};
 use super::correlate::{Correlation, CorrelationCells, TranslationBox, correlate};
 use super::lattice::Lattice;
 use super::pyramid::{halvings, level_objective, levels_for};
@@ -56,13 +56,14 @@ impl Default for ModeOptions {
 /// cells may differ from [`FastPsi`]'s fixed-point walk where a position falls within
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
 ///
-/// With `clamped` ([`clamped_tables`] of `fast`, and the [`CorrelationCells`] of the whole
-/// lattice, which fix the cell stride), by [`correlate`], adding in f32: these
-/// scores only rank poses (twice the lanes per addition; its sums are rounded, relative error below
-/// 10⁻⁵), and the candidates are re-scored exactly at the finer levels.
-pub fn score_rotation(
+/// With `clamped` ([`clamped_tables`] or [`quantized_tables`] of `fast`, and the
+/// [`CorrelationCells`] of the whole lattice, which fix the cell stride), by [`correlate`]:
+/// adding in f32 these scores only rank poses (twice the lanes per addition; its sums are
+/// rounded, relative error below 10⁻⁵), and the candidates are re-scored exactly at the finer
+/// levels; in [`Quanta`](super::clamped::Quanta) they are exact.
+pub fn score_rotation<T: Sum>(
     fast: &FastPsi,
-    clamped: Option<(&ClampedTables<f32>, &CorrelationCells)>,
+    clamped: Option<(&ClampedTables<T>, &CorrelationCells)>,
     lattice: &Lattice,
     k: usize,
     stride: usize,
@@ -157,6 +158,16 @@ pub fn score_rotation(
     out
 }
 
+/// The tables the coarse scan correlates with, if any.
+enum CoarseTables {
+    /// Every value a small multiple of one quantum: exact sums in 16 bits.
+    Quanta(ClampedTables<super::clamped::Quanta>),
+    /// Rounded sums in f32.
+    Rounded(ClampedTables<f32>),
+    /// No tables (the objective is not overlap-aware and capped): poses scored cell by cell.
+    None,
+}
+
 /// One weighted class of a rotation's scores: the class, map 2's cells' landing cells in map 1
 /// and map 1's cells' positions in map 2 (cells), both at translation (0, 0).
 type ClassLandings = (usize, Vec<[i64; 2]>, Vec<[f64; 2]>);
@@ -230,10 +241,14 @@ pub fn coarse_modes(
     };
     let lattice = Lattice::new(&space, a, b);
     let stride = options.cell_stride.max(1);
-    let clamped = clamped_tables::<f32>(&coarse).map(|tables| {
-        let cells = CorrelationCells::new(&coarse, TranslationBox::all(&lattice), stride);
-        (tables, cells)
-    });
+    // The coarsest tables hold a few multiples of one quantum where every distance beyond 0 is
+    // capped (caps below a cell): summed exactly in 16 bits; else rounded in f32.
+    let tables = match quantized_tables(&coarse) {
+        Some(quanta) => CoarseTables::Quanta(quanta),
+        None => clamped_tables::<f32>(&coarse).map_or(CoarseTables::None, CoarseTables::Rounded),
+    };
+    let cells = (!matches!(tables, CoarseTables::None))
+        .then(|| CorrelationCells::new(&coarse, TranslationBox::all(&lattice), stride));
     let prepared = t0.elapsed().as_secs_f64();
     let rotations: Vec<usize> = (0..lattice.ntheta)
         .step_by(options.rotation_stride.max(1))
@@ -247,8 +262,15 @@ pub fn coarse_modes(
         .zip(&rotations)
         .enumerate()
         .for_each(|(r, (slice, &k))| {
-            let correlated = clamped.as_ref().map(|(t, c)| (t, c));
-            let psi = score_rotation(&coarse, correlated, &lattice, k, stride);
+            let psi = match (&tables, &cells) {
+                (CoarseTables::Quanta(t), Some(c)) => {
+                    score_rotation(&coarse, Some((t, c)), &lattice, k, stride)
+                }
+                (CoarseTables::Rounded(t), Some(c)) => {
+                    score_rotation(&coarse, Some((t, c)), &lattice, k, stride)
+                }
+                _ => score_rotation::<f32>(&coarse, None, &lattice, k, stride),
+            };
             for (n, (slot, p)) in slice.iter_mut().zip(psi).enumerate() {
                 *slot = (p, (r * per + n) as u64);
             }

@@ -21,12 +21,15 @@
 //! each slice is the cap. A narrow box (a finer level's window) is summed one row of translations
 //! at a time over every cell, its sums held in registers. Sums of f32 distances in f64 are exact,
 //! so the order of the additions does not change them (in f32, [`Sum`], they are rounded: for
-//! correlations that only rank poses); landing cells are computed from the float transform (map 2's
+//! correlations that only rank poses; in [`Quanta`], for tables of a few multiples of one
+//! quantum, they are exact and the same as in f64); landing cells are computed from the float transform (map 2's
 //! cell by cell, the offset tables' `⌊t(z)⌋` stepped along rows in 32.32 fixed point), which can
 //! differ from [`FastPsi`]'s fixed-point walk where a position falls within rounding of a cell
 //! edge, so a pose chosen from a correlation is evaluated with the objective before it is
 //! reported.
 
+#[cfg(doc)]
+use super::clamped::Quanta;
 use super::clamped::{ClampedTable, ClampedTables, Sum};
 use super::lattice::Lattice;
 use super::pyramid::COARSE_WINDOW_CELLS;
@@ -234,7 +237,8 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
             );
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s.to_f64(), walk.from2.len(), m1.classes[c].count);
+            let s = into_m1.distance(s);
+            *p += w * fast.class_term(s, walk.from2.len(), m1.classes[c].count);
         }
         // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed
         // (skipping the cap: of each slice the part within its row's varying columns, the
@@ -282,7 +286,8 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
             }
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
-            *p += w * fast.class_term(s.to_f64(), walk.from1.len(), m2.classes[c].count);
+            let s = into_m2.distance(s);
+            *p += w * fast.class_term(s, walk.from1.len(), m2.classes[c].count);
         }
     }
     psi
@@ -592,6 +597,39 @@ mod tests {
                 close as f64 >= 0.98 * total as f64,
                 "{close} of {total} equal"
             );
+        }
+    }
+
+    /// Where every distance beyond 0 is capped (caps below a cell, as at the coarsest levels),
+    /// the tables are a few multiples of one quantum, and the correlation summed in [`Quanta`]
+    /// is the exact one, bit for bit, on the whole lattice and on a box inside it, with both
+    /// classes and with one.
+    #[test]
+    fn a_correlation_in_quanta_is_the_exact_one() {
+        let (m1, m2) = crate::search::testing::views_of_rooms();
+        for weights in [[1.0, 1.0], [0.0, 1.0]] {
+            let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 0.75, Some(0.375))
+                .unwrap()
+                .with_class_weights(weights)
+                .unwrap();
+            let exact = clamped_tables::<f64>(&fast).unwrap();
+            let quanta = crate::search::clamped::quantized_tables(&fast).expect("quantized");
+            let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
+            let inner = TranslationBox {
+                a: [3, 3 + (lattice.nx / 3).min(SKIP_CAP_FROM - 2)],
+                b: [5, 5 + lattice.ny / 4],
+            };
+            for k in (0..lattice.ntheta).step_by(9) {
+                for bx in [TranslationBox::all(&lattice), inner] {
+                    let cells = CorrelationCells::new(&fast, bx, 1);
+                    let want = correlate(&correlation(&fast, &exact, &lattice, k, &cells));
+                    let got = correlate(&correlation(&fast, &quanta, &lattice, k, &cells));
+                    assert_eq!(got, want, "rotation {k}, box {bx:?}");
+                    let portable =
+                        correlate_body(&correlation(&fast, &quanta, &lattice, k, &cells));
+                    assert_eq!(got, portable);
+                }
+            }
         }
     }
 
