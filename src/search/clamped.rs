@@ -8,7 +8,16 @@ use crate::metric::{DistanceMap, FastPsi};
 /// fast ψ's values), `f32` (twice the lanes per vector addition, rounded: what a coarse pass
 /// that only ranks poses uses) or [`Quanta`] (whole multiples of a table's quantum in 16-bit
 /// lanes: four times f64's lanes, exact, for tables of few distinct values).
-pub trait Sum: Copy + Default + PartialEq + std::ops::AddAssign + Send + Sync + 'static {
+pub trait Sum:
+    Copy
+    + Default
+    + PartialEq
+    + std::ops::AddAssign
+    + std::ops::Sub<Output = Self>
+    + Send
+    + Sync
+    + 'static
+{
     /// The value as f64, in the units of its table ([`ClampedTable::distance`] converts to
     /// cells).
     fn to_f64(self) -> f64;
@@ -72,6 +81,14 @@ impl std::ops::AddAssign for Quanta {
     #[inline(always)]
     fn add_assign(&mut self, other: Quanta) {
         self.0 = self.0.wrapping_add(other.0);
+    }
+}
+
+impl std::ops::Sub for Quanta {
+    type Output = Quanta;
+    #[inline(always)]
+    fn sub(self, other: Quanta) -> Quanta {
+        Quanta(self.0.wrapping_sub(other.0))
     }
 }
 
@@ -243,6 +260,39 @@ impl<T: Sum> ClampedTable<T> {
     #[inline(always)]
     pub(crate) fn inside_rows(&self, y0: i64, n: usize) -> std::ops::Range<usize> {
         self.inside(1, y0, n)
+    }
+
+    /// The `n` in `0 .. n` whose column `x0 + n` lies strictly inside the table's outermost
+    /// ring.
+    #[inline(always)]
+    pub(crate) fn inside_columns(&self, x0: i64, n: usize) -> std::ops::Range<usize> {
+        self.inside(0, x0, n)
+    }
+
+    /// The index in the table's values (and [`ClampedTable::less_beyond`]) of cell `(i, j)`,
+    /// which lies in the table.
+    #[inline(always)]
+    pub(crate) fn index(&self, i: i64, j: i64) -> usize {
+        ((j - self.lo) * self.width + i - self.lo) as usize
+    }
+
+    /// The table's values, indexed by [`ClampedTable::index`].
+    #[inline(always)]
+    pub(crate) fn values(&self) -> &[T] {
+        &self.values
+    }
+
+    /// How far apart in the table two cells one row apart are.
+    #[inline(always)]
+    pub(crate) fn row_stride(&self) -> usize {
+        self.width as usize
+    }
+
+    /// The table's values less [`ClampedTable::beyond`]: 0 on its outermost ring (and for
+    /// every cell beyond it), indexed by [`ClampedTable::index`].
+    pub(crate) fn less_beyond(&self) -> Vec<T> {
+        let beyond = self.beyond();
+        self.values.iter().map(|&v| v - beyond).collect()
     }
 
     /// The `r` in `0 .. n` whose coordinate `start + r` along `axis` lies strictly inside the

@@ -57,10 +57,8 @@ impl Default for ModeOptions {
 /// rounding of a cell edge; candidates are re-scored at the finer levels.)
 ///
 /// With `clamped` ([`clamped_tables`] or [`quantized_tables`] of `fast`, and the
-/// [`CorrelationCells`] of the whole lattice, which fix the cell stride), by [`correlate`]:
-/// adding in f32 these scores only rank poses (twice the lanes per addition; its sums are
-/// rounded, relative error below 10⁻⁵), and the candidates are re-scored exactly at the finer
-/// levels; in [`Quanta`](super::clamped::Quanta) they are exact.
+/// [`CorrelationCells`] of the whole lattice, which fix the cell stride), by [`correlate`],
+/// whose sums are exact in f64 and in [`Quanta`](super::clamped::Quanta) alike.
 pub fn score_rotation<T: Sum>(
     fast: &FastPsi,
     clamped: Option<(&ClampedTables<T>, &CorrelationCells)>,
@@ -162,8 +160,8 @@ pub fn score_rotation<T: Sum>(
 enum CoarseTables {
     /// Every value a small multiple of one quantum: exact sums in 16 bits.
     Quanta(ClampedTables<super::clamped::Quanta>),
-    /// Rounded sums in f32.
-    Rounded(ClampedTables<f32>),
+    /// Exact sums in f64.
+    Exact(ClampedTables<f64>),
     /// No tables (the objective is not overlap-aware and capped): poses scored cell by cell.
     None,
 }
@@ -242,10 +240,10 @@ pub fn coarse_modes(
     let lattice = Lattice::new(&space, a, b);
     let stride = options.cell_stride.max(1);
     // The coarsest tables hold a few multiples of one quantum where every distance beyond 0 is
-    // capped (caps below a cell): summed exactly in 16 bits; else rounded in f32.
+    // capped (caps below a cell): summed in 16 bits; else in f64 (both exact).
     let tables = match quantized_tables(&coarse) {
         Some(quanta) => CoarseTables::Quanta(quanta),
-        None => clamped_tables::<f32>(&coarse).map_or(CoarseTables::None, CoarseTables::Rounded),
+        None => clamped_tables::<f64>(&coarse).map_or(CoarseTables::None, CoarseTables::Exact),
     };
     let cells = (!matches!(tables, CoarseTables::None))
         .then(|| CorrelationCells::new(&coarse, TranslationBox::all(&lattice), stride));
@@ -266,10 +264,10 @@ pub fn coarse_modes(
                 (CoarseTables::Quanta(t), Some(c)) => {
                     score_rotation(&coarse, Some((t, c)), &lattice, k, stride)
                 }
-                (CoarseTables::Rounded(t), Some(c)) => {
+                (CoarseTables::Exact(t), Some(c)) => {
                     score_rotation(&coarse, Some((t, c)), &lattice, k, stride)
                 }
-                _ => score_rotation::<f32>(&coarse, None, &lattice, k, stride),
+                _ => score_rotation::<f64>(&coarse, None, &lattice, k, stride),
             };
             for (n, (slot, p)) in slice.iter_mut().zip(psi).enumerate() {
                 *slot = (p, (r * per + n) as u64);
@@ -326,7 +324,7 @@ mod tests {
             let lattice = Lattice::new(&space, &m1, &m2);
             let (mut close, mut total) = (0, 0);
             for k in (0..lattice.ntheta).step_by(7) {
-                let clamped = clamped_tables::<f32>(&fast);
+                let clamped = clamped_tables::<f64>(&fast);
                 assert_eq!(clamped.is_some(), unknown.is_some());
                 let cells = CorrelationCells::new(&fast, TranslationBox::all(&lattice), 1);
                 let correlated = clamped.as_ref().map(|t| (t, &cells));

@@ -14,19 +14,23 @@
 //!   with `z_x` reversed so that the box's `a` are again a contiguous slice.
 //!
 //! Summing slices into per-translation accumulators costs one vector addition per cell and several
-//! translations, instead of one scattered load per cell and translation. Where a slice runs off the
-//! other map's table it reads the outside cap: only the part of a slice that can differ from the
-//! cap is added, and per translation the cells that added nothing there are counted (a difference
-//! array per row) and add the cap once, as count times cap. Over a whole coarse lattice most of
-//! each slice is the cap. A narrow box (a finer level's window) is summed one row of translations
-//! at a time over every cell, its sums held in registers. Sums of f32 distances in f64 are exact,
-//! so the order of the additions does not change them (in f32, [`Sum`], they are rounded: for
-//! correlations that only rank poses; in [`Quanta`], for tables of a few multiples of one
-//! quantum, they are exact and the same as in f64); landing cells are computed from the float transform (map 2's
-//! cell by cell, the offset tables' `⌊t(z)⌋` stepped along rows in 32.32 fixed point), which can
-//! differ from [`FastPsi`]'s fixed-point walk where a position falls within rounding of a cell
-//! edge, so a pose chosen from a correlation is evaluated with the objective before it is
-//! reported.
+//! translations, instead of one scattered load per cell and translation. In a wide box both
+//! tables are read less the outside cap `C` (what every cell off the other map's grid costs), so
+//! that a slice that runs off a table adds only its part on it, and every cell's `C` is added
+//! once at the end, as count times `C`: over a whole coarse lattice most of each slice is off the
+//! table. The
+//! offset table is held as prefix sums along its rows, so that a *run* of consecutive cells of a
+//! row of map 1 (whose slices are one entry apart) adds one difference of two slices of prefix
+//! sums instead of one slice per cell: free space comes in long runs. A narrow box (a finer
+//! level's window) is summed one row of translations at a time over every cell, its sums held in
+//! registers. The sums are exact, so the order of the additions does not change them: in f64
+//! (sums and differences of f32 distances, multiples of their finest step far below 2⁵³ of it)
+//! and in [`Quanta`] (whole numbers, for tables of a few multiples of one quantum: the coarsest
+//! levels, where every distance beyond 0 is capped), which give the same sums. Landing cells
+//! are computed from the float transform (map 2's cell by cell, the offset tables' `⌊t(z)⌋`
+//! stepped along rows in 32.32 fixed point), which can differ from [`FastPsi`]'s fixed-point
+//! walk where a position falls within rounding of a cell edge, so a pose chosen from a
+//! correlation is evaluated with the objective before it is reported.
 
 #[cfg(doc)]
 use super::clamped::Quanta;
@@ -94,10 +98,13 @@ pub struct CorrelationCells {
     classes: [Option<ClassWalk>; 2],
 }
 
-/// One class's cells of map 2 and of map 1, and the offsets map 1's reach.
+/// One class's cells of map 2 and of map 1 (map 1's also as runs), and the offsets map 1's
+/// reach.
 struct ClassWalk {
     from2: Vec<[i64; 2]>,
     from1: Vec<[i64; 2]>,
+    /// `from1` as runs of consecutive cells of a row: first column, row, length.
+    runs1: Vec<[i64; 3]>,
     /// `None` when map 1 has no cell of the class.
     offsets: Option<OffsetSpans>,
 }
@@ -118,10 +125,18 @@ impl CorrelationCells {
         let class = |c: usize| {
             (weights[c] != 0.0).then(|| {
                 let from1 = cells(&m1.classes[c].runs);
+                let mut runs1: Vec<[i64; 3]> = Vec::new();
+                for &[i, j] in &from1 {
+                    match runs1.last_mut() {
+                        Some(run) if run[1] == j && run[0] + run[2] == i => run[2] += 1,
+                        _ => runs1.push([i, j, 1]),
+                    }
+                }
                 ClassWalk {
                     from2: cells(&m2.classes[c].runs),
                     offsets: OffsetSpans::new(&from1, bx),
                     from1,
+                    runs1,
                 }
             })
         };
@@ -179,39 +194,63 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     let (a0, b0) = (bx.a[0] as i64, bx.b[0] as i64);
     let mut psi = vec![0.0f64; na * nb];
     let mut acc = vec![T::default(); na * nb];
-    // Boxes this wide or wider skip the cap (below, the bookkeeping costs more than it saves:
-    // the windows of the finer levels are 9 translations wide).
+    // Wide boxes read only the part of each slice on the table (narrower, the bookkeeping
+    // costs more than it saves: the windows of the finer levels are 9 translations wide).
     let skip_cap = na >= SKIP_CAP_FROM;
-    let mut inside = vec![0i32; if skip_cap { (na + 1) * nb } else { 0 }];
     for (c, &w) in fast.class_weights().iter().enumerate() {
         let Some(walk) = &cells.classes[c] else {
             continue;
         };
         let [into_m1, into_m2] = &tables[c];
-        // Map 2 → map 1: a slice of m1's table per cell and row (skipping the cap: the part
-        // inside its outermost ring; per translation, the cells not added there cost the
-        // outside cap, counted by difference arrays, `inside`, `na + 1` entries a row).
+        // Map 2 → map 1: a slice of m1's table per cell and row (in a wide box, of the table
+        // less the outside cap, which is 0 on and beyond its outermost ring: only the part of
+        // each slice inside the ring is added, and every cell's cap once at the end).
         acc.fill(T::default());
         let landings = walk.from2.iter().map(|&[i, j]| {
             let u = t21.apply(i as f64, j as f64);
             [floor_to_i64(u[0]) + a0, floor_to_i64(u[1]) + b0]
         });
         if skip_cap {
+            let less = into_m1.less_beyond();
             for [x, y] in landings {
-                // Rows off the table add nothing (their cap is counted below).
-                for row in into_m1.inside_rows(y, nb) {
-                    let slot = &mut acc[row * na..][..na];
-                    let [first, end] = into_m1.add_row_inside(slot, x, y + row as i64);
-                    mark_added(&mut inside[row * (na + 1)..][..na + 1], first, end);
+                let (rows, columns) = (into_m1.inside_rows(y, nb), into_m1.inside_columns(x, na));
+                if rows.is_empty() || columns.is_empty() {
+                    continue;
+                }
+                let (n, stride) = (columns.len(), into_m1.row_stride());
+                let mut start = into_m1.index(x + columns.start as i64, y + rows.start as i64);
+                for row in rows {
+                    add_to(
+                        &mut acc[row * na + columns.start..][..n],
+                        &less[start..][..n],
+                    );
+                    start += stride;
                 }
             }
+            let caps = into_m1.beyond().times(walk.from2.len() as u32);
+            acc.iter_mut().for_each(|s| *s += caps);
         } else {
-            // Row by row of translations, each row's sums gathered over every cell in turn.
-            let landings: Vec<[i64; 2]> = landings.collect();
+            // Row by row of translations, each row's sums gathered over every cell in turn:
+            // first the cells whose every slice lies inside the table's outermost ring (by
+            // where their first slice starts), then the others, row by row as they fall.
+            let (mut whole, mut edge) = (Vec::new(), Vec::new());
+            for [x, y] in landings {
+                let inside = into_m1.inside_rows(y, nb) == (0..nb)
+                    && into_m1.inside_columns(x, na) == (0..na);
+                match inside {
+                    true => whole.push(into_m1.index(x, y)),
+                    false => edge.push([x, y]),
+                }
+            }
+            let (values, stride) = (into_m1.values(), into_m1.row_stride());
             let beyond = into_m1.beyond();
             let mut crossing = vec![T::default(); na];
             for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                accumulate_row(slot, &landings, |sums, [x, y]| {
+                let down = row * stride;
+                accumulate_row(slot, &whole, |sums, start| {
+                    add_to(sums, &values[start + down..][..sums.len()]);
+                });
+                accumulate_row(slot, &edge, |sums, [x, y]| {
                     let y = y + row as i64;
                     if let Some(values) = into_m1.row_inside(x, y, sums.len()) {
                         add_to(sums, values);
@@ -227,63 +266,48 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
                 });
             }
         }
-        if skip_cap {
-            add_the_rest(
-                &mut acc,
-                &mut inside,
-                na,
-                walk.from2.len(),
-                into_m1.beyond(),
-            );
-        }
         for (p, &s) in psi.iter_mut().zip(&acc) {
             let s = into_m1.distance(s);
             *p += w * fast.class_term(s, walk.from2.len(), m1.classes[c].count);
         }
-        // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed
-        // (skipping the cap: of each slice the part within its row's varying columns, the
-        // rest counted as above).
+        // Map 1 → map 2: F over the offsets z = q − (a, b) the box reaches, z_x reversed, as
+        // prefix sums along its rows of F − cap: a run of cells `i ..= i + len − 1` of a row
+        // reads, at translation `a`, `len` consecutive entries ending at the column of cell `i`
+        // shifted by `a`, whose sum is a difference of two prefix sums (plus `len` caps, added
+        // for every cell at the end). A wide box adds only where the run's entries reach the
+        // row's varying columns (elsewhere F − cap is 0).
         acc.fill(T::default());
         if let Some(spans) = &walk.offsets {
             let f = OffsetTable::new(spans, &t12, into_m2, skip_cap);
+            let pw = f.width + 1;
             if skip_cap {
-                for &[i, j] in &walk.from1 {
-                    let rows = acc
-                        .chunks_exact_mut(na)
-                        .zip(inside.chunks_exact_mut(na + 1));
-                    for (row, (slot, counts)) in rows.enumerate() {
-                        let z_y = j - b0 - row as i64;
-                        let start = f.index(i - a0, z_y);
-                        let [first, end] = f.varying_within(z_y, start, na);
-                        let values = &f.values[start + first..start + end];
-                        for (s, &v) in slot[first..end].iter_mut().zip(values) {
-                            *s += v;
-                        }
-                        mark_added(counts, first, end);
+                for &[i, j, len] in &walk.runs1 {
+                    let (c, len) = (f.column(i - a0), len as usize);
+                    for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
+                        let r = f.row(j - b0 - row as i64);
+                        let [first, end] = f.varying_for_run(r, c, len, na);
+                        let p = &f.prefix[r * pw..][..pw];
+                        let (hi, lo) = (&p[c + 1..], &p[c + 1 - len..]);
+                        add_differences(&mut slot[first..end], &hi[first..end], &lo[first..end]);
                     }
                 }
             } else {
-                // Row by row as above; a cell's slice for translation row `r` starts `r`
-                // offset rows before its slice for row 0.
-                let starts: Vec<usize> = (walk.from1.iter())
-                    .map(|&[i, j]| f.index(i - a0, j - b0))
+                // Row by row as above; a run's prefix sums for translation row `r` start `r`
+                // offset rows before its sums for row 0.
+                let ends: Vec<[usize; 2]> = (walk.runs1.iter())
+                    .map(|&[i, j, len]| [f.row(j - b0) * pw + f.column(i - a0) + 1, len as usize])
                     .collect();
                 for (row, slot) in acc.chunks_exact_mut(na).enumerate() {
-                    let back = row * f.width;
-                    accumulate_row(slot, &starts, |sums, start| {
-                        add_to(sums, &f.values[start - back..][..sums.len()]);
+                    let back = row * pw;
+                    accumulate_row(slot, &ends, |sums, [end, len]| {
+                        let n = sums.len();
+                        let end = end - back;
+                        add_differences(sums, &f.prefix[end..][..n], &f.prefix[end - len..][..n]);
                     });
                 }
             }
-            if skip_cap {
-                add_the_rest(
-                    &mut acc,
-                    &mut inside,
-                    na,
-                    walk.from1.len(),
-                    into_m2.beyond(),
-                );
-            }
+            let caps = into_m2.beyond().times(walk.from1.len() as u32);
+            acc.iter_mut().for_each(|s| *s += caps);
         }
         for (p, &s) in psi.iter_mut().zip(&acc) {
             let s = into_m2.distance(s);
@@ -293,11 +317,13 @@ fn correlate_body<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     psi
 }
 
-/// Boxes of at least this many translations along `a` are correlated skipping the cap.
-/// Measured (`mapmerge merge a.yaml b.yaml --json`, key `stages`, 2026-12-18): skipping it
-/// halves the coarse scan of the development set's Carpin robot0–robot1 pair (a whole coarse
-/// lattice about 140 translations wide), and makes the 9-wide windows of the E5 building pair
-/// 10 % slower.
+/// Boxes of at least this many translations along `a` are *wide*: correlated through the
+/// tables less the outside cap, each slice only where it lies on the table; narrower boxes sum
+/// whole rows of translations in registers. Measured (`mapmerge merge a.yaml b.yaml --json`,
+/// key `stages`, medians of 6 and 3 interleaved runs, 2026-12-18): summing the coarse scan of
+/// the development set's Carpin robot0–robot1 pair (a whole coarse lattice 120 translations
+/// wide) as narrow boxes takes 2.2 times as long, and the 9-wide windows as wide boxes take
+/// 1.24 times as long there and 1.37 times on the E5 building pair.
 const SKIP_CAP_FROM: usize = 32;
 
 /// The width of the finer levels' windows, in translations (± [`COARSE_WINDOW_CELLS`] cells of
@@ -331,41 +357,20 @@ fn copy_crossing_row<T: Sum>(table: &ClampedTable<T>, out: &mut [T], x: i64, y: 
     table.copy_row(out, x, y);
 }
 
+/// Adds `hi − lo` to `sums`, element by element.
+#[inline(always)]
+fn add_differences<T: Sum>(sums: &mut [T], hi: &[T], lo: &[T]) {
+    for ((s, &h), &l) in sums.iter_mut().zip(hi).zip(lo) {
+        *s += h - l;
+    }
+}
+
 /// Adds `values` to `sums`, element by element.
 #[inline(always)]
 fn add_to<T: Sum>(sums: &mut [T], values: &[T]) {
     for (s, &v) in sums.iter_mut().zip(values) {
         *s += v;
     }
-}
-
-/// Records in a row's difference array `counts` (`na + 1` entries) that a cell added values
-/// to translations `first .. end` (nothing when the range is empty).
-#[inline(always)]
-fn mark_added(counts: &mut [i32], first: usize, end: usize) {
-    if first < end {
-        counts[first] += 1;
-        counts[end] -= 1;
-    }
-}
-
-/// Adds the outside cap `beyond` to `acc` (rows of `na` translations) once for each of the
-/// `cells` cells that did not add a value there: `added` holds, per row (`na + 1` entries), the
-/// difference array of the cells that did (+1 where a cell's added range starts, −1 past its
-/// end), which are cleared for the next use. In f64 the sums are exact, so the result is the
-/// same as adding every cell's cap in turn.
-fn add_the_rest<T: Sum>(acc: &mut [T], added: &mut [i32], na: usize, cells: usize, beyond: T) {
-    let cells = cells as i32;
-    for (slot, counts) in acc.chunks_exact_mut(na).zip(added.chunks_exact(na + 1)) {
-        let mut n = 0;
-        for (s, &d) in slot.iter_mut().zip(counts) {
-            n += d;
-            if n < cells {
-                *s += beyond.times((cells - n) as u32);
-            }
-        }
-    }
-    added.fill(0);
 }
 
 /// The offsets `z = q − (a, b)` of a class's cells `q` of map 1 and a box's translations:
@@ -436,10 +441,12 @@ impl OffsetSpans {
     }
 }
 
-/// `F[z] = D2(⌊t(z)⌋)` over [`OffsetSpans`]' bounding box, looked up only inside its spans
-/// (the other entries stay 0 and are never read).
+/// `F[z] = D2(⌊t(z)⌋)` over [`OffsetSpans`]' bounding box, looked up only inside its spans,
+/// held as prefix sums of `F − C` (`C` the outside cap) along each span of each row.
 struct OffsetTable<T> {
-    values: Vec<T>,
+    /// Per row `width + 1` sums: within a span of columns `s ..= e`, entry `x` in `s ..= e + 1`
+    /// the sum of entries `s .. x` of `F − C` (the entries outside the spans are never read).
+    prefix: Vec<T>,
     /// Per row, the columns `[first, end)` outside which every entry is the outside cap
     /// (`[0, 0]`: all of them).
     varying: Vec<[usize; 2]>,
@@ -459,19 +466,19 @@ impl<T: Sum> OffsetTable<T> {
         track: bool,
     ) -> OffsetTable<T> {
         let (width, zx_max, zy_min) = (spans.width, spans.zx_max, spans.zy_min);
-        let mut values = vec![T::default(); width * spans.rows.len()];
-        let mut varying = vec![if track { [0, 0] } else { [0, width] }; spans.rows.len()];
         let beyond = table.beyond();
+        let mut prefix = vec![T::default(); (width + 1) * spans.rows.len()];
+        let mut varying = vec![if track { [0, 0] } else { [0, width] }; spans.rows.len()];
         for (r, row_spans) in spans.rows.iter().enumerate() {
             // Along a row z_x falls by one per entry, so the landing position moves by
             // −(cos, sin): stepped in fixed point from the row's start over every entry (the
             // same position, bit for bit, wherever a span starts; integer steps cost a fraction
             // of float ones and a floor), looked up only inside the spans.
             let zy = zy_min + r as i64;
-            let row = &mut values[r * width..][..width];
             let u0 = t.apply(zx_max as f64, zy as f64);
             let mut u = [floor_to_i64(u0[0] * FIX), floor_to_i64(u0[1] * FIX)];
             let step = [floor_to_i64(t.cos * FIX), floor_to_i64(t.sin * FIX)];
+            let sums = &mut prefix[r * (width + 1)..][..width + 1];
             let mut n = 0;
             for span in row_spans.iter().rev() {
                 let (start, end) = ((zx_max - span[1]) as usize, (zx_max - span[0]) as usize);
@@ -480,9 +487,15 @@ impl<T: Sum> OffsetTable<T> {
                     u[1] -= step[1];
                     n += 1;
                 }
-                for (m, v) in row[start..=end].iter_mut().enumerate() {
-                    *v = table.get(u[0] >> 32, u[1] >> 32);
-                    if track && *v != beyond {
+                // A run's entries lie within one span: the sums start again at 0 at each span
+                // (only differences within a span are read). Exact: in f64 the entries and
+                // their sums are multiples of the f32 distances' finest step far below 2⁵³ of
+                // it; in quanta whole numbers (wrapping, every difference read in range).
+                let mut total = T::default();
+                sums[start] = total;
+                for (m, sum) in sums[start + 1..=end + 1].iter_mut().enumerate() {
+                    let v = table.get(u[0] >> 32, u[1] >> 32);
+                    if track && v != beyond {
                         let column = start + m;
                         let [first, last] = &mut varying[r];
                         if *first == *last {
@@ -490,6 +503,8 @@ impl<T: Sum> OffsetTable<T> {
                         }
                         *last = column + 1;
                     }
+                    total += v - beyond;
+                    *sum = total;
                     u[0] -= step[0];
                     u[1] -= step[1];
                 }
@@ -497,7 +512,7 @@ impl<T: Sum> OffsetTable<T> {
             }
         }
         OffsetTable {
-            values,
+            prefix,
             varying,
             width,
             zx_max,
@@ -505,22 +520,31 @@ impl<T: Sum> OffsetTable<T> {
         }
     }
 
-    /// Of the `na` entries from flat index `start` in offset row `z_y`, the range `[first, end)`
-    /// (from `start`) within the row's varying columns: the others are the outside cap.
+    /// Of the translations `a` in `0 .. na` of a run of `len` cells whose first cell's column
+    /// is `c` (its entries at `a`: columns `c + a − len + 1 ..= c + a`), the range
+    /// `[first, end)` whose entries reach row `r`'s varying columns (the others read only the
+    /// outside cap).
     #[inline(always)]
-    fn varying_within(&self, z_y: i64, start: usize, na: usize) -> [usize; 2] {
-        let r = (z_y - self.zy_min) as usize;
-        let column = start - r * self.width;
-        let [first, end] = self.varying[r];
-        let first = first.saturating_sub(column).min(na);
-        [first, end.saturating_sub(column).clamp(first, na)]
+    fn varying_for_run(&self, r: usize, c: usize, len: usize, na: usize) -> [usize; 2] {
+        let [v0, v1] = self.varying[r];
+        if v0 == v1 {
+            return [0, 0];
+        }
+        let first = v0.saturating_sub(c).min(na);
+        [first, (v1 + len - 1).saturating_sub(c).clamp(first, na)]
     }
 
-    /// Where the slice of cell column `i − a0` in offset row `z_y` starts: `F[i − a0 − n, z_y]`
-    /// for `n = 0, 1, …` follow it.
+    /// The row of offset row `z_y`.
     #[inline(always)]
-    fn index(&self, i_minus_a0: i64, z_y: i64) -> usize {
-        ((z_y - self.zy_min) * self.width as i64 + self.zx_max - i_minus_a0) as usize
+    fn row(&self, z_y: i64) -> usize {
+        (z_y - self.zy_min) as usize
+    }
+
+    /// The column of cell column `i − a0` at translation `a = a0`: at `a0 + n` the cell reads
+    /// column `+ n`.
+    #[inline(always)]
+    fn column(&self, i_minus_a0: i64) -> usize {
+        (self.zx_max - i_minus_a0) as usize
     }
 }
 
@@ -559,7 +583,6 @@ mod tests {
                 .with_class_weights(weights)
                 .unwrap();
             let tables = clamped_tables::<f64>(&fast).expect("overlap-aware and capped");
-            let rounded = clamped_tables::<f32>(&fast).expect("overlap-aware and capped");
             let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
             // The whole lattice skips the cap, the inner box adds it.
             let inner = TranslationBox {
@@ -574,11 +597,6 @@ mod tests {
                     let cells = CorrelationCells::new(&fast, bx, 1);
                     let psi = correlate(&correlation(&fast, &tables, &lattice, k, &cells));
                     assert_eq!(psi.len(), bx.na() * bx.nb());
-                    // Adding in f32 rounds, by less than 10⁻⁵ of ψ.
-                    let psi32 = correlate(&correlation(&fast, &rounded, &lattice, k, &cells));
-                    for (a, b) in psi.iter().zip(&psi32) {
-                        assert!((a - b).abs() <= 1e-5 * a.max(1.0), "{a} vs {b}");
-                    }
                     for b in bx.b[0]..=bx.b[1] {
                         for a in bx.a[0]..=bx.a[1] {
                             let got = psi[(b - bx.b[0]) * bx.na() + a - bx.a[0]];
@@ -639,18 +657,12 @@ mod tests {
         let (m1, m2) = crate::search::testing::views_of_rooms();
         let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, 4.0, Some(2.0)).unwrap();
         let tables = clamped_tables::<f64>(&fast).unwrap();
-        let rounded = clamped_tables::<f32>(&fast).unwrap();
         let lattice = Lattice::new(&SearchSpace::for_maps(&m1, &m2), &m1, &m2);
         for k in (0..lattice.ntheta).step_by(5) {
             let cells = CorrelationCells::new(&fast, TranslationBox::all(&lattice), 1);
             let portable = correlate_body(&correlation(&fast, &tables, &lattice, k, &cells));
             assert_eq!(
                 correlate(&correlation(&fast, &tables, &lattice, k, &cells)),
-                portable
-            );
-            let portable = correlate_body(&correlation(&fast, &rounded, &lattice, k, &cells));
-            assert_eq!(
-                correlate(&correlation(&fast, &rounded, &lattice, k, &cells)),
                 portable
             );
         }
