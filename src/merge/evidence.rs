@@ -86,8 +86,8 @@ impl<'a> WallView<'a> {
     /// The view of `m1` (reference) and `m2` (moved).
     pub fn new(m1: &'a BeliefGrid, m2: &'a BeliefGrid) -> WallView<'a> {
         let walls = |g: &BeliefGrid| {
-            DistanceMap::of_grid(g, CellClass::Occupied, DistanceKind::Euclidean)
-                .truncated(WALL_TOLERANCE_CELLS + 1.0)
+            let cap = WALL_TOLERANCE_CELLS + 1.0;
+            DistanceMap::of_grid_truncated(g, CellClass::Occupied, DistanceKind::Euclidean, cap)
         };
         let (to_walls1, to_walls2) = rayon::join(|| walls(m1), || walls(m2));
         WallView {

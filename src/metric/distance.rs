@@ -33,6 +33,10 @@ impl DistanceKind {
     }
 }
 
+/// The largest cap [`DistanceMap::euclidean_within`] takes (its squared distances are held
+/// in 16 bits; larger caps go through the exact transform).
+pub const WITHIN_CAP_AT_MOST: f32 = 100.0;
+
 /// For every cell of a grid, the distance in cells to the nearest cell of one class;
 /// `f32::INFINITY` everywhere when the grid has no cell of that class.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,6 +75,131 @@ impl DistanceMap {
         match kind {
             DistanceKind::Manhattan => Self::manhattan(width, height, targets),
             DistanceKind::Euclidean => Self::euclidean(width, height, targets),
+        }
+    }
+
+    /// [`DistanceMap::of_grid`] [`truncated`](DistanceMap::truncated) at `cap`, the same map
+    /// bit for bit; for Euclidean distances and a finite cap by
+    /// [`DistanceMap::euclidean_within`], which looks only within the cap.
+    pub fn of_grid_truncated(
+        grid: &BeliefGrid,
+        class: CellClass,
+        kind: DistanceKind,
+        cap: f32,
+    ) -> DistanceMap {
+        let targets: Vec<bool> = grid
+            .cells()
+            .iter()
+            .map(|&v| CellClass::of(v) == class)
+            .collect();
+        Self::of_targets_truncated(grid.width(), grid.height(), &targets, kind, cap)
+    }
+
+    /// [`DistanceMap::of_targets`] [`truncated`](DistanceMap::truncated) at `cap`, the same
+    /// map bit for bit (see [`DistanceMap::of_grid_truncated`]).
+    pub fn of_targets_truncated(
+        width: usize,
+        height: usize,
+        targets: &[bool],
+        kind: DistanceKind,
+        cap: f32,
+    ) -> DistanceMap {
+        match kind {
+            DistanceKind::Euclidean if (0.0..=WITHIN_CAP_AT_MOST).contains(&cap) => {
+                Self::euclidean_within(width, height, targets, cap)
+            }
+            _ => Self::of_targets(width, height, targets, kind).truncated(cap),
+        }
+    }
+
+    /// The Euclidean transform truncated at `cap` (at most [`WITHIN_CAP_AT_MOST`] cells),
+    /// looking only within the cap: [`DistanceMap::euclidean`] then
+    /// [`DistanceMap::truncated`], bit for bit, in a fraction of the time. With `r = ⌈cap⌉`,
+    /// a target more than `r` cells away along either axis is beyond the cap, so per column
+    /// the distance to the nearest target (counted up to `r + 1`, by a pass up and one down)
+    /// and per cell the least `k² + g(x + k)²` over `|k| ≤ r` (integer vector minima along the
+    /// rows) give the exact squared distance wherever it is within the cap and one beyond
+    /// it elsewhere; each is then the f32 square root of the exact squared distance, capped,
+    /// as the exact transform gives it.
+    ///
+    /// # Panics
+    /// If `targets` does not cover the grid or `cap` is not in `0 ..= WITHIN_CAP_AT_MOST`.
+    pub fn euclidean_within(
+        width: usize,
+        height: usize,
+        targets: &[bool],
+        cap: f32,
+    ) -> DistanceMap {
+        assert_eq!(targets.len(), width * height, "targets must cover the grid");
+        assert!((0.0..=WITHIN_CAP_AT_MOST).contains(&cap), "cap {cap}");
+        let r = cap.ceil() as usize;
+        let far = r as u16 + 1;
+        // Vertical distance to the nearest target, at most `far`: up the rows, then down.
+        let mut up = vec![far; width * height];
+        for y in 0..height {
+            let (below, row) = up.split_at_mut(y * width);
+            let row = &mut row[..width];
+            let targets = &targets[y * width..][..width];
+            match below.chunks_exact(width).last() {
+                Some(prev) => {
+                    for ((g, &t), &p) in row.iter_mut().zip(targets).zip(prev) {
+                        *g = if t { 0 } else { (p + 1).min(far) };
+                    }
+                }
+                None => {
+                    for (g, &t) in row.iter_mut().zip(targets) {
+                        *g = if t { 0 } else { far };
+                    }
+                }
+            }
+        }
+        for y in (0..height.saturating_sub(1)).rev() {
+            let (row, above) = up.split_at_mut((y + 1) * width);
+            let row = &mut row[y * width..];
+            for (g, &a) in row.iter_mut().zip(&above[..width]) {
+                *g = (*g).min(a + 1);
+            }
+        }
+        // The capped distance of every squared distance a cell can get.
+        let largest = 2 * far as usize * far as usize;
+        let root: Vec<f32> = (0..=largest)
+            .map(|sq| ((sq as f64).sqrt() as f32).min(cap))
+            .collect();
+        let mut values = vec![0.0f32; width * height];
+        values
+            .par_chunks_mut(width.max(1))
+            .enumerate()
+            .for_each_init(
+                || (vec![0u16; width + 2 * r], vec![0u16; width]),
+                |(squares, best), (y, out)| {
+                    // The row's squared vertical distances, `far²` in the margins.
+                    let far_sq = far * far;
+                    squares.fill(far_sq);
+                    for (s, &g) in squares[r..][..width]
+                        .iter_mut()
+                        .zip(&up[y * width..][..width])
+                    {
+                        *s = g * g;
+                    }
+                    best.fill(u16::MAX);
+                    for k in 0..=2 * r {
+                        let dk = (k as i64 - r as i64).unsigned_abs() as u16;
+                        for (b, &s) in best.iter_mut().zip(&squares[k..][..width]) {
+                            *b = (*b).min(dk * dk + s);
+                        }
+                    }
+                    for (o, &b) in out.iter_mut().zip(best.iter()) {
+                        *o = root[b as usize];
+                    }
+                },
+            );
+        DistanceMap {
+            width,
+            height,
+            kind: DistanceKind::Euclidean,
+            cap,
+            outside_cap: cap,
+            values,
         }
     }
 
@@ -559,6 +688,9 @@ mod tests {
         }
     }
 
+    /// Caps below a cell, between cells and whole, and one past the grids' sides.
+    const CAPS: [f32; 9] = [0.0, 0.09375, 0.375, 0.75, 1.0, 1.5, 3.0, 6.3, 30.0];
+
     fn grid_strategy() -> impl Strategy<Value = (usize, usize, Vec<bool>)> {
         (1usize..24, 1usize..24).prop_flat_map(|(w, h)| {
             (
@@ -582,6 +714,26 @@ mod tests {
             let b = brute(w, h, &t, DistanceKind::Euclidean);
             for (x, y) in d.values().iter().zip(&b) {
                 prop_assert!((x == y) || (x - y).abs() < 1e-4, "{} vs {}", x, y);
+            }
+        }
+
+        /// The transform within the cap is the exact one truncated, bit for bit (values, caps),
+        /// for every cap, with and without targets.
+        #[test]
+        fn the_transform_within_the_cap_is_the_exact_one_truncated(
+            (w, h, t) in grid_strategy(),
+            dense in proptest::bool::ANY,
+        ) {
+            // Denser grids as well (walls), and the grids' complements (free space).
+            let t: Vec<bool> = if dense { t.iter().map(|&x| !x).collect() } else { t };
+            for cap in CAPS {
+                let want = DistanceMap::euclidean(w, h, &t).truncated(cap);
+                let got = DistanceMap::euclidean_within(w, h, &t, cap);
+                prop_assert_eq!((got.cap(), got.outside_cap()), (want.cap(), want.outside_cap()));
+                prop_assert!(
+                    got.values().iter().zip(want.values()).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "differs at cap {} on a {} × {} grid", cap, w, h
+                );
             }
         }
 

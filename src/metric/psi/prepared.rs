@@ -99,7 +99,7 @@ impl PreparedMap {
                     }
                 }
             }
-            let mut distance = DistanceMap::of_grid(grid, class, kind).truncated(cap);
+            let mut distance = DistanceMap::of_grid_truncated(grid, class, kind, cap);
             if let Some(u) = unknown_cap {
                 distance = distance.capped_where_unknown(&unknown, u);
             }
