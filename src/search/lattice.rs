@@ -129,13 +129,47 @@ impl Lattice {
 /// Distance in cells from `pivot` (metres, m2's frame) to the farthest known cell centre.
 fn farthest_known_cell(m: &BeliefGrid, pivot: [f64; 2]) -> f64 {
     let mut best = 0.0f64;
-    for j in 0..m.height() {
-        for i in 0..m.width() {
-            if m.get(i, j) != 0 {
-                let c = m.cell_center(i, j);
-                best = best.max((c[0] - pivot[0]).hypot(c[1] - pivot[1]));
-            }
+    // Along a row the distance from the pivot is convex in the column: a row's farthest known
+    // cell is its first or its last.
+    for (j, row) in m.cells().chunks_exact(m.width().max(1)).enumerate() {
+        let (Some(first), Some(last)) = (
+            row.iter().position(|&v| v != 0),
+            row.iter().rposition(|&v| v != 0),
+        ) else {
+            continue;
+        };
+        for i in [first, last] {
+            let c = m.cell_center(i, j);
+            best = best.max((c[0] - pivot[0]).hypot(c[1] - pivot[1]));
         }
     }
     best / m.resolution()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The farthest known cell, from each row's first and last known cells, is the farthest of
+    /// all of them, bit for bit, from pivots inside and outside the map.
+    #[test]
+    fn the_farthest_known_cell_is_the_farthest_of_all() {
+        let world = crate::synthetic::rooms(40, 30, 0.1, 5);
+        let view = crate::synthetic::keep_window(&world, 5, 3, 30, 20);
+        for m in [&world, &view] {
+            for pivot in [[0.0, 0.0], [1.7, 1.1], [-3.0, 8.0], [9.0, -2.0]] {
+                let mut best = 0.0f64;
+                for j in 0..m.height() {
+                    for i in 0..m.width() {
+                        if m.get(i, j) != 0 {
+                            let c = m.cell_center(i, j);
+                            best = best.max((c[0] - pivot[0]).hypot(c[1] - pivot[1]));
+                        }
+                    }
+                }
+                let want = best / m.resolution();
+                assert_eq!(farthest_known_cell(m, pivot).to_bits(), want.to_bits());
+            }
+        }
+    }
 }
