@@ -395,6 +395,7 @@ pub fn run_bench(
                 space: SearchSpace::for_maps(&case.m1, &case.m2),
                 budget: options.budget,
                 seed,
+                deadline: None,
             };
             let t = Instant::now();
             let result = search::search(algorithm, &problem, &request, None);

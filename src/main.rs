@@ -256,6 +256,11 @@ struct MergeArgs {
     #[arg(long, default_value_t = mapmerge::merge::DEFAULT_MIN_CONFIDENCE,
           value_parser = parse_probability)]
     min_confidence: f64,
+    /// Stop each pairwise search after this many seconds: its best pose so far is used and
+    /// reported as unfinished (branch-and-bound: not proven optimal, with its gap);
+    /// coarse-to-fine does not stop early (its work is set by the maps' sizes).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    time_limit: Option<f64>,
 }
 
 #[derive(Args)]
@@ -516,6 +521,17 @@ fn parse_probability(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--time-limit`: a positive number of seconds (at most a year).
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 3.2e7 => Ok(v),
+        Ok(v) => Err(format!(
+            "{v} is not a positive number of seconds (at most 3.2e7)"
+        )),
+        Err(e) => Err(format!("{s:?} is not a number: {e}")),
+    }
+}
+
 /// `--free-weight`: a finite number ≥ 0.
 fn parse_weight(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
@@ -752,6 +768,7 @@ fn merge(args: MergeArgs) -> CliResult {
         merge: MergeOptions {
             budget: args.budget as usize,
             seed: args.seed,
+            time_limit: args.time_limit,
             ..merge_options(args.algo, args.min_confidence)
         },
         out: args.out,
@@ -761,6 +778,7 @@ fn merge(args: MergeArgs) -> CliResult {
     let report = app::merge_files(&options)?;
     if args.json {
         println!("{}", report.json());
+        eprint!("{}", report.unfinished_notes());
         for k in report.declined() {
             eprintln!(
                 "mapmerge: map {k} ({}) was declined and not merged: {}",

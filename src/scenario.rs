@@ -82,6 +82,9 @@ pub struct MergeSpec {
     /// Acceptance thresholds (`[merge.acceptance]`, any of
     /// [`crate::merge::AcceptanceOptions`]'s keys; the rest keep their defaults).
     pub acceptance: Option<crate::merge::AcceptanceOptions>,
+    /// Stop each pairwise search after this many seconds
+    /// ([`crate::merge::MergeOptions::time_limit`]).
+    pub time_limit_s: Option<f64>,
 }
 
 /// `[expect]`: what the end-to-end run must achieve (used by a later stage).
@@ -255,6 +258,9 @@ impl Scenario {
         validate_mapping(&bad, &raw.mapping)?;
         if let Some(a) = raw.merge.as_ref().and_then(|m| m.acceptance.as_ref()) {
             validate_acceptance(&bad, a)?;
+        }
+        if let Some(t) = raw.merge.as_ref().and_then(|m| m.time_limit_s) {
+            positive(&bad, "merge.time_limit_s", t)?;
         }
         let defaults: SensorParams = toml::Value::Table(raw.sensors.clone())
             .try_into()

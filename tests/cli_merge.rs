@@ -312,6 +312,59 @@ fn maps_that_share_nothing_are_declined_and_not_fused() {
     assert!(reason.contains("declined"), "{reason}");
 }
 
+/// The exact search on maps that share nothing (a flat landscape its bounds prune little)
+/// stops at `--time-limit`: the map is declined, the pair's search is marked unfinished with
+/// its gap in the JSON and a note on stderr, and the command returns soon after the limit. A
+/// limit that is not a positive number of seconds is a usage error.
+#[test]
+fn the_exact_search_stops_at_its_time_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = save(dir.path(), "a", &rooms(240, 200, 0.05, 11));
+    let b = save(dir.path(), "b", &rooms(220, 240, 0.05, 12));
+    let t0 = std::time::Instant::now();
+    let o = mapmerge()
+        .arg("merge")
+        .arg(&a)
+        .arg(&b)
+        .args([
+            "--algo",
+            "branch-and-bound",
+            "--time-limit",
+            "0.3",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let took = t0.elapsed().as_secs_f64();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["accepted"], serde_json::json!([true, false]), "{v}");
+    assert_eq!(v["time_limit"], serde_json::json!(0.3));
+    let gap = v["pairs"][0]["unfinished"]["gap"].as_f64();
+    assert!(gap.is_some_and(|g| g >= 0.0), "{v}");
+    assert!(
+        stderr(&o).contains("stopped at the time limit (0.3 s)"),
+        "{}",
+        stderr(&o)
+    );
+    // The limit, then the polish and the acceptance of one pose: well under a minute.
+    assert!(took < 30.0, "{took} s");
+    // Without a limit nothing is marked.
+    let v = merge_json(&[&a, &b], &["--budget", "500"]);
+    assert!(v["pairs"][0]["unfinished"].is_null(), "{v}");
+    for bad in ["0", "-1", "nan", "inf", "soon"] {
+        let o = mapmerge()
+            .arg("merge")
+            .arg(&a)
+            .arg(&b)
+            .arg(format!("--time-limit={bad}"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "--time-limit {bad}");
+        assert!(stderr(&o).contains("--time-limit"), "{}", stderr(&o));
+    }
+}
+
 #[test]
 fn of_three_maps_the_unrelated_one_is_declined_and_the_others_fused() {
     let dir = tempfile::tempdir().unwrap();

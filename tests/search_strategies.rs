@@ -84,6 +84,7 @@ fn brute_force_recovers_the_real_poses() {
             space,
             budget: 0,
             seed: 0,
+            deadline: None,
         };
         let r = search(Algorithm::BruteForce, &problem, &request, None);
         assert_eq!(r.evaluations, 21 * 21 * 5);

@@ -324,7 +324,9 @@ impl MergeFilesReport {
                 "evidence": p.evidence,
                 "accepted": p.accepted,
                 "reason": p.reason,
+                "unfinished": p.unfinished,
             })).collect::<Vec<_>>(),
+            "time_limit": self.options.time_limit,
             "budget": self.options.budget,
             "seed": self.options.seed,
             "written": self.written.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),
@@ -343,6 +345,25 @@ impl MergeFilesReport {
         }
         stages.insert("write".into(), self.io_seconds[1].into());
         serde_json::Value::Object(stages)
+    }
+
+    /// One line per pairwise search that stopped at the time limit before it finished: its
+    /// pose is the best found, not proven optimal (with branch-and-bound's gap).
+    pub fn unfinished_notes(&self) -> String {
+        let limit = self.options.time_limit.unwrap_or(0.0);
+        let mut s = String::new();
+        for p in &self.outcome.pairs {
+            let Some(u) = p.unfinished else { continue };
+            let gap = u.gap.map_or(String::new(), |g| {
+                format!(" (the lattice optimum is within {g:.3} of its ψ)")
+            });
+            s += &format!(
+                "the search of map {} in map {} stopped at the time limit ({limit} s): its pose \
+                 is the best found, not proven optimal{gap}\n",
+                p.j, p.i
+            );
+        }
+        s
     }
 
     /// The text report: one line per map, then what was declined.
@@ -396,6 +417,7 @@ impl MergeFilesReport {
                 );
             }
         }
+        s += &self.unfinished_notes();
         let declined = outcome.maps.iter().filter(|m| !m.accepted).count();
         if declined > 0 {
             s += &format!("{declined} of {n} maps declined, left out of the merged map\n");

@@ -227,6 +227,9 @@ pub fn merge_options(scenario: &Scenario, options: &RunOptions) -> Result<MergeO
         if let Some(a) = spec.acceptance {
             m.acceptance = a;
         }
+        if spec.time_limit_s.is_some() {
+            m.time_limit = spec.time_limit_s;
+        }
     }
     if let Some(a) = options.algorithm {
         m.algorithm = a;

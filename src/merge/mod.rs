@@ -195,6 +195,9 @@ pub enum MergeError {
         /// What is wrong.
         source: MetricError,
     },
+    /// [`MergeOptions::time_limit`] is not a positive number of seconds.
+    #[error("time limit {0} s: expected a positive number of seconds")]
+    TimeLimit(f64),
     /// The fused canvas would be unreasonably large (a pose far outside the maps).
     #[error("the merged map would need {cells} cells, more than {MAX_CANVAS_CELLS}")]
     CanvasTooLarge {
@@ -270,6 +273,11 @@ pub fn merge_maps(
     mut observer: Option<&mut dyn MergeObserver>,
 ) -> Result<MergeOutcome, MergeError> {
     let t0 = std::time::Instant::now();
+    if let Some(t) = options.time_limit
+        && std::time::Duration::try_from_secs_f64(t).map_or(true, |d| d.is_zero())
+    {
+        return Err(MergeError::TimeLimit(t));
+    }
     let resampled;
     let maps = match at_first_resolution(maps) {
         Some(r) => {
@@ -437,4 +445,38 @@ pub fn merge_maps(
         times,
         merged,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A time limit that is not a positive number of seconds is an error naming it, before
+    /// any work; a positive one that the exact search hits marks the pair unfinished.
+    #[test]
+    fn time_limits_are_checked_and_reported() {
+        let world = crate::synthetic::rooms(60, 50, 0.05, 3);
+        let maps = [world.clone(), world];
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e300] {
+            let options = MergeOptions {
+                time_limit: Some(bad),
+                ..MergeOptions::default()
+            };
+            let e = merge_maps(&maps, &options, None).unwrap_err();
+            assert!(matches!(e, MergeError::TimeLimit(_)), "{bad}: {e}");
+            assert!(e.to_string().contains("positive number of seconds"), "{e}");
+        }
+        let options = MergeOptions {
+            algorithm: crate::search::Algorithm::BranchAndBound,
+            time_limit: Some(1e-9),
+            ..MergeOptions::default()
+        };
+        let out = merge_maps(&maps, &options, None).unwrap();
+        let gap = out.pairs[0].unfinished.and_then(|u| u.gap);
+        assert!(
+            gap.is_some_and(|g| g >= 0.0),
+            "{:?}",
+            out.pairs[0].unfinished
+        );
+    }
 }

@@ -169,6 +169,13 @@ pub struct MergeOptions {
     /// at the true pose (on the scenario library, despeckled maps are what lets every scenario
     /// meet its bounds: `mapmerge run` on `scenarios/`).
     pub despeckle: bool,
+    /// Stop each pairwise search after this many seconds (default none). A strategy that
+    /// stops there reports its best pose, marked unfinished ([`PairMatch::unfinished`]), with
+    /// its proven gap for branch-and-bound; coarse-to-fine's work is set by the maps' sizes
+    /// and it does not stop early.
+    ///
+    /// [`PairMatch::unfinished`]: crate::merge::PairMatch::unfinished
+    pub time_limit: Option<f64>,
 }
 
 /// A map prepared once for every pairwise search of a merge ([`MergeOptions::searched_map`]).
@@ -202,6 +209,7 @@ impl Default for MergeOptions {
             polish_cells: 4.0,
             polish_degrees: 2.0,
             despeckle: true,
+            time_limit: None,
         }
     }
 }

@@ -41,6 +41,10 @@ pub struct PairMatch {
     pub reason: String,
     /// ψ evaluations used (search and polish).
     pub evaluations: usize,
+    /// Set when the search stopped at [`MergeOptions::time_limit`] before it finished (its
+    /// pose the best found; for branch-and-bound with the gap to the proven bound).
+    #[serde(default)]
+    pub unfinished: Option<crate::search::Unfinished>,
     /// Wall time of the match's stages (preparation, search, polish, acceptance).
     #[serde(default)]
     pub times: StageTimes,
@@ -118,6 +122,9 @@ pub fn match_pair(
         space,
         budget: options.budget.max(1),
         seed: options.seed,
+        deadline: options
+            .time_limit
+            .map(|s| std::time::Instant::now() + std::time::Duration::from_secs_f64(s)),
     };
     let result = search(options.algorithm, &problem, &request, observer);
     times.search = lap(&mut since);
@@ -193,6 +200,7 @@ pub fn match_pair(
         reason,
         evaluations,
         times,
+        unfinished: result.unfinished,
     })
 }
 

@@ -263,6 +263,7 @@ mod tests {
             reason: "accepted".into(),
             evaluations: 1,
             times: Default::default(),
+            unfinished: None,
         }
     }
 

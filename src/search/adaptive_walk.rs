@@ -163,7 +163,7 @@ impl Walk {
 /// let objective = FastPsi::new(m1, m2, DistanceKind::Euclidean)?; // the paper's ψ
 /// let problem = Problem { m1, m2, objective: &objective };
 /// let space = SearchSpace::for_maps(m1, m2);
-/// let request = SearchRequest { space, budget: 2000, seed: 0 };
+/// let request = SearchRequest::new(space, 2000, 0);
 /// let options = adaptive_walk::Options::default();
 /// let result = adaptive_walk::run(&problem, &request, &options, None);
 /// assert_eq!(result.evaluations, 2000);
@@ -180,7 +180,7 @@ pub fn run(
     let scaled = Scaled::new(problem, &request.space);
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
     let budget = request.budget.max(1);
-    let mut eval = Evaluator::new(problem.objective, budget, observer);
+    let mut eval = Evaluator::new(problem.objective, budget, observer).until(request.deadline);
     let ext = scaled.extent();
     let b = ((ext[0] + ext[1]) / 2.0).max(1.0);
     let sigma_min = options.sigma_min.max(1e-6);

@@ -180,7 +180,7 @@ impl StepLattice {
 ///     ..SearchSpace::for_maps(m1, m2)
 /// };
 /// // The budget is ignored: the lattice is the search.
-/// let request = SearchRequest { space, budget: 0, seed: 0 };
+/// let request = SearchRequest::new(space, 0, 0);
 /// let result = brute_force::run(&problem, &request, &brute_force::Options::default(), None);
 /// assert_eq!(result.evaluations, 21 * 21 * 11);
 /// // As close as the lattice allows: within 2 cells, and half a 4° step.
@@ -195,9 +195,10 @@ pub fn run(
 ) -> SearchResult {
     let lattice = StepLattice::of_options(&request.space, options, request.budget);
     let objective: &dyn Objective = problem.objective;
-    let mut eval = Evaluator::new(objective, lattice.len(), observer);
+    let mut eval = Evaluator::new(objective, lattice.len(), observer).until(request.deadline);
     let mut start = 0;
-    while start < lattice.len() {
+    // Chunk by chunk until the lattice is done or the deadline has passed.
+    while start < lattice.len() && eval.remaining() > 0 {
         let end = (start + CHUNK).min(lattice.len());
         let chunk: Vec<(Pose2, Evaluation)> = (start..end)
             .into_par_iter()
@@ -330,6 +331,7 @@ mod tests {
                 space,
                 budget: 0,
                 seed: 0,
+                deadline: None,
             };
             let r = run(&problem, &req, &Options::default(), None);
             assert_eq!(r.evaluations, 25 * 25 * 5);

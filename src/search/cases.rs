@@ -49,6 +49,7 @@ impl PairCase {
             space: self.space(),
             budget,
             seed,
+            deadline: None,
         }
     }
 

@@ -202,7 +202,7 @@ fn correlate_window(
 /// let objective = PsiSettings::default().objective(m1, m2)?;
 /// let problem = Problem { m1, m2, objective: &objective };
 /// let space = SearchSpace::for_maps(m1, m2);
-/// let request = SearchRequest { space, budget: 0, seed: 0 }; // the budget is ignored
+/// let request = SearchRequest::new(space, 0, 0); // the budget is ignored
 /// let options = coarse_to_fine::Options::default();
 /// let result = coarse_to_fine::run(&problem, &request, &options, None);
 /// // Map 2's centre within half a cell of where it truly lands, the rotation within 0.5°
@@ -279,7 +279,11 @@ pub fn run(
                 _ => {
                     let (r, st) = branch_and_bound::run_with_stats(
                         &sub,
-                        &SearchRequest { space, ..*request },
+                        &SearchRequest {
+                            space,
+                            deadline: None,
+                            ..*request
+                        },
                         &o,
                         obs,
                     );
@@ -357,6 +361,7 @@ pub fn run(
             coarse_scan: coarse_seconds,
             windows: window_seconds,
         },
+        unfinished: None,
     }
 }
 

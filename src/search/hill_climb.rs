@@ -82,7 +82,7 @@ impl Default for Options {
 ///     theta: [theta - FRAC_PI_2, theta + FRAC_PI_2],
 ///     ..SearchSpace::for_maps(m1, m2)
 /// };
-/// let request = SearchRequest { space, budget: 3000, seed: 0 };
+/// let request = SearchRequest::new(space, 3000, 0);
 /// let result = hill_climb::run(&problem, &request, &hill_climb::Options::default(), None);
 /// assert_eq!(result.evaluations, 3000);
 /// // Map 2's centre within 2 cells of where it truly lands, the rotation within 1°.
@@ -98,7 +98,7 @@ pub fn run(
     let scaled = Scaled::new(problem, &request.space);
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
     let budget = request.budget.max(1);
-    let mut eval = Evaluator::new(problem.objective, budget, observer);
+    let mut eval = Evaluator::new(problem.objective, budget, observer).until(request.deadline);
     let n_best = options.num_best_samples.max(1);
     let (dc, dr) = (options.step_cells, options.step_rotation);
     let deltas = [

@@ -33,6 +33,7 @@ use crate::grid::BeliefGrid;
 use crate::metric::{Evaluation, FastPsi, Objective};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::time::Instant;
 
 /// The box of candidates `(cx, cy, θ)`; see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -162,6 +163,42 @@ pub struct SearchRequest {
     pub budget: usize,
     /// Seed of the strategy's portable generator (ChaCha8): same seed, same run.
     pub seed: u64,
+    /// Stop by this moment (`None`: no limit). The walks, brute force and branch-and-bound stop
+    /// there with the best pose found (after at least one evaluation), and the result says so
+    /// ([`SearchResult::unfinished`]); coarse-to-fine's work is set by the maps' sizes and it
+    /// does not stop early.
+    pub deadline: Option<Instant>,
+}
+
+impl SearchRequest {
+    /// A request without a deadline.
+    pub fn new(space: SearchSpace, budget: usize, seed: u64) -> SearchRequest {
+        SearchRequest {
+            space,
+            budget,
+            seed,
+            deadline: None,
+        }
+    }
+
+    /// Whether the deadline has passed.
+    pub fn past_deadline(&self) -> bool {
+        past(self.deadline)
+    }
+}
+
+/// Whether `deadline` is set and has passed.
+fn past(deadline: Option<Instant>) -> bool {
+    deadline.is_some_and(|d| Instant::now() >= d)
+}
+
+/// What a search that stopped at its deadline before it finished leaves open.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Unfinished {
+    /// Where the strategy bounds ψ (branch-and-bound): ψ of the best pose found minus the
+    /// least lower bound of the lattice poses it had not ruled out (at least 0): the lattice
+    /// optimum is within this of the best pose's ψ. `None` for a strategy without bounds.
+    pub gap: Option<f64>,
 }
 
 /// What a search found.
@@ -186,6 +223,11 @@ pub struct SearchResult {
     /// Wall time of the search's stages, where the strategy has them.
     #[serde(default)]
     pub times: SearchTimes,
+    /// Set when the search stopped at `request.deadline` before it finished: the best pose is
+    /// then the best found, not the strategy's full answer (for branch-and-bound: not proven
+    /// optimal).
+    #[serde(default)]
+    pub unfinished: Option<Unfinished>,
 }
 
 /// Wall time of the stages of a coarse-to-fine search, seconds (zero for a strategy without
@@ -225,6 +267,9 @@ pub struct Evaluator<'a, 'o> {
     best: Option<Scored>,
     found_at: usize,
     trace: Vec<(usize, f64)>,
+    deadline: Option<Instant>,
+    /// Whether an evaluation was refused at the deadline.
+    stopped: std::cell::Cell<bool>,
 }
 
 impl<'a, 'o> Evaluator<'a, 'o> {
@@ -242,11 +287,32 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             best: None,
             found_at: 0,
             trace: Vec::new(),
+            deadline: None,
+            stopped: std::cell::Cell::new(false),
         }
     }
 
-    /// Evaluations left.
+    /// The evaluator refusing evaluations (after the first) once `deadline` has passed.
+    pub fn until(mut self, deadline: Option<Instant>) -> Self {
+        self.deadline = deadline;
+        self
+    }
+
+    /// Whether the deadline has passed with something evaluated (and so whether evaluations
+    /// are refused); noted for [`Evaluator::finish`].
+    fn out_of_time(&self) -> bool {
+        let out = self.used > 0 && past(self.deadline);
+        if out {
+            self.stopped.set(true);
+        }
+        out
+    }
+
+    /// Evaluations left (0 once the deadline has passed).
     pub fn remaining(&self) -> usize {
+        if self.out_of_time() {
+            return 0;
+        }
         self.budget - self.used
     }
 
@@ -260,9 +326,10 @@ impl<'a, 'o> Evaluator<'a, 'o> {
         self.best.as_ref()
     }
 
-    /// Evaluates `pose` (θ wrapped), or `None` when the budget is spent.
+    /// Evaluates `pose` (θ wrapped), or `None` when the budget is spent or the deadline has
+    /// passed.
     pub fn evaluate(&mut self, pose: Pose2) -> Option<Evaluation> {
-        if self.used >= self.budget {
+        if self.used >= self.budget || self.out_of_time() {
             return None;
         }
         let pose = pose.normalized();
@@ -289,6 +356,8 @@ impl<'a, 'o> Evaluator<'a, 'o> {
     }
 
     /// The result; `None` if nothing was evaluated.
+    /// The result is marked [`SearchResult::unfinished`] (without a gap) if an evaluation was
+    /// refused at the deadline.
     pub fn finish(self, runner_up_margin: Option<f64>) -> Option<SearchResult> {
         Some(SearchResult {
             best: self.best?,
@@ -298,6 +367,7 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             runner_up_margin,
             alternatives: Vec::new(),
             times: SearchTimes::default(),
+            unfinished: self.stopped.get().then_some(Unfinished { gap: None }),
         })
     }
 }
@@ -526,6 +596,45 @@ pub fn search_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A walk past its deadline stops after its first evaluation and says it is unfinished
+    /// (without a gap: it bounds nothing); without a deadline it spends its budget.
+    #[test]
+    fn a_walk_stops_at_its_deadline() {
+        let case = cases::standard(0);
+        let objective = crate::metric::PsiSettings::default()
+            .objective(&case.m1, &case.m2)
+            .unwrap();
+        let problem = case.problem(&objective);
+        let request = case.request(500, 0);
+        let whole = search(Algorithm::AdaptiveWalk, &problem, &request, None);
+        assert_eq!((whole.evaluations, whole.unfinished), (500, None));
+        let past = SearchRequest {
+            deadline: Some(Instant::now()),
+            ..request
+        };
+        for algorithm in [
+            Algorithm::AdaptiveWalk,
+            Algorithm::RandomWalk,
+            Algorithm::HillClimb,
+            Algorithm::Annealing,
+            Algorithm::BruteForce,
+        ] {
+            let r = search(algorithm, &problem, &past, None);
+            assert_eq!(
+                r.unfinished,
+                Some(Unfinished { gap: None }),
+                "{algorithm:?}"
+            );
+            // A walk stops after one evaluation, brute force after its first chunk.
+            let most = if algorithm == Algorithm::BruteForce {
+                1 << 14
+            } else {
+                1
+            };
+            assert!(r.evaluations <= most, "{algorithm:?}: {}", r.evaluations);
+        }
+    }
 
     #[test]
     fn strategy_options_read_from_toml_and_default_to_search() {

@@ -74,7 +74,7 @@ impl Default for Options {
 ///     theta: [theta - FRAC_PI_4, theta + FRAC_PI_4],
 ///     ..SearchSpace::for_maps(m1, m2)
 /// };
-/// let request = SearchRequest { space, budget: 2000, seed: 1 };
+/// let request = SearchRequest::new(space, 2000, 1);
 /// let result = random_walk::run(&problem, &request, &random_walk::Options::default(), None);
 /// assert_eq!(result.evaluations, 2000);
 /// // Map 2's centre within 2 cells of where it truly lands, the rotation within 1°.
@@ -89,7 +89,8 @@ pub fn run(
 ) -> SearchResult {
     let scaled = Scaled::new(problem, &request.space);
     let mut rng = ChaCha8Rng::seed_from_u64(request.seed);
-    let mut eval = Evaluator::new(problem.objective, request.budget.max(1), observer);
+    let mut eval =
+        Evaluator::new(problem.objective, request.budget.max(1), observer).until(request.deadline);
     let p_worse = options.accept_worse.clamp(0.0, 1.0);
     let sigma = options.sigma.max(0.0);
     let mut t = scaled.uniform(&mut rng);

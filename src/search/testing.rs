@@ -53,6 +53,7 @@ where
             space,
             budget,
             seed,
+            deadline: None,
         },
         None,
     )
@@ -89,6 +90,7 @@ pub fn check_budget_and_determinism(algorithm: Algorithm) {
             space,
             budget,
             seed,
+            deadline: None,
         };
         let mut log_a = Log::default();
         let a = run(&problem, &req(5), Some(&mut log_a));

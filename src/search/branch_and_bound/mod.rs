@@ -98,7 +98,7 @@ const EPS: f64 = 1e-3;
 /// let objective = PsiSettings::default().objective(m1, m2)?;
 /// let problem = Problem { m1, m2, objective: &objective };
 /// let space = SearchSpace::for_maps(m1, m2);
-/// let request = SearchRequest { space, budget: 0, seed: 0 }; // the budget is ignored
+/// let request = SearchRequest::new(space, 0, 0); // the budget is ignored
 /// let options = branch_and_bound::Options::default();
 /// let result = branch_and_bound::run(&problem, &request, &options, None);
 /// // Map 2's centre within half a cell of where it truly lands, the rotation within 0.5°
@@ -201,6 +201,7 @@ mod tests {
                     space,
                     budget: 2000,
                     seed: 0,
+                    deadline: None,
                 };
                 let options = Options {
                     refine: false,
@@ -280,6 +281,58 @@ mod tests {
                 );
                 assert_eq!(sc.per_level, sa.per_level);
             }
+        }
+    }
+
+    /// Stopped at a deadline at any moment (before the search, and at fractions of its
+    /// whole time), the pooled and the node search report an unfinished result whose gap
+    /// is a true bound: the lattice optimum is at least the stopped search's lattice winner's
+    /// ψ minus its gap, and at most that ψ. Without a deadline the result is finished.
+    #[test]
+    fn a_search_stopped_at_its_deadline_bounds_the_optimum() {
+        use std::time::{Duration, Instant};
+        let (m1, m2, _) = rotated_views(40, 24, [0.3, -0.2], 1.3);
+        for (cap, unknown) in [(6.0, Some(3.0)), (4.0, None)] {
+            let fast = FastPsi::build(&m1, &m2, DistanceKind::Euclidean, cap, unknown).unwrap();
+            let problem = Problem {
+                m1: &m1,
+                m2: &m2,
+                objective: &fast,
+            };
+            let request = SearchRequest::new(SearchSpace::for_maps(&m1, &m2), 0, 0);
+            let options = Options::default();
+            let t0 = Instant::now();
+            let (whole, stats) = run_with_stats(&problem, &request, &options, None);
+            let took = t0.elapsed();
+            assert!(whole.unfinished.is_none() && stats.exact);
+            let optimum = stats.lattice_best.unwrap().evaluation.psi;
+            let mut stopped = 0;
+            for fraction in [0.0, 0.05, 0.2, 0.5] {
+                let deadline =
+                    Instant::now() + Duration::from_secs_f64(took.as_secs_f64() * fraction);
+                let limited = SearchRequest {
+                    deadline: Some(deadline),
+                    ..request
+                };
+                let (r, st) = run_with_stats(&problem, &limited, &options, None);
+                let Some(u) = r.unfinished else {
+                    continue;
+                };
+                stopped += 1;
+                assert!(!st.exact);
+                let gap = u.gap.expect("branch-and-bound bounds its gap");
+                // Stopped before any lattice pose, the search evaluates one pose to answer.
+                let best = st.lattice_best.map_or(r.best.evaluation.psi, |b| {
+                    assert!(b.evaluation.psi >= optimum - 1e-9, "{b:?} vs {optimum}");
+                    b.evaluation.psi
+                });
+                assert!(gap >= 0.0, "{gap}");
+                assert!(
+                    best - gap <= optimum + 1e-9,
+                    "cap {cap}: {best} − {gap} > {optimum}"
+                );
+            }
+            assert!(stopped > 0, "cap {cap}: no search was stopped");
         }
     }
 }

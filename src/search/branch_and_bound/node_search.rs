@@ -44,16 +44,25 @@ pub(super) fn search(
     let searcher = Searcher::new(&ctx, lattice, problem, options);
     // Main search.
     let before = evaluator.used();
-    let main = searcher.run(&mut evaluator, f64::INFINITY, None, &mut stats);
+    let deadline = request.deadline;
+    let (main, open) = searcher.run(&mut evaluator, (f64::INFINITY, deadline), None, &mut stats);
     stats.leaf_evaluations = evaluator.used() - before;
     stats.lattice_best = main;
+    if let Some(open) = open {
+        stats.open_bound = Some(open);
+    }
     // Runner-up search.
     let mut margin = None;
     if let (true, Some(win)) = (options.runner_up, main) {
         let near = Near::new(lattice, &win.pose, options);
         let before = evaluator.used();
         let cap = win.evaluation.psi + options.margin_cap;
-        let r = searcher.run(&mut evaluator, cap, Some(&near), &mut stats);
+        let (r, far_open) = searcher.run(&mut evaluator, (cap, deadline), Some(&near), &mut stats);
+        // A runner-up search the deadline stopped leaves the winner proven (gap 0) and the
+        // margin unproven.
+        if far_open.is_some() && stats.open_bound.is_none() {
+            stats.open_bound = Some(win.evaluation.psi);
+        }
         stats.runner_up_evaluations = evaluator.used() - before;
         stats.runner_up = r;
         margin = Some(r.map_or(options.margin_cap, |r| {
@@ -76,9 +85,15 @@ pub(super) fn search(
         evaluator.record(p, problem.objective.evaluate(&p));
         stats.exact = false;
     }
-    let result = evaluator
+    let mut result = evaluator
         .finish(margin)
         .expect("at least one pose was evaluated");
+    if let Some(open) = stats.open_bound {
+        let best = main.map_or(result.best.evaluation.psi, |w| w.evaluation.psi);
+        let gap = (best - open).max(0.0);
+        result.unfinished = Some(crate::search::Unfinished { gap: Some(gap) });
+        stats.exact = false;
+    }
     (result, stats)
 }
 
@@ -310,16 +325,18 @@ impl<'a> Searcher<'a> {
     /// number at a time, their children bounded in parallel), evaluating the poses of
     /// level-1 nodes, until no open node's bound is below the incumbent. Returns the best
     /// lattice pose below `threshold` (none if no pose is below it), recording every
-    /// evaluation in `evaluator` in the order of the search. The control is sequential and
-    /// ties are broken by creation order, so the result and every count are the same on any
-    /// number of threads.
+    /// evaluation in `evaluator` in the order of the search, and, where the search stopped at
+    /// `deadline` (checked before each batch), the least bound of the nodes left open. The
+    /// control is sequential and ties are broken by creation order, so the result and every
+    /// count are the same on any number of threads (without a deadline).
     fn run(
         &self,
         evaluator: &mut Evaluator,
-        threshold: f64,
+        (threshold, deadline): (f64, Option<std::time::Instant>),
         near: Option<&Near>,
         stats: &mut Stats,
-    ) -> Option<Scored> {
+    ) -> (Option<Scored>, Option<f64>) {
+        let mut stopped_at = None;
         use std::cmp::Reverse;
         use std::collections::BinaryHeap;
         let mut incumbent = threshold;
@@ -361,6 +378,11 @@ impl<'a> Searcher<'a> {
         let mut kids: Vec<Node> = Vec::new();
         let mut leaves: Vec<Node> = Vec::new();
         'search: loop {
+            if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+                // The least bound of the nodes left open (the heap's first).
+                stopped_at = Some(open.peek().map_or(incumbent, |Reverse(o)| o.node.bound));
+                break;
+            }
             batch.clear();
             while batch.len() < EXPAND {
                 match open.peek() {
@@ -440,7 +462,7 @@ impl<'a> Searcher<'a> {
                 s[i] += l[i];
             }
         }
-        best
+        (best, stopped_at.map(|b: f64| b.min(incumbent)))
     }
 
     /// Bounds every node of `nodes` (level ≥ 1) against `threshold`, in parallel when the

@@ -47,7 +47,7 @@ use crate::search::coarse::{ModeOptions, coarse_modes};
 use crate::search::compass::refine;
 use crate::search::lattice::Lattice;
 use crate::search::{
-    Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, Trials,
+    Evaluator, Problem, Scored, SearchObserver, SearchRequest, SearchResult, Trials, Unfinished,
 };
 use rayon::prelude::*;
 use std::collections::HashSet;
@@ -174,6 +174,9 @@ struct Descent {
     /// The poses evaluated (those not evaluated before), and the time that took.
     evaluations: Vec<(Pose2, Evaluation)>,
     seconds: f64,
+    /// Where the deadline stopped the rotation's descent: the least bound of the boxes it left
+    /// unsplit (0 where it had not bounded its top level yet: ψ ≥ 0).
+    open: Option<f64>,
 }
 
 impl Descent {
@@ -188,27 +191,39 @@ impl Descent {
 
 /// Phase 3 at one rotation (its `landing`): the boxes of the top level kept at `threshold`,
 /// split down to level 0.
+/// Past `deadline` it stops before the next stage and leaves no poses, its kept boxes open
+/// (`Descent::open`: the least of their bounds, `top_bound` for the top level's).
 fn descend(
     pooled: &PooledBounds,
     lattice: &Lattice,
     landing: &Landing,
-    top: Vec<BoxIndex>,
+    (top, top_bound): (Vec<BoxIndex>, f64),
     threshold: f64,
+    deadline: Option<Instant>,
 ) -> Descent {
     let mut out = Descent::new();
     let mut kept = top;
+    let mut least = top_bound;
     for (l, &shape) in SHAPES.iter().enumerate().skip(1) {
         if kept.is_empty() {
             break;
         }
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            out.open = Some(least);
+            return out;
+        }
         let boxes = children(lattice, SHAPES[l - 1], shape, &kept);
         let rotation = pooled.rotation(landing, l);
         let bounds = bounds_of(&rotation, &boxes);
+        least = f64::INFINITY;
         kept = boxes
             .iter()
             .zip(&bounds)
             .filter(|(_, b)| **b <= threshold)
-            .map(|(x, _)| *x)
+            .map(|(x, b)| {
+                least = least.min(*b);
+                *x
+            })
             .collect();
         let pl = &mut out.per_level[l];
         pl[0] += boxes.len() as u64;
@@ -403,7 +418,10 @@ fn top_bounds(pooled: &PooledBounds, all: &[BoxIndex], landing: &Landing) -> (Ve
 
 /// Phase 3 at every rotation (in parallel, in rotation order): the top-level boxes `all` of
 /// bound at most `threshold` (phase 1's bounds `top` where it ran, else computed here) split
-/// down to level 0, and the poses left there evaluated unless `already` evaluated.
+/// down to level 0, and the poses left there evaluated unless `already` evaluated. A rotation
+/// reached past `deadline` is left open whole ([`Descent::open`] 0: ψ ≥ 0), one whose descent
+/// the deadline interrupts with its unsplit boxes open.
+#[allow(clippy::too_many_arguments)]
 fn descend_all(
     pooled: &PooledBounds,
     lattice: &Lattice,
@@ -412,10 +430,17 @@ fn descend_all(
     threshold: f64,
     already: &HashSet<(usize, usize, usize)>,
     trials: &Trials,
+    deadline: Option<Instant>,
 ) -> Vec<Descent> {
     (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return Descent {
+                    open: Some(0.0),
+                    ..Descent::new()
+                };
+            }
             // The rotation's landing cells: for phase 1's bounds where they are not known yet,
             // else only if a box is kept.
             let mut landing = None;
@@ -427,17 +452,21 @@ fn descend_all(
                     (&own.0, own.1)
                 }
             };
+            let mut least = f64::INFINITY;
             let kept: Vec<BoxIndex> = all
                 .iter()
                 .zip(bounds)
                 .filter(|(_, b)| **b <= threshold)
-                .map(|(x, _)| *x)
+                .map(|(x, b)| {
+                    least = least.min(*b);
+                    *x
+                })
                 .collect();
             let mut d = if kept.is_empty() {
                 Descent::new()
             } else {
                 let landing = landing.get_or_insert_with(|| pooled.landing(k));
-                descend(pooled, lattice, landing, kept, threshold)
+                descend(pooled, lattice, landing, (kept, least), threshold, deadline)
             };
             let pl = &mut d.per_level[0];
             pl[0] = all.len() as u64;
@@ -642,23 +671,32 @@ pub(super) fn search(
     // Phase 3: every box within the threshold, down to level 0 (with phase 1's bounds of the
     // rotation where phase 1 has not run).
     let mut already: HashSet<(usize, usize, usize)> = dive_poses.iter().copied().collect();
-    let mut descents = descend_all(pooled, lattice, &top, &all, threshold, &already, &trials);
+    let deadline = request.deadline;
+    let mut descents = descend_all(
+        pooled, lattice, &top, &all, threshold, &already, &trials, deadline,
+    );
     let better = descents
         .iter()
         .flat_map(|d| &d.evaluations)
         .map(|(_, e)| e.psi)
         .filter(|&psi| psi < incumbent.evaluation.psi)
         .min_by(f64::total_cmp);
-    if let Some(psi) = better.filter(|_| threshold < capped) {
+    let interrupted = descents.iter().any(|d| d.open.is_some());
+    if let Some(psi) = better.filter(|_| threshold < capped && !interrupted) {
         for (k, d) in descents.iter().enumerate() {
             already.extend(d.poses.iter().map(|&(a, b)| (k, a, b)));
         }
         let again = psi + options.margin_cap;
         stats.second_descent = true;
         descents.extend(descend_all(
-            pooled, lattice, &top, &all, again, &already, &trials,
+            pooled, lattice, &top, &all, again, &already, &trials, deadline,
         ));
     }
+    // Where the deadline stopped a descent: the least bound left open.
+    let open = descents
+        .iter()
+        .filter_map(|d| d.open)
+        .min_by(f64::total_cmp);
     stats.leaf_evaluations = evaluated.len();
     for d in descents {
         stats.leaf_seconds += d.seconds;
@@ -700,6 +738,14 @@ pub(super) fn search(
     }
     let mut result = evaluator.finish(margin).expect("poses were evaluated");
     result.best = trials.whole(result.best);
+    if let Some(open) = open {
+        // Stopped at the deadline: the lattice optimum lies between the least open bound and
+        // the lattice winner's ψ.
+        let gap = (win.evaluation.psi - open).max(0.0);
+        result.unfinished = Some(Unfinished { gap: Some(gap) });
+        stats.exact = false;
+        stats.open_bound = Some(open.min(win.evaluation.psi));
+    }
     (result, stats)
 }
 

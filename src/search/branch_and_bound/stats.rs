@@ -56,9 +56,12 @@ pub struct Stats {
     pub lattice_best: Option<Scored>,
     /// The best pose far from the winner, when one came within `margin_cap`.
     pub runner_up: Option<Scored>,
-    /// False when [`Options::honour_budget`](super::Options::honour_budget) stopped the
-    /// search early.
+    /// False when [`Options::honour_budget`](super::Options::honour_budget) or the request's
+    /// deadline stopped the search early.
     pub exact: bool,
+    /// Where the deadline stopped the search: the least lower bound of the lattice poses it
+    /// had not ruled out (at most the lattice winner's ψ).
+    pub open_bound: Option<f64>,
 }
 
 impl Stats {
@@ -83,6 +86,7 @@ impl Stats {
             lattice_best: None,
             runner_up: None,
             exact: true,
+            open_bound: None,
         }
     }
 }
