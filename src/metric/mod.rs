@@ -10,6 +10,7 @@ pub use distance::{DistanceKind, DistanceMap};
 pub(crate) use psi::walk::{FIX, floor_to_i64};
 pub use psi::{Evaluation, FastPsi, Objective, PreparedMap, PsiSide, ReferencePsi, psi_reference};
 pub use settings::PsiSettings;
+pub use simd::simd_enabled;
 
 use crate::grid::BeliefGrid;
 use thiserror::Error;

@@ -4,16 +4,24 @@
 //! scalar loop's four partial sums, and sums of f32 distances in f64 are exact, so the result
 //! is bit-identical to the scalar loop's (tested in `psi`).
 
-/// Whether this CPU runs [`gather_sum`] (x86-64 with AVX2).
+/// Whether this CPU runs [`gather_sum`] (x86-64 with AVX2), and [`simd_enabled`].
 pub(super) fn available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2")
+        simd_enabled() && std::arch::is_x86_feature_detected!("avx2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
         false
     }
+}
+
+/// Whether the SIMD code paths (AVX2, chosen at run time where the CPU has it) may run: yes
+/// unless the environment variable `MAPMERGE_NO_SIMD` is set when first asked, which runs the
+/// portable paths everywhere (they give the same bits: what `tests/determinism.rs` checks).
+pub fn simd_enabled() -> bool {
+    static ENABLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ENABLED.get_or_init(|| std::env::var_os("MAPMERGE_NO_SIMD").is_none())
 }
 
 /// Where a walk starts and how it moves: padded fixed-point position of its first step and

@@ -158,7 +158,7 @@ impl CorrelationCells {
 /// additions are the same, element by element, so the result is bit-identical.
 pub fn correlate<T: Sum>(correlation: &Correlation<'_, T>) -> Vec<f64> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::metric::simd_enabled() && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2, the only requirement of `correlate_avx2`.
         return unsafe { correlate_avx2(correlation) };
     }

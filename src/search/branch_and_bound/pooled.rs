@@ -161,7 +161,7 @@ impl Pooled {
             "stride {stride}, sample {sample}"
         );
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::metric::simd_enabled() && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, the only requirement of `new_avx2`.
             return unsafe { Pooled::new_avx2(base, layout) };
         }
@@ -1143,7 +1143,10 @@ fn accumulate(acc: &mut [f32; LANES], list: &Groups, offset: &[i64; LANES]) {
         lo >= 0 && hi + (PADDING as i64) < table.len() as i64 && table.len() < i32::MAX as usize
     );
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if crate::metric::simd_enabled()
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
         // SAFETY: the CPU has AVX2 and FMA, and every index and the `PADDING` after it lie
         // in `table` (checked above from the smallest and largest entry index and offset).
         unsafe {

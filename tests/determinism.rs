@@ -1,0 +1,156 @@
+//! The same answer everywhere: the same inputs and seed give bit-identical merges (the
+//! `--json` output apart from its timings and paths, and the merged map's files) and simulated
+//! maps on 1, 2 and 3 threads (`RAYON_NUM_THREADS`) and with the SIMD paths off
+//! (`MAPMERGE_NO_SIMD`), and they match golden hashes: a change there means the answers
+//! changed (update the constants deliberately, saying why in the commit).
+//!
+//! The real-map case uses `../shared/data/real/carpin` ([`mapmerge::real_data`]): it skips with
+//! a message when the data is absent and fails under CI.
+
+use mapmerge::geometry::Pose2;
+use mapmerge::grid::ros;
+use mapmerge::synthetic::{moved_copy, padded, rooms};
+use serde_json::Value;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The settings each case runs under: threads, and whether the SIMD paths are off.
+const SETTINGS: [(usize, bool); 4] = [(1, false), (2, false), (3, false), (2, true)];
+
+/// Runs `mapmerge ARGS` with `threads` threads (SIMD off when `no_simd`); panics on failure.
+fn mapmerge(args: &[&std::ffi::OsStr], (threads, no_simd): (usize, bool)) -> Vec<u8> {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
+    c.args(args).env("RAYON_NUM_THREADS", threads.to_string());
+    if no_simd {
+        c.env("MAPMERGE_NO_SIMD", "1");
+    } else {
+        c.env_remove("MAPMERGE_NO_SIMD");
+    }
+    let o = c.output().unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o.stdout
+}
+
+/// SHA-256 of `bytes`, hex.
+fn sha256(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The digest of a merge: its `--json` output without timings and paths (keys sorted), and
+/// the merged map's YAML and image.
+fn merge_digest(a: &Path, b: &Path, algo: &str, out: &Path, setting: (usize, bool)) -> String {
+    let merged = out.join("merged.yaml");
+    let stdout = mapmerge(
+        &[
+            "merge".as_ref(),
+            a.as_os_str(),
+            b.as_os_str(),
+            "--algo".as_ref(),
+            algo.as_ref(),
+            "--json".as_ref(),
+            "--out".as_ref(),
+            merged.as_os_str(),
+        ],
+        setting,
+    );
+    let mut v: Value = serde_json::from_slice(&stdout).unwrap();
+    let o = v.as_object_mut().unwrap();
+    for k in ["seconds", "stages", "maps", "written"] {
+        o.remove(k);
+    }
+    let mut all = serde_json::to_vec(&v).unwrap();
+    all.extend(std::fs::read(&merged).unwrap());
+    all.extend(std::fs::read(ros::image_path_for(&merged)).unwrap());
+    sha256(&all)
+}
+
+/// Every setting gives `golden` for the merge of `a` and `b` by `algo`.
+fn check_merge(a: &Path, b: &Path, algo: &str, golden: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    for setting in SETTINGS {
+        let got = merge_digest(a, b, algo, dir.path(), setting);
+        assert_eq!(
+            got,
+            golden,
+            "{algo} of {} and {} with {setting:?} (threads, SIMD off)",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+/// A pair with a known answer, written as ROS maps into `dir`.
+fn synthetic_pair(dir: &Path) -> (PathBuf, PathBuf) {
+    let world = padded(&rooms(160, 130, 0.05, 7), 40);
+    let copy = moved_copy(&world, &Pose2::new(0.35, -0.2, 0.61));
+    let a = dir.join("a.yaml");
+    let b = dir.join("b.yaml");
+    ros::save_map(&world, &a).unwrap();
+    ros::save_map(&copy, &b).unwrap();
+    (a, b)
+}
+
+#[test]
+fn merges_are_the_same_on_any_number_of_threads_and_without_simd() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = synthetic_pair(dir.path());
+    check_merge(&a, &b, "coarse-to-fine", GOLDEN_SYNTHETIC_DEFAULT);
+    check_merge(&a, &b, "branch-and-bound", GOLDEN_SYNTHETIC_EXACT);
+    check_merge(&a, &b, "adaptive-walk", GOLDEN_SYNTHETIC_WALK);
+}
+
+#[test]
+fn the_shipped_real_maps_merge_the_same_everywhere() {
+    let Some(dir) = mapmerge::real_data::carpin_dir() else {
+        return;
+    };
+    let (a, b) = (dir.join("robot0.yaml"), dir.join("robot1.yaml"));
+    check_merge(&a, &b, "coarse-to-fine", GOLDEN_CARPIN_DEFAULT);
+}
+
+#[test]
+fn simulated_maps_are_the_same_on_any_number_of_threads() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scenario = root.join("scenarios/default.toml");
+    let mut seen: Option<Vec<u8>> = None;
+    for setting in SETTINGS {
+        let dir = tempfile::tempdir().unwrap();
+        mapmerge(
+            &[
+                "simulate".as_ref(),
+                scenario.as_os_str(),
+                "--out".as_ref(),
+                dir.path().as_os_str(),
+                "--quiet".as_ref(),
+            ],
+            setting,
+        );
+        let mut bytes = Vec::new();
+        for name in ["robot0.pgm", "robot1.pgm", "robot0.yaml", "robot1.yaml"] {
+            bytes.extend(std::fs::read(dir.path().join(name)).unwrap());
+        }
+        match &seen {
+            None => seen = Some(bytes),
+            Some(first) => assert!(first == &bytes, "{setting:?} (threads, SIMD off)"),
+        }
+    }
+    assert_eq!(sha256(&seen.unwrap()), GOLDEN_SIMULATED);
+}
+
+const GOLDEN_SYNTHETIC_DEFAULT: &str =
+    "c3f0028120fc47559a98ace79df1caaa5ded2877bb22bc622decadb0f60e0cfb";
+const GOLDEN_SYNTHETIC_EXACT: &str =
+    "f1dcf5d663732ea4f9a95674e7c1ec08e6823c347ee572554af17fa0dc517e60";
+const GOLDEN_SYNTHETIC_WALK: &str =
+    "ee80a934b80496ea4f51a391647ee2e439adfb85da0ac820379ed21004ad915c";
+const GOLDEN_CARPIN_DEFAULT: &str =
+    "586872e885e8d7bc5ebe1b9eb99d3570d623a7626e66cb2f9efd1eb6d6c231e5";
+const GOLDEN_SIMULATED: &str = "5e1e6bd22069fe94f5f51d340461fb99dc7cb126bdb2b877b615e3062f9dcb94";
