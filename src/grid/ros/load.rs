@@ -100,6 +100,7 @@ fn read_image(yaml: &Path, image: &Path) -> Result<DynamicImage, RosMapError> {
         image: image.to_path_buf(),
         source,
     };
+    let pnm = reader.format() == Some(ImageFormat::Pnm);
     let decoder = reader.into_decoder().map_err(decode_err)?;
     let (width, height) = decoder.dimensions();
     if width == 0 || height == 0 {
@@ -116,6 +117,25 @@ fn read_image(yaml: &Path, image: &Path) -> Result<DynamicImage, RosMapError> {
         return Err(RosMapError::SampleDepth {
             image: image.to_path_buf(),
         });
+    }
+    // A PNM holds at least a byte per sample (a character for the ASCII types, a bit for the
+    // packed bitmap P4): a header promising more cells than the file can hold is cut short,
+    // refused before the decoder allocates for it.
+    if pnm {
+        let samples = width as u64 * height as u64 * decoder.color_type().channel_count() as u64;
+        let mut magic = [0u8; 2];
+        let packed = File::open(image)
+            .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+            .is_ok_and(|()| &magic == b"P4");
+        let least = if packed { samples / 8 } else { samples };
+        let file_len = std::fs::metadata(image).map_or(u64::MAX, |m| m.len());
+        if file_len < least {
+            return Err(RosMapError::Truncated {
+                image: image.to_path_buf(),
+                width,
+                height,
+            });
+        }
     }
     DynamicImage::from_decoder(decoder).map_err(|e| match e {
         image::ImageError::IoError(io) if io.kind() == ErrorKind::UnexpectedEof => {
