@@ -44,6 +44,39 @@ pub fn write_atomically<E>(
 where
     E: From<OutputError>,
 {
+    stage(path, fill)?.commit().map_err(E::from)
+}
+
+/// A complete output written to a temporary file beside `path`, not yet in place: files that
+/// belong together (a map's image and its YAML) are all staged, then committed one right after
+/// the other, so that a process killed while they are written leaves the old set. Dropped
+/// without [`Staged::commit`], the temporary file is removed.
+pub struct Staged {
+    tmp: tempfile::NamedTempFile,
+    path: PathBuf,
+}
+
+impl Staged {
+    /// Renames the temporary file over the output.
+    pub fn commit(self) -> Result<(), OutputError> {
+        let path = self.path;
+        self.tmp.persist(&path).map_err(|e| OutputError::Io {
+            path: path.clone(),
+            source: e.error,
+        })?;
+        Ok(())
+    }
+}
+
+/// [`write_atomically`]'s first half: `fill` writes the output into a temporary file in
+/// `path`'s directory, returned to be committed (on error nothing is left behind).
+pub fn stage<E>(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> Result<(), E>,
+) -> Result<Staged, E>
+where
+    E: From<OutputError>,
+{
     let io_err = |source| OutputError::Io {
         path: path.to_path_buf(),
         source,
@@ -66,8 +99,10 @@ where
         fill(&mut buf)?;
         buf.flush().map_err(io_err)?;
     }
-    tmp.persist(path).map_err(|e| io_err(e.error))?;
-    Ok(())
+    Ok(Staged {
+        tmp,
+        path: path.to_path_buf(),
+    })
 }
 
 /// Creates `dir` (and its parents) if missing; an error names the folder.

@@ -10,7 +10,7 @@ use super::RosMapError;
 use super::load::scale_belief;
 use super::yaml::{MapMode, MapYaml};
 use crate::grid::{BeliefGrid, CellClass, MAX_BELIEF};
-use crate::io::{OutputError, ensure_not_input, write_atomically};
+use crate::io::{OutputError, ensure_not_input, stage};
 use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
 use image::{ExtendedColorType, ImageEncoder};
 use std::path::{Path, PathBuf};
@@ -94,7 +94,8 @@ pub fn save_map_scaled(grid: &BeliefGrid, yaml: &Path) -> Result<(), RosMapError
     )
 }
 
-/// Writes the PGM (top row first) and then the YAML.
+/// Writes the PGM (top row first) and the YAML, both staged and then renamed into place one
+/// right after the other, the image first.
 fn save_with(
     grid: &BeliefGrid,
     yaml: &Path,
@@ -129,7 +130,8 @@ fn save_with(
                 .map(|&b| pixel(b)),
         );
     }
-    write_atomically(&image, |out| {
+    // Both files staged, then renamed one right after the other (the image first).
+    let staged_image = stage(&image, |out| {
         PnmEncoder::new(out)
             .with_subtype(PnmSubtype::Graymap(SampleEncoding::Binary))
             .write_image(&data, w32, h32, ExtendedColorType::L8)
@@ -151,14 +153,17 @@ fn save_with(
         "resolution: {:?}\norigin: [{x:?}, {y:?}, 0.0]\nnegate: 0\noccupied_thresh: {occupied_thresh:?}\nfree_thresh: {free_thresh:?}\n",
         grid.resolution()
     );
-    write_atomically(yaml, |out| {
+    let staged_yaml = stage(yaml, |out| {
         out.write_all(text.as_bytes()).map_err(|source| {
             RosMapError::Output(OutputError::Io {
                 path: yaml.to_path_buf(),
                 source,
             })
         })
-    })
+    })?;
+    staged_image.commit()?;
+    staged_yaml.commit()?;
+    Ok(())
 }
 
 #[cfg(test)]

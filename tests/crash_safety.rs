@@ -1,0 +1,126 @@
+//! Crash-safe outputs: `mapmerge merge --out` killed (SIGKILL) at random moments leaves each
+//! output file either as it was before or as the complete new one, never a partial file, and
+//! never touches an input. Files are written to a temporary file in the same folder and
+//! renamed over the output ([`mapmerge::io::write_atomically`]); a kill can leave that hidden
+//! temporary file (`.mapmerge-*.tmp`) behind, never a partial output.
+
+use mapmerge::grid::ros;
+use mapmerge::synthetic::{keep_window, rooms};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// Kills of the merge tried.
+const KILLS: usize = 40;
+
+fn merge_command(a: &Path, b: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
+    c.arg("merge")
+        .arg(a)
+        .arg(b)
+        .arg("--out")
+        .arg(out)
+        .arg("--png")
+        .arg(out.with_extension("png"));
+    c.stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    c
+}
+
+/// The bytes of each output file (`merged.yaml`, `.pgm`, `.png`), `None` where missing.
+fn outputs(dir: &Path) -> Vec<Option<Vec<u8>>> {
+    ["merged.yaml", "merged.pgm", "merged.png"]
+        .iter()
+        .map(|n| std::fs::read(dir.join(n)).ok())
+        .collect()
+}
+
+#[test]
+fn a_merge_killed_at_any_moment_leaves_old_or_complete_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let world = rooms(260, 200, 0.05, 9);
+    let (a, b) = (d.join("a.yaml"), d.join("b.yaml"));
+    ros::save_map(&keep_window(&world, 0, 0, 180, 200), &a).unwrap();
+    ros::save_map(&keep_window(&world, 70, 0, 190, 200), &b).unwrap();
+    let inputs: Vec<Vec<u8>> = [&a, &ros::image_path_for(&a), &b, &ros::image_path_for(&b)]
+        .iter()
+        .map(|p| std::fs::read(p).unwrap())
+        .collect();
+    // The complete new outputs, and the old ones (a merge of `a` with itself), each in a
+    // folder of its own.
+    let make = |name: &str, second: &Path| -> (PathBuf, Vec<Option<Vec<u8>>>, f64) {
+        let folder = d.join(name);
+        std::fs::create_dir(&folder).unwrap();
+        let t0 = Instant::now();
+        let status = merge_command(&a, second, &folder.join("merged.yaml"))
+            .status()
+            .unwrap();
+        assert!(status.success());
+        (folder.clone(), outputs(&folder), t0.elapsed().as_secs_f64())
+    };
+    let (_, new, took) = make("new", &b);
+    let (_, old, _) = make("old", &a);
+    assert!(new.iter().chain(&old).all(Option::is_some));
+    assert_ne!(new, old);
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (mut kept_old, mut got_new, mut mixed, mut split_map) = (0, 0, 0, 0);
+    for k in 0..KILLS {
+        let out = d.join(format!("run{k}"));
+        std::fs::create_dir(&out).unwrap();
+        for (name, bytes) in ["merged.yaml", "merged.pgm", "merged.png"].iter().zip(&old) {
+            std::fs::write(out.join(name), bytes.as_ref().unwrap()).unwrap();
+        }
+        let mut child = merge_command(&a, &b, &out.join("merged.yaml"))
+            .spawn()
+            .unwrap();
+        // Over the whole run and a little past it, the later moments (writing) more often.
+        let at = took * 1.1 * rng.random::<f64>().sqrt();
+        std::thread::sleep(Duration::from_secs_f64(at));
+        let _ = child.kill();
+        child.wait().unwrap();
+        let now = outputs(&out);
+        for (i, file) in now.iter().enumerate() {
+            assert!(
+                file == &old[i] || file == &new[i],
+                "kill {k} at {at:.3} s: output {i} is neither the old nor the new file"
+            );
+        }
+        match (now == old, now == new) {
+            (true, _) => kept_old += 1,
+            (_, true) => got_new += 1,
+            _ => mixed += 1,
+        }
+        // The map's YAML and image are renamed one right after the other: a pair of one old
+        // and one new file is possible only between the two renames.
+        if (now[0] == old[0]) != (now[1] == old[1]) {
+            split_map += 1;
+        }
+        // Nothing but the outputs and hidden temporary files.
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(
+                name.starts_with("merged.")
+                    || (name.starts_with(".mapmerge-") && name.ends_with(".tmp")),
+                "kill {k}: unexpected file {name}"
+            );
+        }
+    }
+    // The inputs are untouched.
+    for (p, bytes) in [&a, &ros::image_path_for(&a), &b, &ros::image_path_for(&b)]
+        .iter()
+        .zip(&inputs)
+    {
+        assert_eq!(&std::fs::read(p).unwrap(), bytes, "{}", p.display());
+    }
+    eprintln!(
+        "{KILLS} kills: {kept_old} left the old outputs, {got_new} the new ones, {mixed} some of \
+         each ({split_map} the map's YAML and image of different runs)"
+    );
+    assert!(
+        kept_old > 0,
+        "no kill landed before the outputs were written"
+    );
+}
