@@ -24,6 +24,17 @@ pub enum OutputError {
         /// Why.
         reason: String,
     },
+    /// Another mapmerge process is writing the output folder.
+    #[error(
+        "{} is being written by another mapmerge process (it holds {}): wait for it or choose \
+         another folder",
+        .dir.display(),
+        .dir.join(LOCK_FILE).display()
+    )]
+    Busy {
+        /// The output folder.
+        dir: PathBuf,
+    },
     /// Creating, writing or renaming failed.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -103,6 +114,42 @@ where
         tmp,
         path: path.to_path_buf(),
     })
+}
+
+/// The lock file of an output folder ([`lock_folder`]).
+pub const LOCK_FILE: &str = ".mapmerge.lock";
+
+/// An output folder locked for one process ([`lock_folder`]); unlocked when dropped, or by the
+/// operating system when the process ends however it ends.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
+/// Locks the existing folder `dir` for this process's outputs: an exclusive advisory lock on
+/// `dir/`[`LOCK_FILE`] (created empty if missing, and left in place), so that two runs
+/// writing one folder at once do not mix their files; the second is refused with
+/// [`OutputError::Busy`]. The lock dies with the process, so a killed run leaves no stale
+/// lock.
+pub fn lock_folder(dir: &Path) -> Result<FolderLock, OutputError> {
+    let path = dir.join(LOCK_FILE);
+    let io_err = |source| OutputError::Io {
+        path: path.clone(),
+        source,
+    };
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(io_err)?;
+    match file.try_lock() {
+        Ok(()) => Ok(FolderLock { _file: file }),
+        Err(std::fs::TryLockError::WouldBlock) => Err(OutputError::Busy {
+            dir: dir.to_path_buf(),
+        }),
+        Err(std::fs::TryLockError::Error(e)) => Err(io_err(e)),
+    }
 }
 
 /// Creates `dir` (and its parents) if missing; an error names the folder.

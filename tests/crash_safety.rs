@@ -124,3 +124,56 @@ fn a_merge_killed_at_any_moment_leaves_old_or_complete_outputs() {
         "no kill landed before the outputs were written"
     );
 }
+
+/// Two runs writing one output folder at once: while one holds the folder's lock, `mapmerge
+/// simulate` and `mapmerge run` into it are refused with a message naming the folder and
+/// write nothing there; once it is released (as when its process ends), they run.
+#[test]
+fn a_second_run_into_a_busy_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml");
+    let command = |verb: &str| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
+        c.arg(verb)
+            .arg(&scenario)
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet");
+        c
+    };
+    let listing = || {
+        let mut v: Vec<String> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let lock = mapmerge::io::lock_folder(&out).unwrap();
+    for verb in ["simulate", "run"] {
+        let o = command(verb).output().unwrap();
+        assert!(!o.status.success(), "{verb} ran into a locked folder");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("being written by another mapmerge process") && err.contains("out"),
+            "{verb}: {err}"
+        );
+        assert_eq!(
+            listing(),
+            [mapmerge::io::LOCK_FILE],
+            "{verb} wrote into the folder"
+        );
+    }
+    drop(lock);
+    for verb in ["simulate", "run"] {
+        let o = command(verb).output().unwrap();
+        assert!(
+            o.status.success(),
+            "{verb}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    assert!(listing().contains(&"robot0.yaml".to_string()));
+}

@@ -308,9 +308,14 @@ pub(crate) fn simulate_and_merge(
 /// recording opened, before the simulation starts, so that a bad path fails at once.
 pub fn run(options: &RunOptions, progress: &mut dyn SimObserver) -> Result<RunReport, RunError> {
     let prepared = prepare(options)?;
-    if let Some(dir) = &options.out {
-        create_dir(dir)?;
-    }
+    // The output folder, locked for this run until it returns.
+    let _lock = match &options.out {
+        Some(dir) => {
+            create_dir(dir)?;
+            Some(crate::io::lock_folder(dir)?)
+        }
+        None => None,
+    };
     let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
     let job = match simulate_and_merge(prepared, progress, recorder.as_ref()) {
         Ok(job) => job,

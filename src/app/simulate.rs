@@ -29,6 +29,9 @@ pub enum SimulateError {
     /// Writing the maps, the ground truth or `truth.json` failed.
     #[error(transparent)]
     Outputs(#[from] OutputsError),
+    /// The output folder is locked by another run, or its lock cannot be taken.
+    #[error(transparent)]
+    Output(#[from] crate::io::OutputError),
 }
 
 /// Options of `mapmerge simulate`.
@@ -66,6 +69,8 @@ pub fn run_simulate(opts: &SimulateOptions) -> Result<SimulateReport, SimulateEr
         path: opts.out.clone(),
         source,
     })?;
+    // Locked for this run until it returns: a second run writing the folder is refused.
+    let _lock = crate::io::lock_folder(&opts.out)?;
     let mut progress = SimProgress::new(opts.quiet);
     let output = simulate(&scenario.sim, &mut progress)?;
     progress.finish();
