@@ -38,6 +38,11 @@
 //! development set's building pair `R` is the runner-up's ψ itself (4.534 against `U +
 //! margin_cap` = 4.918) and the descent sums half the block terms. The thresholds are fixed
 //! before each descent, so the result and every count are the same on any number of threads.
+//!
+//! With a deadline (`SearchRequest::deadline`) the descent stops there: a rotation reached
+//! after it is left open whole (bounded by 0), one it interrupts leaves its unsplit boxes open
+//! (bounded by the least of their bounds), no second descent runs, and the result is marked
+//! unfinished with the gap between the lattice winner's ψ and the least open bound.
 use super::near::Near;
 use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
