@@ -261,6 +261,26 @@ struct MergeArgs {
     /// coarse-to-fine does not stop early (its work is set by the maps' sizes).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     time_limit: Option<f64>,
+    /// Refuse a merge whose peak memory, estimated from the maps' sizes before it starts,
+    /// passes this many MB (`none`: no limit).
+    #[arg(long, value_name = "MB", default_value = "8000", value_parser = parse_megabytes)]
+    max_memory: MaxMemory,
+}
+
+/// `--max-memory`: a limit in MB, or none.
+#[derive(Debug, Clone, Copy)]
+struct MaxMemory(Option<f64>);
+
+/// `--max-memory`: a positive number of MB or `none`.
+fn parse_megabytes(s: &str) -> Result<MaxMemory, String> {
+    if s == "none" {
+        return Ok(MaxMemory(None));
+    }
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(MaxMemory(Some(v))),
+        Ok(v) => Err(format!("{v} is not a positive number of MB")),
+        Err(e) => Err(format!("{s:?} is neither a number of MB nor `none`: {e}")),
+    }
 }
 
 #[derive(Args)]
@@ -769,6 +789,7 @@ fn merge(args: MergeArgs) -> CliResult {
             budget: args.budget as usize,
             seed: args.seed,
             time_limit: args.time_limit,
+            max_memory_mb: args.max_memory.0,
             ..merge_options(args.algo, args.min_confidence)
         },
         out: args.out,

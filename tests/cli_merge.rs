@@ -315,9 +315,10 @@ fn maps_that_share_nothing_are_declined_and_not_fused() {
 /// The exact search on maps that share nothing (a flat landscape its bounds prune little)
 /// stops at `--time-limit`: the map is declined, the pair's search is marked unfinished with
 /// its gap in the JSON and a note on stderr, and the command returns soon after the limit. A
-/// limit that is not a positive number of seconds is a usage error.
+/// limit that is not a positive number of seconds is a usage error. A memory limit below the
+/// merge's estimate refuses it before any work.
 #[test]
-fn the_exact_search_stops_at_its_time_limit() {
+fn the_exact_search_stops_at_its_time_limit_and_memory_is_bounded() {
     let dir = tempfile::tempdir().unwrap();
     let a = save(dir.path(), "a", &rooms(240, 200, 0.05, 11));
     let b = save(dir.path(), "b", &rooms(220, 240, 0.05, 12));
@@ -352,16 +353,45 @@ fn the_exact_search_stops_at_its_time_limit() {
     // Without a limit nothing is marked.
     let v = merge_json(&[&a, &b], &["--budget", "500"]);
     assert!(v["pairs"][0]["unfinished"].is_null(), "{v}");
-    for bad in ["0", "-1", "nan", "inf", "soon"] {
-        let o = mapmerge()
-            .arg("merge")
-            .arg(&a)
-            .arg(&b)
-            .arg(format!("--time-limit={bad}"))
-            .output()
-            .unwrap();
-        assert_eq!(o.status.code(), Some(2), "--time-limit {bad}");
-        assert!(stderr(&o).contains("--time-limit"), "{}", stderr(&o));
+    // A memory limit below the estimate refuses the merge with both figures, before any work.
+    let out = dir.path().join("never.yaml");
+    let o = mapmerge()
+        .arg("merge")
+        .arg(&a)
+        .arg(&b)
+        .args(["--max-memory", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("would need about") && err.contains("--max-memory"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let v = merge_json(&[&a, &b], &["--max-memory", "none"]);
+    assert!(
+        v["memory_estimate_mb"].as_f64().is_some_and(|m| m > 1.0),
+        "{v}"
+    );
+    assert!(v["max_memory_mb"].is_null(), "{v}");
+    let bad_values = [
+        ("--max-memory", &["0", "-5", "lots"][..]),
+        ("--time-limit", &["0", "-1", "nan", "inf", "soon"]),
+    ];
+    for (flag, values) in bad_values {
+        for bad in values {
+            let o = mapmerge()
+                .arg("merge")
+                .arg(&a)
+                .arg(&b)
+                .arg(format!("{flag}={bad}"))
+                .output()
+                .unwrap();
+            assert_eq!(o.status.code(), Some(2), "{flag} {bad}");
+            assert!(stderr(&o).contains(flag), "{}", stderr(&o));
+        }
     }
 }
 

@@ -1,5 +1,6 @@
 //! The same answer everywhere: the same inputs and seed give bit-identical merges (the
-//! `--json` output apart from its timings and paths, and the merged map's files) and simulated
+//! `--json` output apart from its timings, paths and memory estimate, and the merged map's
+//! files) and simulated
 //! maps on 1, 2 and 3 threads (`RAYON_NUM_THREADS`) and with the SIMD paths off
 //! (`MAPMERGE_NO_SIMD`), and they match golden hashes: a change there means the answers
 //! changed (update the constants deliberately, saying why in the commit).
@@ -63,7 +64,8 @@ fn merge_digest(a: &Path, b: &Path, algo: &str, out: &Path, setting: (usize, boo
     );
     let mut v: Value = serde_json::from_slice(&stdout).unwrap();
     let o = v.as_object_mut().unwrap();
-    for k in ["seconds", "stages", "maps", "written"] {
+    // Timings, paths and the memory estimate (it counts the threads) are not answers.
+    for k in ["seconds", "stages", "maps", "written", "memory_estimate_mb"] {
         o.remove(k);
     }
     let mut all = serde_json::to_vec(&v).unwrap();
@@ -146,11 +148,11 @@ fn simulated_maps_are_the_same_on_any_number_of_threads() {
 }
 
 const GOLDEN_SYNTHETIC_DEFAULT: &str =
-    "c3f0028120fc47559a98ace79df1caaa5ded2877bb22bc622decadb0f60e0cfb";
+    "ddc6984f46c12e5dd479c188a26b43a098dc2e19a3b4f1a60b0c1801da60c74c";
 const GOLDEN_SYNTHETIC_EXACT: &str =
-    "f1dcf5d663732ea4f9a95674e7c1ec08e6823c347ee572554af17fa0dc517e60";
+    "8f0f48a3a3a8eeec7717400a30e9d424c631f8aa061454f1b87d2bba534f9d63";
 const GOLDEN_SYNTHETIC_WALK: &str =
-    "ee80a934b80496ea4f51a391647ee2e439adfb85da0ac820379ed21004ad915c";
+    "49895ac94378b73c1c549fca148fe004689262c8a76b192cfe4776fb42c6d297";
 const GOLDEN_CARPIN_DEFAULT: &str =
-    "586872e885e8d7bc5ebe1b9eb99d3570d623a7626e66cb2f9efd1eb6d6c231e5";
+    "064c154dea7aeb5293efef44f0a990d0d298bdc2a10fdfbf2550645ba6d95461";
 const GOLDEN_SIMULATED: &str = "5e1e6bd22069fe94f5f51d340461fb99dc7cb126bdb2b877b615e3062f9dcb94";

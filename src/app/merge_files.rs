@@ -327,6 +327,8 @@ impl MergeFilesReport {
                 "unfinished": p.unfinished,
             })).collect::<Vec<_>>(),
             "time_limit": self.options.time_limit,
+            "memory_estimate_mb": self.outcome.memory_estimate_mb,
+            "max_memory_mb": self.options.max_memory_mb,
             "budget": self.options.budget,
             "seed": self.options.seed,
             "written": self.written.iter().map(|p| p.to_string_lossy()).collect::<Vec<_>>(),

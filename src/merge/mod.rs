@@ -41,14 +41,15 @@
 
 pub mod evidence;
 mod fuse;
+pub mod memory;
 mod options;
 mod pair;
 mod placement;
 
 pub use fuse::fuse;
 pub use options::{
-    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_OMEGA_LEAD,
-    MergeOptions, SearchedMap,
+    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MAX_MEMORY_MB, DEFAULT_MIN_CONFIDENCE,
+    DEFAULT_MIN_OMEGA_LEAD, MergeOptions, SearchedMap,
 };
 use pair::pair_agreement;
 pub use pair::{MergeObserver, PairMatch, match_pair};
@@ -163,6 +164,8 @@ pub struct MergeOutcome {
     pub times: StageTimes,
     /// The accepted maps fused in map 0's frame.
     pub merged: BeliefGrid,
+    /// The peak memory estimated before the merge started, MB ([`memory`]).
+    pub memory_estimate_mb: f64,
 }
 
 impl MergeOutcome {
@@ -194,6 +197,18 @@ pub enum MergeError {
         index: usize,
         /// What is wrong.
         source: MetricError,
+    },
+    /// The merge would need more memory than [`MergeOptions::max_memory_mb`] allows.
+    #[error(
+        "the merge would need about {estimate_mb:.0} MB (estimated from the maps' sizes), more \
+         than the limit of {limit_mb:.0} MB: raise the limit (--max-memory MB) or merge smaller \
+         or coarser maps"
+    )]
+    TooMuchMemory {
+        /// The estimated peak, MB.
+        estimate_mb: f64,
+        /// The limit, MB.
+        limit_mb: f64,
     },
     /// [`MergeOptions::time_limit`] is not a positive number of seconds.
     #[error("time limit {0} s: expected a positive number of seconds")]
@@ -287,6 +302,16 @@ pub fn merge_maps(
         None => maps,
     };
     check_maps(maps)?;
+    let estimate_mb =
+        memory::estimated_peak_bytes(maps, options, rayon::current_num_threads()) as f64 / 1e6;
+    if let Some(limit_mb) = options.max_memory_mb
+        && estimate_mb > limit_mb
+    {
+        return Err(MergeError::TooMuchMemory {
+            estimate_mb,
+            limit_mb,
+        });
+    }
     // Each map cropped, despeckled and given its distance maps once, for all its pairs.
     let searched: Vec<SearchedMap> = maps
         .par_iter()
@@ -444,6 +469,7 @@ pub fn merge_maps(
         seconds: t0.elapsed().as_secs_f64(),
         times,
         merged,
+        memory_estimate_mb: estimate_mb,
     })
 }
 

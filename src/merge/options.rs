@@ -176,7 +176,13 @@ pub struct MergeOptions {
     ///
     /// [`PairMatch::unfinished`]: crate::merge::PairMatch::unfinished
     pub time_limit: Option<f64>,
+    /// Refuse a merge whose estimated peak memory ([`crate::merge::memory`]) passes this
+    /// many MB (default [`DEFAULT_MAX_MEMORY_MB`]; `None`: no limit).
+    pub max_memory_mb: Option<f64>,
 }
+
+/// The default memory limit of a merge, MB: 8 GB.
+pub const DEFAULT_MAX_MEMORY_MB: f64 = 8000.0;
 
 /// A map prepared once for every pairwise search of a merge ([`MergeOptions::searched_map`]).
 #[derive(Debug, Clone)]
@@ -210,6 +216,7 @@ impl Default for MergeOptions {
             polish_degrees: 2.0,
             despeckle: true,
             time_limit: None,
+            max_memory_mb: Some(DEFAULT_MAX_MEMORY_MB),
         }
     }
 }

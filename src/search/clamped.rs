@@ -329,7 +329,8 @@ impl<T: Sum> ClampedTable<T> {
         if self.inside_rows(y, 1).is_empty() || columns.is_empty() {
             return [0, 0];
         }
-        let start = ((y - self.lo) * self.width + x0 - self.lo) as usize + columns.start;
+        // In i64 throughout: the row's first cell may lie left of the table (`x0 < lo`).
+        let start = ((y - self.lo) * self.width + x0 - self.lo + columns.start as i64) as usize;
         let values = &self.values[start..][..columns.len()];
         for (s, &v) in acc[columns.clone()].iter_mut().zip(values) {
             *s += v;
