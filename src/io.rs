@@ -27,13 +27,15 @@ pub enum OutputError {
     /// Another mapmerge process is writing the output folder.
     #[error(
         "{} is being written by another mapmerge process (it holds {}): wait for it or choose \
-         another folder",
+         another output",
         .dir.display(),
-        .dir.join(LOCK_FILE).display()
+        .lock.display()
     )]
     Busy {
-        /// The output folder.
+        /// The output folder or file.
         dir: PathBuf,
+        /// The lock file the other process holds.
+        lock: PathBuf,
     },
     /// Creating, writing or renaming failed.
     #[error("cannot write {path}: {source}")]
@@ -132,7 +134,12 @@ pub struct FolderLock {
 /// [`OutputError::Busy`]. The lock dies with the process, so a killed run leaves no stale
 /// lock.
 pub fn lock_folder(dir: &Path) -> Result<FolderLock, OutputError> {
-    let path = dir.join(LOCK_FILE);
+    lock_named(dir, LOCK_FILE, dir)
+}
+
+/// The lock on `dir/name`; `busy` is what [`OutputError::Busy`] names when it is held.
+fn lock_named(dir: &Path, name: &str, busy: &Path) -> Result<FolderLock, OutputError> {
+    let path = dir.join(name);
     let io_err = |source| OutputError::Io {
         path: path.clone(),
         source,
@@ -146,10 +153,26 @@ pub fn lock_folder(dir: &Path) -> Result<FolderLock, OutputError> {
     match file.try_lock() {
         Ok(()) => Ok(FolderLock { _file: file }),
         Err(std::fs::TryLockError::WouldBlock) => Err(OutputError::Busy {
-            dir: dir.to_path_buf(),
+            dir: busy.to_path_buf(),
+            lock: path.clone(),
         }),
         Err(std::fs::TryLockError::Error(e)) => Err(io_err(e)),
     }
+}
+
+/// Locks the output file `path` (and the files written beside it, as a map's image) for this
+/// process: [`lock_folder`]'s lock on `.<name>.mapmerge.lock` in its folder, so that two
+/// processes writing one output at once do not mix their files (the second is refused with
+/// [`OutputError::Busy`]) while outputs of other names in the folder stay free.
+pub fn lock_output(path: &Path) -> Result<FolderLock, OutputError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    lock_named(&dir, &format!(".{name}.mapmerge.lock"), path)
 }
 
 /// Creates `dir` (and its parents) if missing; an error names the folder.

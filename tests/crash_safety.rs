@@ -98,12 +98,13 @@ fn a_merge_killed_at_any_moment_leaves_old_or_complete_outputs() {
         if (now[0] == old[0]) != (now[1] == old[1]) {
             split_map += 1;
         }
-        // Nothing but the outputs and hidden temporary files.
+        // Nothing but the outputs, hidden temporary files and the outputs' lock files.
         for entry in std::fs::read_dir(&out).unwrap() {
             let name = entry.unwrap().file_name().to_string_lossy().into_owned();
             assert!(
                 name.starts_with("merged.")
-                    || (name.starts_with(".mapmerge-") && name.ends_with(".tmp")),
+                    || (name.starts_with(".mapmerge-") && name.ends_with(".tmp"))
+                    || (name.starts_with(".merged.") && name.ends_with(".mapmerge.lock")),
                 "kill {k}: unexpected file {name}"
             );
         }
@@ -166,6 +167,45 @@ fn a_second_run_into_a_busy_folder_is_refused() {
             "{verb} wrote into the folder"
         );
     }
+    // `mapmerge merge` locks its output files, not the folder: another output name is free,
+    // the same one is refused.
+    let held = mapmerge::io::lock_output(&out.join("merged.yaml")).unwrap();
+    let (a, b) = (out.join("a.yaml"), out.join("b.yaml"));
+    let world = rooms(80, 60, 0.05, 5);
+    ros::save_map(&world, &a).unwrap();
+    ros::save_map(&world, &b).unwrap();
+    let merge = |name: &str| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
+        c.arg("merge")
+            .arg(&a)
+            .arg(&b)
+            .arg("--out")
+            .arg(out.join(name));
+        c.output().unwrap()
+    };
+    let o = merge("merged.yaml");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("being written by another mapmerge process"),
+        "{err}"
+    );
+    assert!(!out.join("merged.yaml").exists());
+    assert!(merge("other.yaml").status.success());
+    drop(held);
+    assert!(merge("merged.yaml").status.success());
+    for f in [
+        "a.yaml",
+        "a.pgm",
+        "b.yaml",
+        "b.pgm",
+        "merged.yaml",
+        "merged.pgm",
+        "other.yaml",
+    ] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let _ = std::fs::remove_file(out.join("other.pgm"));
     drop(lock);
     for verb in ["simulate", "run"] {
         let o = command(verb).output().unwrap();

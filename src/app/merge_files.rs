@@ -133,6 +133,16 @@ pub fn merge_files(options: &MergeFilesOptions) -> Result<MergeFilesReport, Merg
         }
     }
     check_outputs(options, &inputs)?;
+    // The outputs locked for this merge until it returns: a second merge writing the same
+    // files at once is refused rather than mixing a map's YAML and image.
+    let mut locks = Vec::new();
+    for (option, path) in [("--out", &options.out), ("--png", &options.png)] {
+        if let Some(p) = path {
+            let lock = crate::io::lock_output(p)
+                .map_err(|source| MergeFilesError::Output { option, source })?;
+            locks.push(lock);
+        }
+    }
     let load = t_load.elapsed().as_secs_f64();
 
     let recorder = options.rrd.as_deref().map(Recorder::create).transpose()?;
