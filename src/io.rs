@@ -94,10 +94,7 @@ where
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let dir = folder_of(path);
     let mut builder = tempfile::Builder::new();
     builder.prefix(".mapmerge-").suffix(".tmp");
     #[cfg(unix)]
@@ -116,6 +113,14 @@ where
         tmp,
         path: path.to_path_buf(),
     })
+}
+
+/// The folder a file `path` goes into: its parent, `.` for a bare name.
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
 }
 
 /// The lock file of an output folder ([`lock_folder`]).
@@ -165,14 +170,11 @@ fn lock_named(dir: &Path, name: &str, busy: &Path) -> Result<FolderLock, OutputE
 /// processes writing one output at once do not mix their files (the second is refused with
 /// [`OutputError::Busy`]) while outputs of other names in the folder stay free.
 pub fn lock_output(path: &Path) -> Result<FolderLock, OutputError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let dir = folder_of(path);
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    lock_named(&dir, &format!(".{name}.mapmerge.lock"), path)
+    lock_named(dir, &format!(".{name}.mapmerge.lock"), path)
 }
 
 /// Creates `dir` (and its parents) if missing; an error names the folder.
@@ -236,10 +238,7 @@ pub fn check_writable(path: &Path) -> Result<(), OutputError> {
         path: path.to_path_buf(),
         reason,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = folder_of(path);
     if path.is_dir() {
         return Err(unwritable("it is a directory".into()));
     }
