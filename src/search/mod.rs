@@ -180,15 +180,10 @@ impl SearchRequest {
             deadline: None,
         }
     }
-
-    /// Whether the deadline has passed.
-    pub fn past_deadline(&self) -> bool {
-        past(self.deadline)
-    }
 }
 
 /// Whether `deadline` is set and has passed.
-fn past(deadline: Option<Instant>) -> bool {
+pub(crate) fn past(deadline: Option<Instant>) -> bool {
     deadline.is_some_and(|d| Instant::now() >= d)
 }
 

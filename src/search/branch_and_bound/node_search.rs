@@ -378,7 +378,7 @@ impl<'a> Searcher<'a> {
         let mut kids: Vec<Node> = Vec::new();
         let mut leaves: Vec<Node> = Vec::new();
         'search: loop {
-            if deadline.is_some_and(|d| std::time::Instant::now() >= d) {
+            if crate::search::past(deadline) {
                 // The least bound of the nodes left open (the heap's first).
                 stopped_at = Some(open.peek().map_or(incumbent, |Reverse(o)| o.node.bound));
                 break;

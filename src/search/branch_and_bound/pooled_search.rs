@@ -213,7 +213,7 @@ fn descend(
         if kept.is_empty() {
             break;
         }
-        if deadline.is_some_and(|d| Instant::now() >= d) {
+        if crate::search::past(deadline) {
             out.open = Some(least);
             return out;
         }
@@ -440,7 +440,7 @@ fn descend_all(
     (0..lattice.ntheta)
         .into_par_iter()
         .map(|k| {
-            if deadline.is_some_and(|d| Instant::now() >= d) {
+            if crate::search::past(deadline) {
                 return Descent {
                     open: Some(0.0),
                     ..Descent::new()
