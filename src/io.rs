@@ -103,7 +103,7 @@ where
         // The kernel applies the umask to a new file's mode, as for any `File::create`.
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    let mut tmp = builder.tempfile_in(&dir).map_err(io_err)?;
+    let mut tmp = builder.tempfile_in(dir).map_err(io_err)?;
     {
         let mut buf = std::io::BufWriter::new(tmp.as_file_mut());
         fill(&mut buf)?;
