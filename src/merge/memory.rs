@@ -100,5 +100,17 @@ mod tests {
         };
         let out = crate::merge::merge_maps(&l, &allowed, None).unwrap();
         assert!((out.memory_estimate_mb - estimate_mb).abs() < 1e-6);
+        // A limit that is not a positive number of MB is an error naming it, not no limit.
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let o = MergeOptions {
+                max_memory_mb: Some(bad),
+                ..default
+            };
+            let e = crate::merge::merge_maps(&s, &o, None).unwrap_err();
+            assert!(
+                matches!(e, crate::merge::MergeError::MemoryLimit(_)),
+                "{bad}: {e}"
+            );
+        }
     }
 }

@@ -210,6 +210,9 @@ pub enum MergeError {
         /// The limit, MB.
         limit_mb: f64,
     },
+    /// [`MergeOptions::max_memory_mb`] is not a positive number of MB.
+    #[error("memory limit {0} MB: expected a positive number of MB")]
+    MemoryLimit(f64),
     /// [`MergeOptions::time_limit`] is not a positive number of seconds.
     #[error("time limit {0} s: expected a positive number of seconds")]
     TimeLimit(f64),
@@ -292,6 +295,11 @@ pub fn merge_maps(
         && std::time::Duration::try_from_secs_f64(t).map_or(true, |d| d.is_zero())
     {
         return Err(MergeError::TimeLimit(t));
+    }
+    if let Some(m) = options.max_memory_mb
+        && !(m.is_finite() && m > 0.0)
+    {
+        return Err(MergeError::MemoryLimit(m));
     }
     let resampled;
     let maps = match at_first_resolution(maps) {
