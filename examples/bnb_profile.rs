@@ -5,7 +5,7 @@
 //! `branch_and_bound::Options`, `POOLED=0` bounds node by node instead of by pooled tables,
 //! `PAPER=1` searches the paper's ψ (untruncated, both classes) instead; `MAPS=a.yaml,b.yaml`
 //! searches that pair as `mapmerge merge a.yaml b.yaml --algo branch-and-bound` does (cropped,
-//! prepared, the merge's ψ); `SYNTHETIC=side` the scale benchmark's synthetic pair of that side
+//! prepared, the merge's ψ); `TIME_LIMIT=s` stops the search after s seconds; `SYNTHETIC=side` the scale benchmark's synthetic pair of that side
 //! (`mapmerge::scale::synthetic_pair`), prepared the same way.
 use mapmerge::bench::{BenchOptions, cases_of_simulation};
 use mapmerge::geometry::Pose2;
@@ -93,12 +93,13 @@ fn profile_merged(m1: &BeliefGrid, m2: &BeliefGrid, truth: Pose2, options: &Opti
 
 fn profile(case: &PairCase, objective: &FastPsi, options: &Options) {
     let t = std::time::Instant::now();
-    let (result, stats) = run_with_stats(
-        &case.problem(objective),
-        &case.request(2000, 0),
-        options,
-        None,
-    );
+    let mut request = case.request(2000, 0);
+    // TIME_LIMIT=s: the search's deadline (`SearchRequest::deadline`).
+    request.deadline = std::env::var("TIME_LIMIT")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .map(|s| t + std::time::Duration::from_secs_f64(s));
+    let (result, stats) = run_with_stats(&case.problem(objective), &request, options, None);
     eprintln!(
         "{:.2} s, psi {:.4}, evaluations {}, pose {:?}, truth {:?}",
         t.elapsed().as_secs_f64(),

@@ -749,7 +749,7 @@ fn run(args: RunArgs) -> ExitCode {
             }
         }
     } else {
-        println!("{}", mapmerge::app::run::summary_markdown(&report));
+        println!("{}", mapmerge::app::run::summary_markdown(&report, true));
         if let Some(dir) = &report.out {
             println!("maps, pictures and report.json in {}/", dir.display());
         }

@@ -5,6 +5,12 @@
 //! (`MAPMERGE_NO_SIMD`), and they match golden hashes: a change there means the answers
 //! changed (update the constants deliberately, saying why in the commit).
 //!
+//! Recordings (`--rrd`) hold the same data on every setting too: `rerun rrd compare` of them,
+//! written one row per chunk (`RERUN_FLUSH_NUM_ROWS=1`: how rerun's batcher otherwise groups
+//! rows into chunks depends on timing, as do the row IDs and `log_time` that `compare`
+//! ignores). These
+//! checks skip with a message when the rerun CLI is not installed (`.ci/run` installs it).
+//!
 //! The real-map case uses `../shared/data/real/carpin` ([`mapmerge::real_data`]): it skips with
 //! a message when the data is absent and fails under CI.
 
@@ -19,10 +25,25 @@ use std::process::Command;
 /// The settings each case runs under: threads, and whether the SIMD paths are off.
 const SETTINGS: [(usize, bool); 4] = [(1, false), (2, false), (3, false), (2, true)];
 
+/// The settings recordings are compared under (a simulation each: fewer, one of them changing
+/// both the threads and the SIMD paths).
+const RECORDING_SETTINGS: [(usize, bool); 2] = [(1, false), (3, true)];
+
 /// Runs `mapmerge ARGS` with `threads` threads (SIMD off when `no_simd`); panics on failure.
-fn mapmerge(args: &[&std::ffi::OsStr], (threads, no_simd): (usize, bool)) -> Vec<u8> {
+fn mapmerge(args: &[&std::ffi::OsStr], setting: (usize, bool)) -> Vec<u8> {
+    mapmerge_with(args, setting, &[])
+}
+
+/// [`mapmerge`] with more environment variables.
+fn mapmerge_with(
+    args: &[&std::ffi::OsStr],
+    (threads, no_simd): (usize, bool),
+    envs: &[(&str, &str)],
+) -> Vec<u8> {
     let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
-    c.args(args).env("RAYON_NUM_THREADS", threads.to_string());
+    c.args(args)
+        .envs(envs.iter().copied())
+        .env("RAYON_NUM_THREADS", threads.to_string());
     if no_simd {
         c.env("MAPMERGE_NO_SIMD", "1");
     } else {
@@ -145,6 +166,73 @@ fn simulated_maps_are_the_same_on_any_number_of_threads() {
         }
     }
     assert_eq!(sha256(&seen.unwrap()), GOLDEN_SIMULATED);
+}
+
+/// Whether recordings `a` and `b` hold the same data, in the same order (`rerun rrd
+/// compare`); `None` without the rerun CLI.
+fn same_recording(a: &Path, b: &Path) -> Option<Result<(), String>> {
+    let o = Command::new("rerun")
+        .args([
+            "rrd".as_ref(),
+            "compare".as_ref(),
+            a.as_os_str(),
+            b.as_os_str(),
+        ])
+        .output()
+        .ok()?;
+    Some(if o.status.success() {
+        Ok(())
+    } else {
+        let said = String::from_utf8_lossy(&o.stderr);
+        Err(said.chars().take(3000).collect())
+    })
+}
+
+/// Every setting's recording written by `mapmerge ARGS --rrd FILE` holds the same data, one
+/// row per chunk (`RERUN_FLUSH_NUM_ROWS=1`, see the module docs).
+fn check_recordings(args: &[&std::ffi::OsStr], what: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first: Option<PathBuf> = None;
+    for (n, setting) in RECORDING_SETTINGS.into_iter().enumerate() {
+        let rrd = dir.path().join(format!("{n}.rrd"));
+        let mut all = args.to_vec();
+        all.extend(["--rrd".as_ref(), rrd.as_os_str()]);
+        mapmerge_with(&all, setting, &[("RERUN_FLUSH_NUM_ROWS", "1")]);
+        let Some(first) = &first else {
+            first = Some(rrd);
+            continue;
+        };
+        match same_recording(first, &rrd) {
+            None => {
+                eprintln!("skipping the recordings' comparison: the rerun CLI is not installed");
+                return;
+            }
+            Some(Err(diff)) => panic!("{what} with {setting:?} (threads, SIMD off): {diff}"),
+            Some(Ok(())) => {}
+        }
+    }
+}
+
+#[test]
+fn recordings_hold_the_same_data_on_any_number_of_threads_and_without_simd() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = synthetic_pair(dir.path());
+    check_recordings(
+        &["merge".as_ref(), a.as_os_str(), b.as_os_str()],
+        "merge recording",
+    );
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml");
+    let out = dir.path().join("run");
+    check_recordings(
+        &[
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--quiet".as_ref(),
+        ],
+        "run recording",
+    );
 }
 
 const GOLDEN_SYNTHETIC_DEFAULT: &str =

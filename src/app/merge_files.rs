@@ -293,7 +293,10 @@ fn record_merge(
     }
     r.log_markdown(
         "result/summary",
-        &format!("# mapmerge merge\n\n```text\n{}```\n", report.summary()),
+        &format!(
+            "# mapmerge merge\n\n```text\n{}```\n",
+            report.summary_text(false)
+        ),
     )
 }
 
@@ -380,15 +383,22 @@ impl MergeFilesReport {
 
     /// The text report: one line per map, then what was declined.
     pub fn summary(&self) -> String {
+        self.summary_text(true)
+    }
+
+    /// [`Self::summary`], with the merge's wall time or without it (the recording's summary:
+    /// a recording holds only what the same inputs and seed determine).
+    pub fn summary_text(&self, with_time: bool) -> String {
         let outcome = &self.outcome;
         let n = outcome.maps.len();
+        let time = if with_time {
+            format!(" in {:.2} s", outcome.seconds)
+        } else {
+            String::new()
+        };
         let mut s = format!(
-            "{n} maps, {} (budget {}, seed {}): {} ψ evaluations in {:.2} s\n",
-            self.options.algorithm,
-            self.options.budget,
-            self.options.seed,
-            outcome.evaluations,
-            outcome.seconds
+            "{n} maps, {} (budget {}, seed {}): {} ψ evaluations{time}\n",
+            self.options.algorithm, self.options.budget, self.options.seed, outcome.evaluations,
         );
         let mut colour = 0;
         for (k, m) in outcome.maps.iter().enumerate() {

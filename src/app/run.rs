@@ -563,12 +563,14 @@ fn record_result(
             k,
         )?;
     }
-    r.log_markdown("result/summary", &summary_markdown(report))?;
+    r.log_markdown("result/summary", &summary_markdown(report, false))?;
     Ok(())
 }
 
-/// The report as a short Markdown table (the recording's summary and the CLI's text output).
-pub fn summary_markdown(report: &RunReport) -> String {
+/// The report as a short Markdown table (the recording's summary and the CLI's text output),
+/// with the stages' wall times or without them (the recording's: a recording holds only what
+/// the scenario and seed determine).
+pub fn summary_markdown(report: &RunReport, with_times: bool) -> String {
     let mut s = format!(
         "# mapmerge run\n\nscenario `{}`, seed {}, algorithm `{}`, {} ψ evaluations\n\n\
          | map | accepted | translation error (m) | rotation error (°) | ω | ψ found | ψ true | ω true |\n\
@@ -588,10 +590,12 @@ pub fn summary_markdown(report: &RunReport) -> String {
             m.omega_true
         );
     }
-    s += &format!(
-        "\nsimulate {:.2} s, merge {:.2} s, score {:.2} s\n",
-        report.times.simulate_s, report.times.merge_s, report.times.score_s
-    );
+    if with_times {
+        s += &format!(
+            "\nsimulate {:.2} s, merge {:.2} s, score {:.2} s\n",
+            report.times.simulate_s, report.times.merge_s, report.times.score_s
+        );
+    }
     if let Some(e) = &report.expectation {
         if e.met {
             s += "\nexpectations met\n";
