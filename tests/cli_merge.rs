@@ -312,6 +312,43 @@ fn maps_that_share_nothing_are_declined_and_not_fused() {
     assert!(reason.contains("declined"), "{reason}");
 }
 
+/// The exact search honours its time limit on a building floor whose landscape is flat (two
+/// E5 Tango maps at 0.05 m, `../shared` data; skipped without it): one stage of its descent,
+/// or the poses left at its end, take tens of seconds there, so it looks at the deadline
+/// within them. The search cannot stop before its first pose (from coarse-to-fine's coarse
+/// modes), so the limit is set that far past the time a tiny limit takes.
+#[test]
+fn the_exact_search_stops_at_its_time_limit_on_a_flat_building_floor() {
+    let Some(data) = mapmerge::real_data::real_data_dir() else {
+        return;
+    };
+    let e5 = data.join("halmstad-e5");
+    let run = |limit: f64| {
+        let t0 = std::time::Instant::now();
+        let o = mapmerge()
+            .arg("merge")
+            .arg(e5.join("E5_03.yaml"))
+            .arg(e5.join("E5_11.yaml"))
+            .args(["--algo", "branch-and-bound", "--json", "--time-limit"])
+            .arg(limit.to_string())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert!(v["pairs"][0]["unfinished"]["gap"].is_number(), "{v}");
+        t0.elapsed().as_secs_f64()
+    };
+    let first_pose = run(1e-6);
+    let limit = first_pose + 4.0;
+    let took = run(limit);
+    // After the limit: the pose's polish and acceptance (well under a second) and the chunk of
+    // bounds or the pose in progress; without those checks, the rest of a stage (≈ 20 s).
+    assert!(
+        took < limit + 6.0,
+        "{took:.1} s for a limit of {limit:.1} s"
+    );
+}
+
 /// The exact search on maps that share nothing (a flat landscape its bounds prune little)
 /// stops at `--time-limit`: the map is declined, the pair's search is marked unfinished with
 /// its gap in the JSON and a note on stderr, and the command returns soon after the limit. A

@@ -40,9 +40,11 @@
 //! before each descent, so the result and every count are the same on any number of threads.
 //!
 //! With a deadline (`SearchRequest::deadline`) the descent stops there: a rotation reached
-//! after it is left open whole (bounded by 0), one it interrupts leaves its unsplit boxes open
-//! (bounded by the least of their bounds), no second descent runs, and the result is marked
-//! unfinished with the gap between the lattice winner's ψ and the least open bound.
+//! after it is left open whole (bounded by 0), one it interrupts leaves its unsplit boxes and
+//! its poses not yet evaluated open (bounded by the least of their bounds; the deadline is
+//! looked at between chunks of a stage's boxes and before each pose, since a flat landscape
+//! keeps millions of either), no second descent runs, and the result is marked unfinished
+//! with the gap between the lattice winner's ψ and the least open bound.
 use super::near::Near;
 use super::pooled::{LANES, Landing, LevelShape, PooledBounds, RotationLevel};
 use super::{Options, Stats};
@@ -169,11 +171,37 @@ fn bounds_of(rotation: &RotationLevel, boxes: &[BoxIndex]) -> Vec<f64> {
     out
 }
 
+/// Boxes bounded between two looks at the deadline ([`bounds_until`]).
+const DEADLINE_CHUNK: usize = 4096;
+
+/// [`bounds_of`], [`DEADLINE_CHUNK`] boxes at a time, `None` once `deadline` has passed
+/// between two chunks (one stage of a flat landscape's descent can hold millions of boxes).
+/// The same bounds: a box's bound does not depend on the boxes bounded with it.
+fn bounds_until(
+    rotation: &RotationLevel,
+    boxes: &[BoxIndex],
+    deadline: Option<Instant>,
+) -> Option<Vec<f64>> {
+    if deadline.is_none() {
+        return Some(bounds_of(rotation, boxes));
+    }
+    let mut out = Vec::with_capacity(boxes.len());
+    for chunk in boxes.chunks(DEADLINE_CHUNK) {
+        if crate::search::past(deadline) {
+            return None;
+        }
+        out.extend(bounds_of(rotation, chunk));
+    }
+    Some(out)
+}
+
 /// What one rotation's descent did.
 #[derive(Default)]
 struct Descent {
     /// Lattice poses `(a, b)` left at level 0, in order.
     poses: Vec<(usize, usize)>,
+    /// The least bound of `poses` (∞ without poses).
+    least: f64,
     /// Per level of [`SHAPES`]: boxes bounded, terms summed, boxes pruned.
     per_level: Vec<[u64; 3]>,
     /// The poses evaluated (those not evaluated before), and the time that took.
@@ -189,6 +217,7 @@ impl Descent {
     fn new() -> Descent {
         Descent {
             per_level: vec![[0; 3]; SHAPES.len()],
+            least: f64::INFINITY,
             ..Descent::default()
         }
     }
@@ -196,8 +225,10 @@ impl Descent {
 
 /// Phase 3 at one rotation (its `landing`): the boxes of the top level kept at `threshold`,
 /// split down to level 0.
-/// Past `deadline` it stops before the next stage and leaves no poses, its kept boxes open
-/// (`Descent::open`: the least of their bounds, `top_bound` for the top level's).
+/// Past `deadline` it stops (before a stage or within one, between chunks of its boxes) and
+/// leaves no poses, its kept boxes open (`Descent::open`: the least of their bounds,
+/// `top_bound` for the top level's); `descend_all` leaves the poses it has not evaluated by
+/// the deadline open too.
 fn descend(
     pooled: &PooledBounds,
     lattice: &Lattice,
@@ -219,7 +250,11 @@ fn descend(
         }
         let boxes = children(lattice, SHAPES[l - 1], shape, &kept);
         let rotation = pooled.rotation(landing, l);
-        let bounds = bounds_of(&rotation, &boxes);
+        // Interrupted within the stage: its boxes are open, bounded by their parents'.
+        let Some(bounds) = bounds_until(&rotation, &boxes, deadline) else {
+            out.open = Some(least);
+            return out;
+        };
         least = f64::INFINITY;
         kept = boxes
             .iter()
@@ -239,6 +274,11 @@ fn descend(
         .into_iter()
         .map(|(a, b)| (a as usize, b as usize))
         .collect();
+    out.least = if out.poses.is_empty() {
+        f64::INFINITY
+    } else {
+        least
+    };
     out
 }
 
@@ -478,15 +518,19 @@ fn descend_all(
             pl[1] = (all.len() * terms) as u64;
             pl[2] = bounds.iter().filter(|b| **b > threshold).count() as u64;
             let t = Instant::now();
-            d.evaluations = d
-                .poses
-                .iter()
-                .filter(|&&(a, b)| !already.contains(&(k, a, b)))
-                .map(|&(a, b)| {
+            // Past the deadline the poses not evaluated yet stay open, bounded by the least
+            // bound of the rotation's poses (a flat landscape can leave millions of them).
+            for &(a, b) in &d.poses {
+                if crate::search::past(deadline) {
+                    d.open = Some(d.open.map_or(d.least, |o| o.min(d.least)));
+                    break;
+                }
+                if !already.contains(&(k, a, b)) {
                     let pose = lattice.pose(k, a, b);
-                    (pose, trials.objective().evaluate(&pose))
-                })
-                .collect();
+                    d.evaluations
+                        .push((pose, trials.objective().evaluate(&pose)));
+                }
+            }
             d.seconds = t.elapsed().as_secs_f64();
             d
         })
@@ -810,7 +854,8 @@ mod tests {
     }
 
     /// Bounding boxes together (runs as neighbouring lanes, the rest in chunks) gives each box
-    /// the bound it has alone.
+    /// the bound it has alone; bounding them chunk by chunk up to a deadline gives the same
+    /// bounds, or none once the deadline has passed.
     #[test]
     fn boxes_bounded_together_get_their_own_bounds() {
         let (m1, m2) = crate::search::testing::views_of_rooms();
@@ -837,6 +882,10 @@ mod tests {
                 for (b, &bound) in boxes.iter().zip(&together) {
                     assert_eq!(bound, rotation.bounds(&[*b])[0], "level {l} box {b:?}");
                 }
+                // With a deadline: the same bounds before it, none after it.
+                let later = Instant::now() + std::time::Duration::from_secs(3600);
+                assert_eq!(bounds_until(&rotation, &boxes, Some(later)), Some(together));
+                assert_eq!(bounds_until(&rotation, &boxes, Some(Instant::now())), None);
             }
         }
         assert!(runs > 20, "the runs' path was taken {runs} times");
