@@ -265,6 +265,13 @@ struct MergeArgs {
     /// passes this many MB (`none`: no limit).
     #[arg(long, value_name = "MB", default_value = "8000", value_parser = parse_megabytes)]
     max_memory: MaxMemory,
+    /// `--algo branch-and-bound`: prove the optimum only where the default search's best pose
+    /// reaches this confidence (0–1; 0 proves every pair); a pair below it is declined on that
+    /// pose, in the default's time (maps that share nothing leave the exact search a flat
+    /// landscape that takes minutes to hours).
+    #[arg(long, default_value_t = mapmerge::merge::DEFAULT_EXACT_MIN_CONFIDENCE,
+          value_parser = parse_probability)]
+    exact_min_confidence: f64,
 }
 
 /// `--max-memory`: a limit in MB, or none.
@@ -790,6 +797,7 @@ fn merge(args: MergeArgs) -> CliResult {
             seed: args.seed,
             time_limit: args.time_limit,
             max_memory_mb: args.max_memory.0,
+            exact_min_confidence: args.exact_min_confidence,
             ..merge_options(args.algo, args.min_confidence)
         },
         out: args.out,

@@ -85,6 +85,9 @@ pub struct MergeSpec {
     /// Stop each pairwise search after this many seconds
     /// ([`crate::merge::MergeOptions::time_limit`]).
     pub time_limit_s: Option<f64>,
+    /// The exact strategy proves the optimum only where the default search's best pose
+    /// reaches this confidence ([`crate::merge::MergeOptions::exact_min_confidence`]).
+    pub exact_min_confidence: Option<f64>,
 }
 
 /// `[expect]`: what the end-to-end run must achieve (used by a later stage).
@@ -261,6 +264,9 @@ impl Scenario {
         }
         if let Some(t) = raw.merge.as_ref().and_then(|m| m.time_limit_s) {
             positive(&bad, "merge.time_limit_s", t)?;
+        }
+        if let Some(c) = raw.merge.as_ref().and_then(|m| m.exact_min_confidence) {
+            probability(&bad, "merge.exact_min_confidence", c)?;
         }
         let defaults: SensorParams = toml::Value::Table(raw.sensors.clone())
             .try_into()

@@ -312,6 +312,63 @@ fn maps_that_share_nothing_are_declined_and_not_fused() {
     assert!(reason.contains("declined"), "{reason}");
 }
 
+/// By default the exact strategy declines maps that share nothing in about the default's time,
+/// without a time limit: the default search's best pose is far below the confidence the proof
+/// is run for, so the pair is declined on it, marked unfinished ("declined_before_proof", no
+/// gap) with a note on stderr. (A 60 s limit guards the test: a proof that ran would stop
+/// there, marked "deadline".) A confidence outside [0, 1] is a usage error.
+#[test]
+fn the_exact_search_declines_maps_that_share_nothing_without_proving() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = save(dir.path(), "a", &rooms(240, 200, 0.05, 11));
+    let b = save(dir.path(), "b", &rooms(220, 240, 0.05, 12));
+    let run = |algo: &str| {
+        let t0 = std::time::Instant::now();
+        let o = mapmerge()
+            .arg("merge")
+            .arg(&a)
+            .arg(&b)
+            .args(["--algo", algo, "--time-limit", "60", "--json"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, stderr(&o), t0.elapsed().as_secs_f64())
+    };
+    let (v, err, exact_s) = run("branch-and-bound");
+    assert_eq!(v["accepted"], serde_json::json!([true, false]), "{v}");
+    let unfinished = &v["pairs"][0]["unfinished"];
+    assert_eq!(unfinished["cause"], "declined_before_proof", "{v}");
+    assert!(unfinished["gap"].is_null(), "{v}");
+    let reason = v["reasons"][1].as_str().unwrap();
+    assert!(reason.contains("the exact search was not run"), "{reason}");
+    assert!(err.contains("the exact search was not run"), "{err}");
+    // The default's own decision, pose and confidence.
+    let (d, _, default_s) = run("coarse-to-fine");
+    assert_eq!(d["transforms"], v["transforms"]);
+    assert_eq!(d["confidence"], v["confidence"]);
+    assert!(d["pairs"][0]["unfinished"].is_null(), "{d}");
+    assert!(
+        exact_s < 10.0 * default_s + 5.0,
+        "{exact_s} s against {default_s} s"
+    );
+    for bad in ["-0.1", "1.5", "nan"] {
+        let o = mapmerge()
+            .arg("merge")
+            .arg(&a)
+            .arg(&b)
+            .arg(format!("--exact-min-confidence={bad}"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("--exact-min-confidence"),
+            "{}",
+            stderr(&o)
+        );
+    }
+}
+
 /// The exact search honours its time limit on a building floor whose landscape is flat (two
 /// E5 Tango maps at 0.05 m, `../shared` data; skipped without it): one stage of its descent,
 /// or the poses left at its end, take tens of seconds there, so it looks at the deadline
@@ -329,7 +386,8 @@ fn the_exact_search_stops_at_its_time_limit_on_a_flat_building_floor() {
             .arg("merge")
             .arg(e5.join("E5_03.yaml"))
             .arg(e5.join("E5_11.yaml"))
-            .args(["--algo", "branch-and-bound", "--json", "--time-limit"])
+            .args(["--algo", "branch-and-bound", "--exact-min-confidence", "0"])
+            .args(["--json", "--time-limit"])
             .arg(limit.to_string())
             .output()
             .unwrap();
@@ -349,8 +407,9 @@ fn the_exact_search_stops_at_its_time_limit_on_a_flat_building_floor() {
     );
 }
 
-/// The exact search on maps that share nothing (a flat landscape its bounds prune little)
-/// stops at `--time-limit`: the map is declined, the pair's search is marked unfinished with
+/// The exact search on maps that share nothing (a flat landscape its bounds prune little),
+/// asked to prove every pair (`--exact-min-confidence 0`), stops at `--time-limit`: the map
+/// is declined, the pair's search is marked unfinished with
 /// its gap in the JSON and a note on stderr, and the command returns soon after the limit. A
 /// limit that is not a positive number of seconds is a usage error. A memory limit below the
 /// merge's estimate refuses it before any work.
@@ -367,6 +426,8 @@ fn the_exact_search_stops_at_its_time_limit_and_memory_is_bounded() {
         .args([
             "--algo",
             "branch-and-bound",
+            "--exact-min-confidence",
+            "0",
             "--time-limit",
             "0.3",
             "--json",

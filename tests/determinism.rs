@@ -238,7 +238,7 @@ fn recordings_hold_the_same_data_on_any_number_of_threads_and_without_simd() {
 const GOLDEN_SYNTHETIC_DEFAULT: &str =
     "ddc6984f46c12e5dd479c188a26b43a098dc2e19a3b4f1a60b0c1801da60c74c";
 const GOLDEN_SYNTHETIC_EXACT: &str =
-    "8f0f48a3a3a8eeec7717400a30e9d424c631f8aa061454f1b87d2bba534f9d63";
+    "b032334c9aa67cb549a5b691cc77de44cca86d33de08ff1a7423fb791546f94c";
 const GOLDEN_SYNTHETIC_WALK: &str =
     "49895ac94378b73c1c549fca148fe004689262c8a76b192cfe4776fb42c6d297";
 const GOLDEN_CARPIN_DEFAULT: &str =

@@ -203,8 +203,16 @@ fn bad_merge_and_expect_sections() {
         &format!("{GOOD}[merge]\nalgo = \"hill_climb\"\n"),
         &["algo", "hill_climb", "hill-climb"],
     );
+    assert_err(
+        &format!("{GOOD}[merge]\ntime_limit_s = 0.0\n"),
+        &["merge.time_limit_s"],
+    );
+    assert_err(
+        &format!("{GOOD}[merge]\nexact_min_confidence = 1.5\n"),
+        &["merge.exact_min_confidence"],
+    );
     let ok = format!(
-        "{GOOD}[merge]\nalgo = \"hill-climb\"\nbudget = 5000\nseed = 9\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n"
+        "{GOOD}[merge]\nalgo = \"hill-climb\"\nbudget = 5000\nseed = 9\nexact_min_confidence = 0.0\n[expect]\nmax_translation_error_m = 0.3\nmax_rotation_error_deg = 3.0\ndeclined = false\n"
     );
     let s = Scenario::from_toml_str(&ok, "x", Path::new(".")).unwrap();
     assert_eq!(
@@ -212,6 +220,10 @@ fn bad_merge_and_expect_sections() {
         Some(mapmerge::search::Algorithm::HillClimb)
     );
     assert_eq!(s.expect.unwrap().max_rotation_error_deg, Some(3.0));
+    let merge = Scenario::from_toml_str(&ok, "x", Path::new("."))
+        .unwrap()
+        .merge;
+    assert_eq!(merge.unwrap().exact_min_confidence, Some(0.0));
 }
 
 #[test]

@@ -362,13 +362,22 @@ impl MergeFilesReport {
         serde_json::Value::Object(stages)
     }
 
-    /// One line per pairwise search that stopped at the time limit before it finished: its
-    /// pose is the best found, not proven optimal (with branch-and-bound's gap).
+    /// One line per pairwise search that stopped before it finished: at the time limit (its
+    /// pose is the best found, not proven optimal, with branch-and-bound's gap), or declined
+    /// before the exact search ran.
     pub fn unfinished_notes(&self) -> String {
         let limit = self.options.time_limit.unwrap_or(0.0);
         let mut s = String::new();
         for p in &self.outcome.pairs {
             let Some(u) = p.unfinished else { continue };
+            if u.cause == crate::search::StopCause::DeclinedBeforeProof {
+                s += &format!(
+                    "map {} in map {}: declined on the default search's pose (confidence {:.1e}); \
+                     the exact search was not run (--exact-min-confidence {})\n",
+                    p.j, p.i, p.confidence, self.options.exact_min_confidence
+                );
+                continue;
+            }
             let gap = u.gap.map_or(String::new(), |g| {
                 format!(" (the lattice optimum is within {g:.3} of its ψ)")
             });

@@ -230,6 +230,9 @@ pub fn merge_options(scenario: &Scenario, options: &RunOptions) -> Result<MergeO
         if spec.time_limit_s.is_some() {
             m.time_limit = spec.time_limit_s;
         }
+        if let Some(c) = spec.exact_min_confidence {
+            m.exact_min_confidence = c;
+        }
     }
     if let Some(a) = options.algorithm {
         m.algorithm = a;

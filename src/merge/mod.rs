@@ -48,8 +48,8 @@ mod placement;
 
 pub use fuse::fuse;
 pub use options::{
-    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_MAX_MEMORY_MB, DEFAULT_MIN_CONFIDENCE,
-    DEFAULT_MIN_OMEGA_LEAD, MergeOptions, SearchedMap,
+    AcceptanceOptions, DEFAULT_ALGORITHM, DEFAULT_EXACT_MIN_CONFIDENCE, DEFAULT_MAX_MEMORY_MB,
+    DEFAULT_MIN_CONFIDENCE, DEFAULT_MIN_OMEGA_LEAD, MergeOptions, SearchedMap,
 };
 use pair::pair_agreement;
 pub use pair::{MergeObserver, PairMatch, match_pair};
@@ -213,6 +213,9 @@ pub enum MergeError {
     /// [`MergeOptions::max_memory_mb`] is not a positive number of MB.
     #[error("memory limit {0} MB: expected a positive number of MB")]
     MemoryLimit(f64),
+    /// [`MergeOptions::exact_min_confidence`] is not a number in [0, 1].
+    #[error("exact-search confidence {0}: expected a number from 0 to 1")]
+    ExactMinConfidence(f64),
     /// [`MergeOptions::time_limit`] is not a positive number of seconds.
     #[error("time limit {0} s: expected a positive number of seconds")]
     TimeLimit(f64),
@@ -300,6 +303,9 @@ pub fn merge_maps(
         && !(m.is_finite() && m > 0.0)
     {
         return Err(MergeError::MemoryLimit(m));
+    }
+    if !(0.0..=1.0).contains(&options.exact_min_confidence) {
+        return Err(MergeError::ExactMinConfidence(options.exact_min_confidence));
     }
     let resampled;
     let maps = match at_first_resolution(maps) {
@@ -485,8 +491,9 @@ pub fn merge_maps(
 mod tests {
     use super::*;
 
-    /// A time limit that is not a positive number of seconds is an error naming it, before
-    /// any work; a positive one that the exact search hits marks the pair unfinished.
+    /// A time limit that is not a positive number of seconds, or an exact-search confidence
+    /// outside [0, 1], is an error naming it, before any work; a positive time limit that the
+    /// exact search hits marks the pair unfinished.
     #[test]
     fn time_limits_are_checked_and_reported() {
         let world = crate::synthetic::rooms(60, 50, 0.05, 3);
@@ -499,6 +506,14 @@ mod tests {
             let e = merge_maps(&maps, &options, None).unwrap_err();
             assert!(matches!(e, MergeError::TimeLimit(_)), "{bad}: {e}");
             assert!(e.to_string().contains("positive number of seconds"), "{e}");
+        }
+        for bad in [-0.5, 1.5, f64::NAN] {
+            let options = MergeOptions {
+                exact_min_confidence: bad,
+                ..MergeOptions::default()
+            };
+            let e = merge_maps(&maps, &options, None).unwrap_err();
+            assert!(matches!(e, MergeError::ExactMinConfidence(_)), "{bad}: {e}");
         }
         let options = MergeOptions {
             algorithm: crate::search::Algorithm::BranchAndBound,

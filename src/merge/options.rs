@@ -179,7 +179,23 @@ pub struct MergeOptions {
     /// Refuse a merge whose estimated peak memory ([`crate::merge::memory`]) passes this
     /// many MB (default [`DEFAULT_MAX_MEMORY_MB`]; `None`: no limit).
     pub max_memory_mb: Option<f64>,
+    /// The exact strategy (branch-and-bound) first searches each pair as the default does and
+    /// proves the optimum only where the default's best pose reaches this confidence (or
+    /// [`AcceptanceOptions::min_confidence`], if lower); a pair below it is declined on that
+    /// pose's evidence, in the default's time, marked unfinished
+    /// ([`crate::search::StopCause::DeclinedBeforeProof`]). Default
+    /// [`DEFAULT_EXACT_MIN_CONFIDENCE`]; 0 proves every pair.
+    pub exact_min_confidence: f64,
 }
+
+/// The default [`MergeOptions::exact_min_confidence`]. Maps that share nothing leave the exact
+/// search a flat landscape its bounds cannot prune (minutes to hours on building floors),
+/// while their best default pose has a confidence far below acceptance. On the development
+/// set without the Carpin source (calibration, 2026-12-18: `mapmerge eval` of the default),
+/// the highest confidence of a pair that must be declined is 0.0033 (an E5 crop pair) and the
+/// lowest of a right match 0.032; on the Carpin source, kept out, they are 5.2 × 10⁻⁶ and 0.99
+/// (docs/reliability.md).
+pub const DEFAULT_EXACT_MIN_CONFIDENCE: f64 = 0.01;
 
 /// The default memory limit of a merge, MB: 8 GB.
 pub const DEFAULT_MAX_MEMORY_MB: f64 = 8000.0;
@@ -217,6 +233,7 @@ impl Default for MergeOptions {
             despeckle: true,
             time_limit: None,
             max_memory_mb: Some(DEFAULT_MAX_MEMORY_MB),
+            exact_min_confidence: DEFAULT_EXACT_MIN_CONFIDENCE,
         }
     }
 }

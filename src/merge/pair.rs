@@ -1,11 +1,14 @@
 //! One pairwise match: search map `j` in map `i`'s frame, polish the pose, gather the
 //! evidence and judge it ([`match_pair`]).
 
+use super::DEFAULT_ALGORITHM;
 use super::evidence::{self, Evidence, Mode, WallView};
 use super::{MergeError, MergeOptions, SearchedMap, StageTimes};
 use crate::geometry::Pose2;
 use crate::metric::{Evaluation, FastPsi, Objective};
-use crate::search::{Problem, SearchObserver, SearchRequest, SearchSpace, search};
+use crate::search::{
+    Algorithm, Problem, SearchObserver, SearchRequest, SearchSpace, StopCause, Unfinished, search,
+};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -92,6 +95,12 @@ const MAX_RIVALS: usize = 3;
 /// Searches map `j` in map `i`'s frame, polishes and judges the match. The maps are prepared
 /// once for the whole merge ([`MergeOptions::searched_map`]) and must have passed
 /// `check_maps` (equal resolutions, something known).
+///
+/// The exact strategy (branch-and-bound) first searches as the default does and judges that
+/// pose; below [`MergeOptions::exact_min_confidence`] (or the acceptance's
+/// `min_confidence`, if lower) the pair is declined on it without the
+/// exact search (marked unfinished, [`StopCause::DeclinedBeforeProof`]), else the exact search
+/// runs and its pose is judged (the default's search time counted in the search stage).
 pub fn match_pair(
     maps: &[SearchedMap],
     i: usize,
@@ -99,17 +108,11 @@ pub fn match_pair(
     options: &MergeOptions,
     observer: Option<&mut dyn SearchObserver>,
 ) -> Result<PairMatch, MergeError> {
-    let lap = |since: &mut std::time::Instant| {
-        let now = std::time::Instant::now();
-        let seconds = (now - *since).as_secs_f64();
-        *since = now;
-        seconds
-    };
-    let mut since = std::time::Instant::now();
+    let since = std::time::Instant::now();
     let fast = objective(maps, i, j, options)?;
     let (m1, m2) = (&maps[i].grid, &maps[j].grid);
-    let mut times = StageTimes {
-        prepare: lap(&mut since),
+    let times = StageTimes {
+        prepare: since.elapsed().as_secs_f64(),
         ..StageTimes::default()
     };
     let space = SearchSpace::for_maps(m1, m2);
@@ -126,11 +129,62 @@ pub fn match_pair(
             .time_limit
             .map(|s| std::time::Instant::now() + std::time::Duration::from_secs_f64(s)),
     };
-    let result = search(options.algorithm, &problem, &request, observer);
-    times.search = lap(&mut since);
-    times.pyramid = result.times.pyramid;
-    times.coarse_scan = result.times.coarse_scan;
-    times.windows = result.times.windows;
+    let searched = |algorithm, observer, mut times: StageTimes| {
+        let since = std::time::Instant::now();
+        let result = search(algorithm, &problem, &request, observer);
+        times.search += since.elapsed().as_secs_f64();
+        times.pyramid += result.times.pyramid;
+        times.coarse_scan += result.times.coarse_scan;
+        times.windows += result.times.windows;
+        judged(&problem, &space, (i, j), result, options, times)
+    };
+    // Never below the acceptance's own threshold: what the default's pose would be accepted at
+    // is searched exactly.
+    let gate = options
+        .exact_min_confidence
+        .min(options.acceptance.min_confidence);
+    if options.algorithm == Algorithm::BranchAndBound && gate > 0.0 {
+        let mut first = searched(DEFAULT_ALGORITHM, None, times);
+        if first.confidence < gate {
+            first.unfinished = Some(Unfinished {
+                gap: None,
+                cause: StopCause::DeclinedBeforeProof,
+            });
+            first.reason = format!(
+                "{}; the exact search was not run: the default search's best pose has confidence {:.1e}, below {gate} (exact_min_confidence)",
+                first.reason, first.confidence
+            );
+            return Ok(first);
+        }
+        let mut times = first.times;
+        (times.polish, times.acceptance) = (0.0, 0.0);
+        let mut exact = searched(options.algorithm, observer, times);
+        exact.evaluations += first.evaluations;
+        return Ok(exact);
+    }
+    Ok(searched(options.algorithm, observer, times))
+}
+
+/// Polishes the pose `result` found for map `j` in map `i`'s frame and judges the match:
+/// the search's winner and its alternative modes compared by their walls, the evidence
+/// gathered, the acceptance's decision. `times` holds the stages so far; the polish and the
+/// acceptance are added.
+fn judged(
+    problem: &Problem,
+    space: &SearchSpace,
+    (i, j): (usize, usize),
+    result: crate::search::SearchResult,
+    options: &MergeOptions,
+    mut times: StageTimes,
+) -> PairMatch {
+    let lap = |since: &mut std::time::Instant| {
+        let now = std::time::Instant::now();
+        let seconds = (now - *since).as_secs_f64();
+        *since = now;
+        seconds
+    };
+    let mut since = std::time::Instant::now();
+    let (m1, m2) = (problem.m1, problem.m2);
     let mut evaluations = result.evaluations;
     // The search's winner and its distinct alternative modes, each with its wall agreement;
     // the mode whose walls agree best is the match (see the module docs), the best of the
@@ -165,12 +219,12 @@ pub fn match_pair(
     );
     let mut acceptance = lap(&mut since);
     if options.polish {
-        let (p, e, n) = polish(&fast, &space, &pose, &evaluation, options);
+        let (p, e, n) = polish(problem.objective, space, &pose, &evaluation, options);
         pose = p;
         evaluation = e;
         evaluations += n;
     }
-    times.polish = lap(&mut since);
+    times.polish += lap(&mut since);
     let (c1, c2) = (m1.counts(), m2.counts());
     let smaller = c1.known().min(c2.known()).max(1);
     let overlap_fraction = evaluation.overlap as f64 / smaller as f64;
@@ -186,8 +240,8 @@ pub fn match_pair(
     };
     let (accepted, confidence, reason) = options.acceptance.judge(&evidence);
     acceptance += lap(&mut since);
-    times.acceptance = acceptance;
-    Ok(PairMatch {
+    times.acceptance += acceptance;
+    PairMatch {
         i,
         j,
         pose,
@@ -201,7 +255,7 @@ pub fn match_pair(
         evaluations,
         times,
         unfinished: result.unfinished,
-    })
+    }
 }
 
 /// The compass search maximising ω near `start` (see the module docs). Returns the pose,

@@ -187,13 +187,40 @@ pub(crate) fn past(deadline: Option<Instant>) -> bool {
     deadline.is_some_and(|d| Instant::now() >= d)
 }
 
-/// What a search that stopped at its deadline before it finished leaves open.
+/// What a search that stopped before it finished leaves open.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Unfinished {
     /// Where the strategy bounds ψ (branch-and-bound): ψ of the best pose found minus the
     /// least lower bound of the lattice poses it had not ruled out (at least 0): the lattice
-    /// optimum is within this of the best pose's ψ. `None` for a strategy without bounds.
+    /// optimum is within this of the best pose's ψ. `None` for a strategy without bounds, or
+    /// one that did not run.
     pub gap: Option<f64>,
+    /// Why it stopped.
+    #[serde(default)]
+    pub cause: StopCause,
+}
+
+impl Unfinished {
+    /// Stopped at the request's deadline, with the strategy's gap.
+    pub fn at_deadline(gap: Option<f64>) -> Unfinished {
+        Unfinished {
+            gap,
+            cause: StopCause::Deadline,
+        }
+    }
+}
+
+/// Why a search stopped before it finished ([`Unfinished::cause`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopCause {
+    /// It reached [`SearchRequest::deadline`].
+    #[default]
+    Deadline,
+    /// It was not run: the merge declined the pair on the evidence of the default search's
+    /// best pose, whose confidence is below what the exact search is run for
+    /// (`MergeOptions::exact_min_confidence`).
+    DeclinedBeforeProof,
 }
 
 /// What a search found.
@@ -362,7 +389,7 @@ impl<'a, 'o> Evaluator<'a, 'o> {
             runner_up_margin,
             alternatives: Vec::new(),
             times: SearchTimes::default(),
-            unfinished: self.stopped.get().then_some(Unfinished { gap: None }),
+            unfinished: self.stopped.get().then_some(Unfinished::at_deadline(None)),
         })
     }
 }
@@ -618,7 +645,7 @@ mod tests {
             let r = search(algorithm, &problem, &past, None);
             assert_eq!(
                 r.unfinished,
-                Some(Unfinished { gap: None }),
+                Some(Unfinished::at_deadline(None)),
                 "{algorithm:?}"
             );
             // A walk stops after one evaluation, brute force after its first chunk.

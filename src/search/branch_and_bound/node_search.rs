@@ -91,7 +91,7 @@ pub(super) fn search(
     if let Some(open) = stats.open_bound {
         let best = main.map_or(result.best.evaluation.psi, |w| w.evaluation.psi);
         let gap = (best - open).max(0.0);
-        result.unfinished = Some(crate::search::Unfinished { gap: Some(gap) });
+        result.unfinished = Some(crate::search::Unfinished::at_deadline(Some(gap)));
         stats.exact = false;
     }
     (result, stats)

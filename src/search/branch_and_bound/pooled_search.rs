@@ -791,7 +791,7 @@ pub(super) fn search(
         // Stopped at the deadline: the lattice optimum lies between the least open bound and
         // the lattice winner's ψ.
         let gap = (win.evaluation.psi - open).max(0.0);
-        result.unfinished = Some(Unfinished { gap: Some(gap) });
+        result.unfinished = Some(Unfinished::at_deadline(Some(gap)));
         stats.exact = false;
         stats.open_bound = Some(open.min(win.evaluation.psi));
     }
