@@ -100,7 +100,8 @@ const MAX_RIVALS: usize = 3;
 /// pose; below [`MergeOptions::exact_min_confidence`] (or the acceptance's
 /// `min_confidence`, if lower) the pair is declined on it without the
 /// exact search (marked unfinished, [`StopCause::DeclinedBeforeProof`]), else the exact search
-/// runs and its pose is judged (the default's search time counted in the search stage).
+/// runs and its pose is judged (the default's search, polish and judging counted in the
+/// search stage).
 pub fn match_pair(
     maps: &[SearchedMap],
     i: usize,
@@ -138,8 +139,8 @@ pub fn match_pair(
         times.windows += result.times.windows;
         judged(&problem, &space, (i, j), result, options, times)
     };
-    // Never below the acceptance's own threshold: what the default's pose would be accepted at
-    // is searched exactly.
+    // The gate never exceeds the acceptance's own threshold: a pair whose default pose would be
+    // accepted is always searched exactly.
     let gate = options
         .exact_min_confidence
         .min(options.acceptance.min_confidence);
@@ -156,7 +157,9 @@ pub fn match_pair(
             );
             return Ok(first);
         }
+        // The default search's whole work (its polish and judging too) counts as search.
         let mut times = first.times;
+        times.search += times.polish + times.acceptance;
         (times.polish, times.acceptance) = (0.0, 0.0);
         let mut exact = searched(options.algorithm, observer, times);
         exact.evaluations += first.evaluations;
