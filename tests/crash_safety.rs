@@ -1,6 +1,6 @@
-//! Crash-safe outputs: `mapmerge merge --out` killed (SIGKILL) at random moments leaves each
-//! output file either as it was before or as the complete new one, never a partial file, and
-//! never touches an input. Files are written to a temporary file in the same folder and
+//! Crash-safe outputs: `mapmerge merge --out` and `mapmerge run --out` killed (SIGKILL) at
+//! random moments leave each output file either as it was before or as the complete new one,
+//! never a partial file, and never touch an input. Files are written to a temporary file in the same folder and
 //! renamed over the output ([`mapmerge::io::write_atomically`]); a kill can leave that hidden
 //! temporary file (`.mapmerge-*.tmp`) behind, never a partial output.
 
@@ -124,6 +124,146 @@ fn a_merge_killed_at_any_moment_leaves_old_or_complete_outputs() {
         kept_old > 0,
         "no kill landed before the outputs were written"
     );
+}
+
+/// Kills of the end-to-end run tried.
+const RUN_KILLS: usize = 16;
+
+/// `mapmerge run SCENARIO --out DIR --quiet`, its output discarded.
+fn run_command(scenario: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_mapmerge"));
+    c.arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    c
+}
+
+/// `mapmerge run --out DIR` killed at random moments over its run, into a folder holding an
+/// older version of every file it writes: each file is the older one or the complete new one
+/// (the bytes of a complete run's; `report.json` apart from its wall times and the folder it
+/// names; `run.rrd` renamed
+/// into place only when finished, checked by `rerun rrd verify` where the CLI is installed),
+/// and the lock a killed run leaves does not refuse the next run.
+#[test]
+fn a_run_killed_at_any_moment_leaves_old_or_complete_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/default.toml");
+    let reference = d.join("reference");
+    let t0 = Instant::now();
+    assert!(
+        run_command(&scenario, &reference)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let took = t0.elapsed().as_secs_f64();
+    let mut names: Vec<String> = std::fs::read_dir(&reference)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    names.sort();
+    assert!(names.len() > 10, "{names:?}");
+    let untimed = |bytes: &[u8]| -> serde_json::Value {
+        let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+        let o = v.as_object_mut().unwrap();
+        for key in ["times", "out", "recording"] {
+            o.remove(key);
+        }
+        v
+    };
+    let complete = |name: &str, bytes: &[u8]| -> bool {
+        let want = std::fs::read(reference.join(name)).unwrap();
+        match name {
+            "report.json" => untimed(bytes) == untimed(&want),
+            // Row IDs and log times differ from run to run: a recording is checked whole.
+            "run.rrd" => bytes.len() > 1000,
+            _ => bytes == want,
+        }
+    };
+    let old = |name: &str| format!("an older {name}").into_bytes();
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let (mut all_old, mut all_new, mut some_of_each) = (0, 0, 0);
+    let mut last = PathBuf::new();
+    for k in 0..RUN_KILLS {
+        let out = d.join(format!("run{k}"));
+        std::fs::create_dir(&out).unwrap();
+        for name in &names {
+            std::fs::write(out.join(name), old(name)).unwrap();
+        }
+        let mut child = run_command(&scenario, &out).spawn().unwrap();
+        let at = took * 1.1 * rng.random::<f64>().sqrt();
+        std::thread::sleep(Duration::from_secs_f64(at));
+        let _ = child.kill();
+        child.wait().unwrap();
+        let mut olds = 0;
+        for name in &names {
+            let bytes = std::fs::read(out.join(name)).unwrap();
+            if bytes == old(name) {
+                olds += 1;
+                continue;
+            }
+            assert!(
+                complete(name, &bytes),
+                "kill {k} at {at:.3} s: {name} is neither the older nor a complete file: {}",
+                String::from_utf8_lossy(&bytes[..bytes.len().min(2000)])
+            );
+            if name == "run.rrd" {
+                verify_with_rerun_cli(&out.join(name));
+            }
+        }
+        match olds {
+            0 => all_new += 1,
+            n if n == names.len() => all_old += 1,
+            _ => some_of_each += 1,
+        }
+        for entry in std::fs::read_dir(&out).unwrap() {
+            let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(
+                names.contains(&name)
+                    || name == ".mapmerge.lock"
+                    || name == "run.rrd.partial"
+                    || (name.starts_with(".mapmerge-") && name.ends_with(".tmp")),
+                "kill {k}: unexpected file {name}"
+            );
+        }
+        last = out;
+    }
+    eprintln!(
+        "{RUN_KILLS} kills of a run: {all_old} left every older file, {all_new} every new one, \
+         {some_of_each} some of each"
+    );
+    assert!(
+        all_old > 0,
+        "no kill landed before the outputs were written"
+    );
+    // The killed run's lock died with it: a run into that folder goes ahead.
+    assert!(run_command(&scenario, &last).status().unwrap().success());
+    for name in &names {
+        let bytes = std::fs::read(last.join(name)).unwrap();
+        assert!(complete(name, &bytes), "{name} after a complete run");
+    }
+}
+
+/// `rerun rrd verify FILE` where the rerun CLI is installed.
+fn verify_with_rerun_cli(rrd: &Path) {
+    if let Ok(o) = Command::new("rerun")
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+    {
+        assert!(
+            o.status.success(),
+            "{}: {}",
+            rrd.display(),
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
 }
 
 /// Two runs writing one output folder at once: while one holds the folder's lock, `mapmerge
