@@ -372,9 +372,12 @@ impl MergeFilesReport {
             let Some(u) = p.unfinished else { continue };
             if u.cause == crate::search::StopCause::DeclinedBeforeProof {
                 s += &format!(
-                    "map {} in map {}: declined on the default search's pose (confidence {:.1e}); \
-                     the exact search was not run (--exact-min-confidence {})\n",
-                    p.j, p.i, p.confidence, self.options.exact_min_confidence
+                    "map {} in map {}: declined on the default search's pose (confidence {:.1e}, \
+                     below {}); the exact search was not run (--exact-min-confidence)\n",
+                    p.j,
+                    p.i,
+                    p.confidence,
+                    self.options.exact_gate()
                 );
                 continue;
             }

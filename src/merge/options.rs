@@ -239,6 +239,14 @@ impl Default for MergeOptions {
 }
 
 impl MergeOptions {
+    /// The confidence the default search's pose must reach for the exact strategy to run:
+    /// [`MergeOptions::exact_min_confidence`], never above the acceptance's `min_confidence`
+    /// (a pair whose default pose would be accepted is always searched exactly).
+    pub fn exact_gate(&self) -> f64 {
+        self.exact_min_confidence
+            .min(self.acceptance.min_confidence)
+    }
+
     /// A map as the pairwise searches see it: with [`MergeOptions::despeckle`], without its
     /// isolated occupied cells, else as it is.
     pub fn prepared(&self, map: &BeliefGrid) -> BeliefGrid {

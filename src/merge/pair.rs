@@ -139,11 +139,7 @@ pub fn match_pair(
         times.windows += result.times.windows;
         judged(&problem, &space, (i, j), result, options, times)
     };
-    // The gate never exceeds the acceptance's own threshold: a pair whose default pose would be
-    // accepted is always searched exactly.
-    let gate = options
-        .exact_min_confidence
-        .min(options.acceptance.min_confidence);
+    let gate = options.exact_gate();
     if options.algorithm == Algorithm::BranchAndBound && gate > 0.0 {
         let mut first = searched(DEFAULT_ALGORITHM, None, times);
         if first.confidence < gate {
