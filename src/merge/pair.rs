@@ -112,8 +112,15 @@ pub fn match_pair(
     let since = std::time::Instant::now();
     let fast = objective(maps, i, j, options)?;
     let (m1, m2) = (&maps[i].grid, &maps[j].grid);
+    let prepare = since.elapsed().as_secs_f64();
+    // The maps' distances to their walls, for judging every pose the pair's searches find
+    // (counted as acceptance).
+    let since = std::time::Instant::now();
+    let view = WallView::new(m1, m2);
+    let view_s = since.elapsed().as_secs_f64();
     let times = StageTimes {
-        prepare: since.elapsed().as_secs_f64(),
+        prepare,
+        acceptance: view_s,
         ..StageTimes::default()
     };
     let space = SearchSpace::for_maps(m1, m2);
@@ -137,7 +144,7 @@ pub fn match_pair(
         times.pyramid += result.times.pyramid;
         times.coarse_scan += result.times.coarse_scan;
         times.windows += result.times.windows;
-        judged(&problem, &space, (i, j), result, options, times)
+        judged(&problem, &space, &view, (i, j), result, options, times)
     };
     let gate = options.exact_gate();
     if options.algorithm == Algorithm::BranchAndBound && gate > 0.0 {
@@ -155,8 +162,8 @@ pub fn match_pair(
         }
         // The default search's whole work (its polish and judging too) counts as search.
         let mut times = first.times;
-        times.search += times.polish + times.acceptance;
-        (times.polish, times.acceptance) = (0.0, 0.0);
+        times.search += times.polish + times.acceptance - view_s;
+        (times.polish, times.acceptance) = (0.0, view_s);
         let mut exact = searched(options.algorithm, observer, times);
         exact.evaluations += first.evaluations;
         return Ok(exact);
@@ -165,12 +172,13 @@ pub fn match_pair(
 }
 
 /// Polishes the pose `result` found for map `j` in map `i`'s frame and judges the match:
-/// the search's winner and its alternative modes compared by their walls, the evidence
-/// gathered, the acceptance's decision. `times` holds the stages so far; the polish and the
+/// the search's winner and its alternative modes compared by their walls (`view`, built once
+/// per pair), the evidence gathered, the acceptance's decision. `times` holds the stages so far; the polish and the
 /// acceptance are added.
 fn judged(
     problem: &Problem,
     space: &SearchSpace,
+    view: &WallView,
     (i, j): (usize, usize),
     result: crate::search::SearchResult,
     options: &MergeOptions,
@@ -189,11 +197,10 @@ fn judged(
     // the mode whose walls agree best is the match (see the module docs), the best of the
     // others its rival. Modes are compared as the search left them: polishing only one would
     // favour it.
-    let view = WallView::new(m1, m2);
     let scored: Vec<&crate::search::Scored> = std::iter::once(&result.best)
         .chain(result.alternatives.iter().take(MAX_RIVALS))
         .collect();
-    let mut modes: Vec<Mode> = scored.par_iter().map(|s| Mode::at(s, &view)).collect();
+    let mut modes: Vec<Mode> = scored.par_iter().map(|s| Mode::at(s, view)).collect();
     let chosen = evidence::chosen_mode(&modes);
     let searched = modes.remove(chosen);
     let rival = modes
