@@ -45,7 +45,7 @@ pub(super) fn search(
     // Main search.
     let before = evaluator.used();
     let deadline = request.deadline;
-    let (main, open) = searcher.run(&mut evaluator, (f64::INFINITY, deadline), None, &mut stats);
+    let (main, open) = searcher.run(&mut evaluator, f64::INFINITY, deadline, None, &mut stats);
     stats.leaf_evaluations = evaluator.used() - before;
     stats.lattice_best = main;
     if let Some(open) = open {
@@ -57,7 +57,7 @@ pub(super) fn search(
         let near = Near::new(lattice, &win.pose, options);
         let before = evaluator.used();
         let cap = win.evaluation.psi + options.margin_cap;
-        let (r, far_open) = searcher.run(&mut evaluator, (cap, deadline), Some(&near), &mut stats);
+        let (r, far_open) = searcher.run(&mut evaluator, cap, deadline, Some(&near), &mut stats);
         // A runner-up search the deadline stopped leaves the winner proven (gap 0) and the
         // margin unproven.
         if far_open.is_some() && stats.open_bound.is_none() {
@@ -332,7 +332,8 @@ impl<'a> Searcher<'a> {
     fn run(
         &self,
         evaluator: &mut Evaluator,
-        (threshold, deadline): (f64, Option<std::time::Instant>),
+        threshold: f64,
+        deadline: Option<std::time::Instant>,
         near: Option<&Near>,
         stats: &mut Stats,
     ) -> (Option<Scored>, Option<f64>) {

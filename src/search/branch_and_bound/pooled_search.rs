@@ -519,10 +519,11 @@ fn descend_all(
             pl[2] = bounds.iter().filter(|b| **b > threshold).count() as u64;
             let t = Instant::now();
             // Past the deadline the poses not evaluated yet stay open, bounded by the least
-            // bound of the rotation's poses (a flat landscape can leave millions of them).
+            // bound of the rotation's poses (a flat landscape can leave millions of them; a
+            // descent the deadline interrupted leaves none).
             for &(a, b) in &d.poses {
                 if crate::search::past(deadline) {
-                    d.open = Some(d.open.map_or(d.least, |o| o.min(d.least)));
+                    d.open = Some(d.least);
                     break;
                 }
                 if !already.contains(&(k, a, b)) {
