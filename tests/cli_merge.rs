@@ -316,7 +316,8 @@ fn maps_that_share_nothing_are_declined_and_not_fused() {
 /// without a time limit: the default search's best pose is far below the confidence the proof
 /// is run for, so the pair is declined on it, marked unfinished ("declined_before_proof", no
 /// gap) with a note on stderr. (A 60 s limit guards the test: a proof that ran would stop
-/// there, marked "deadline".) A confidence outside [0, 1] is a usage error.
+/// there, marked "deadline".) A confidence outside [0, 1] is a usage error
+/// (`the_exact_search_stops_at_its_time_limit_and_memory_is_bounded`).
 #[test]
 fn the_exact_search_declines_maps_that_share_nothing_without_proving() {
     let dir = tempfile::tempdir().unwrap();
@@ -352,21 +353,6 @@ fn the_exact_search_declines_maps_that_share_nothing_without_proving() {
         exact_s < 10.0 * default_s + 5.0,
         "{exact_s} s against {default_s} s"
     );
-    for bad in ["-0.1", "1.5", "nan"] {
-        let o = mapmerge()
-            .arg("merge")
-            .arg(&a)
-            .arg(&b)
-            .arg(format!("--exact-min-confidence={bad}"))
-            .output()
-            .unwrap();
-        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
-        assert!(
-            stderr(&o).contains("--exact-min-confidence"),
-            "{}",
-            stderr(&o)
-        );
-    }
 }
 
 /// The exact search honours its time limit on a building floor whose landscape is flat (two
@@ -411,8 +397,9 @@ fn the_exact_search_stops_at_its_time_limit_on_a_flat_building_floor() {
 /// asked to prove every pair (`--exact-min-confidence 0`), stops at `--time-limit`: the map
 /// is declined, the pair's search is marked unfinished with
 /// its gap in the JSON and a note on stderr, and the command returns soon after the limit. A
-/// limit that is not a positive number of seconds is a usage error. A memory limit below the
-/// merge's estimate refuses it before any work.
+/// limit that is not a positive number of seconds, a memory limit that is not a positive
+/// number of MB and an exact-search confidence outside [0, 1] are usage errors. A memory limit
+/// below the merge's estimate refuses it before any work.
 #[test]
 fn the_exact_search_stops_at_its_time_limit_and_memory_is_bounded() {
     let dir = tempfile::tempdir().unwrap();
@@ -477,6 +464,7 @@ fn the_exact_search_stops_at_its_time_limit_and_memory_is_bounded() {
     let bad_values = [
         ("--max-memory", &["0", "-5", "lots"][..]),
         ("--time-limit", &["0", "-1", "nan", "inf", "soon"]),
+        ("--exact-min-confidence", &["-0.1", "1.5", "nan"]),
     ];
     for (flag, values) in bad_values {
         for bad in values {
